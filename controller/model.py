@@ -1,0 +1,57 @@
+"""The paper's aircraft model, eq. (2.1), as named casadi Functions.
+
+State ``[north_m, east_m, psi_rad, v_m_s, roll_rad]`` (NED, PAPER_NOTES), control
+``[v_cmd_m_s, roll_cmd_rad]``. The roll loop uses alpha_roll (the paper's alpha_gamma).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+__all__ = ["STATE_NAMES", "CONTROL_NAMES", "GRAVITY_M_S2", "model_function", "discrete_model_function"]
+
+STATE_NAMES = ("north_m", "east_m", "psi_rad", "v_m_s", "roll_rad")
+CONTROL_NAMES = ("v_cmd_m_s", "roll_cmd_rad")
+GRAVITY_M_S2 = 9.80665
+
+
+def _xdot(x, u, alpha_v_s: float, alpha_roll_s: float):
+    psi, v, roll = x[2], x[3], x[4]
+    return ca.vertcat(
+        v * ca.cos(psi),
+        v * ca.sin(psi),
+        GRAVITY_M_S2 * ca.tan(roll) / v,
+        (u[0] - v) / alpha_v_s,
+        (u[1] - roll) / alpha_roll_s,
+    )
+
+
+def model_function(alpha_v_s: float, alpha_roll_s: float) -> ca.Function:
+    """Continuous dynamics ``uav_model(x, u) -> xdot`` of eq. (2.1)."""
+    if not (alpha_v_s > 0 and alpha_roll_s > 0):
+        raise ValueError(f"time constants must be > 0, got alpha_v_s={alpha_v_s}, alpha_roll_s={alpha_roll_s}")
+    x = ca.SX.sym("x", 5)
+    u = ca.SX.sym("u", 2)
+    return ca.Function(
+        "uav_model", [x, u], [_xdot(x, u, alpha_v_s, alpha_roll_s)], ["x", "u"], ["xdot"]
+    )
+
+
+def discrete_model_function(
+    alpha_v_s: float, alpha_roll_s: float, sample_time_s: float, substeps: int = 2
+) -> ca.Function:
+    """``uav_step(x, u) -> x_next``: eq. (2.5), RK4 over one sample with the command held."""
+    if not sample_time_s > 0 or substeps < 1:
+        raise ValueError(f"need sample_time_s > 0 and substeps >= 1, got {sample_time_s}, {substeps}")
+    f = model_function(alpha_v_s, alpha_roll_s)
+    x = ca.SX.sym("x", 5)
+    u = ca.SX.sym("u", 2)
+    h = sample_time_s / substeps
+    xk = x
+    for _ in range(substeps):
+        k1 = f(xk, u)
+        k2 = f(xk + h / 2 * k1, u)
+        k3 = f(xk + h / 2 * k2, u)
+        k4 = f(xk + h * k3, u)
+        xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("uav_step", [x, u], [xk], ["x", "u"], ["x_next"])

@@ -1,0 +1,88 @@
+"""Neighbours' delayed predictions, Section 3.3: align by time stamp, extend by eq. (3.8).
+
+UAV j computes at time t_j a prediction of its positions at t_j, t_j + Ts, ..., t_j + N Ts.
+It reaches UAV i late. At time t, i needs j's positions at t, t + Ts, ..., t + N Ts: it
+reads the part the message still covers and fills the rest by the linear recurrence
+``p(n) = 2 p(n-1) - p(n-2)`` (3.8), i.e. constant velocity from the last two points.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["NeighbourPrediction", "aligned_positions", "NeighbourTable"]
+
+
+@dataclass(frozen=True)
+class NeighbourPrediction:
+    """What one UAV tells its neighbours after each solve (all a network could carry)."""
+
+    vehicle_id: int
+    stamp_s: float
+    sample_time_s: float
+    positions_ne: np.ndarray = field(repr=False)
+    distance_error_m: float
+    avoiding_obstacle: bool
+
+    def __post_init__(self) -> None:
+        pos = np.asarray(self.positions_ne, dtype=float)
+        if pos.ndim != 2 or pos.shape[1] != 2 or pos.shape[0] < 2:
+            raise ValueError(f"positions_ne must have shape (n >= 2, 2), got {pos.shape}")
+        if not np.all(np.isfinite(pos)):
+            raise ValueError(f"positions_ne of vehicle {self.vehicle_id} holds non-finite values")
+        if not (self.sample_time_s > 0 and math.isfinite(self.stamp_s)):
+            raise ValueError(f"bad stamp_s={self.stamp_s} or sample_time_s={self.sample_time_s}")
+        if not (math.isfinite(self.distance_error_m) and self.distance_error_m >= 0):
+            raise ValueError(f"distance_error_m must be finite and >= 0, got {self.distance_error_m}")
+        pos.setflags(write=False)
+        object.__setattr__(self, "positions_ne", pos)
+
+    def age_steps(self, t_s: float) -> int:
+        """d_k: how many samples old this prediction is at time ``t_s``."""
+        return int(round((t_s - self.stamp_s) / self.sample_time_s))
+
+
+def aligned_positions(prediction: NeighbourPrediction, t_s: float, horizon_steps: int) -> np.ndarray:
+    """j's positions at t_s + s Ts for s = 0..N, shape (N + 1, 2), extended by (3.8)."""
+    age = prediction.age_steps(t_s)
+    if age < 0:
+        raise ValueError(f"prediction of vehicle {prediction.vehicle_id} is stamped in the future ({age} steps)")
+    known = prediction.positions_ne
+    needed_last = age + horizon_steps
+    if needed_last < len(known):
+        return known[age : needed_last + 1].copy()
+    extended = np.empty((needed_last + 1, 2))
+    extended[: len(known)] = known
+    for n in range(len(known), needed_last + 1):
+        extended[n] = 2.0 * extended[n - 1] - extended[n - 2]
+    return extended[age:]
+
+
+class NeighbourTable:
+    """The newest prediction heard from each neighbour; stale ones are dropped."""
+
+    def __init__(self, own_id: int, timeout_s: float) -> None:
+        if not timeout_s > 0:
+            raise ValueError(f"neighbour timeout_s must be > 0, got {timeout_s}")
+        self.own_id = own_id
+        self.timeout_s = timeout_s
+        self._latest: dict[int, NeighbourPrediction] = {}
+
+    def receive(self, prediction: NeighbourPrediction) -> bool:
+        """Keep ``prediction`` if it is newer than what we hold; returns whether it was kept."""
+        if prediction.vehicle_id == self.own_id:
+            return False
+        held = self._latest.get(prediction.vehicle_id)
+        if held is not None and held.stamp_s >= prediction.stamp_s:
+            return False
+        self._latest[prediction.vehicle_id] = prediction
+        return True
+
+    def fresh(self, t_s: float) -> list[NeighbourPrediction]:
+        """Predictions not older than the timeout at ``t_s`` (older ones are forgotten)."""
+        for vid in [v for v, p in self._latest.items() if t_s - p.stamp_s > self.timeout_s]:
+            del self._latest[vid]
+        return [self._latest[v] for v in sorted(self._latest) if self._latest[v].stamp_s <= t_s]

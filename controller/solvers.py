@@ -1,0 +1,53 @@
+"""The NLP solvers the NMPC can use, with options for small, warm-started problems."""
+
+from __future__ import annotations
+
+import casadi as ca
+
+__all__ = ["SOLVERS", "make_solver"]
+
+SOLVERS = ("sqpmethod", "ipopt", "uno")
+
+
+def _options(name: str) -> tuple[str, dict]:
+    common = {"print_time": False, "record_time": True, "error_on_fail": False}
+    if name == "sqpmethod":
+        return "sqpmethod", {
+            **common,
+            "qpsol": "qrqp",
+            "qpsol_options": {"error_on_fail": False, "print_iter": False, "print_header": False, "print_info": False},
+            "print_header": False,
+            "print_iteration": False,
+            "print_status": False,
+            "max_iter": 30,
+            "tol_pr": 1e-6,
+            "tol_du": 1e-6,
+        }
+    if name == "ipopt":
+        return "ipopt", {
+            **common,
+            "ipopt": {
+                "print_level": 0,
+                "sb": "yes",
+                "max_iter": 100,
+                "tol": 1e-6,
+                "warm_start_init_point": "yes",
+                "mu_init": 1e-3,
+            },
+        }
+    if name == "uno":
+        return "uno", {**common, "uno": {"preset": "filtersqp", "print_solution": False, "logger": "SILENT"}}
+    raise ValueError(f"unknown solver {name!r}; choose one of {', '.join(SOLVERS)}")
+
+
+def make_solver(name: str, nlp: dict, gauss_newton_hessian: ca.Function | None = None) -> ca.Function:
+    """``nlpsol`` for ``nlp`` with the project's options for solver ``name``.
+
+    ``gauss_newton_hessian`` (signature of casadi's ``nlp_hess_l``) replaces the exact
+    Hessian of the Lagrangian in the SQP solvers, where a positive semi-definite model
+    matters; ipopt keeps its exact Hessian.
+    """
+    plugin, options = _options(name)
+    if gauss_newton_hessian is not None and name == "sqpmethod":
+        options = {**options, "hess_lag": gauss_newton_hessian}
+    return ca.nlpsol(f"nmpc_{name}", plugin, nlp, options)

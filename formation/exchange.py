@@ -1,0 +1,39 @@
+"""The in-memory network between vehicles, with the delay semantics of PAPER_NOTES.
+
+A message published at step k reaches each other vehicle at step k + 1 + d, d drawn
+uniformly in [0, d_max] independently per message and receiver from a seeded generator.
+Messages are immutable values (what a network could carry); nothing else is shared.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+
+__all__ = ["DelayedExchange"]
+
+
+class DelayedExchange:
+    def __init__(self, vehicle_ids: tuple[int, ...], max_delay_steps: int, seed: int) -> None:
+        if max_delay_steps < 0:
+            raise ValueError(f"max_delay_steps must be >= 0, got {max_delay_steps}")
+        self.vehicle_ids = vehicle_ids
+        self.max_delay_steps = max_delay_steps
+        self._rng = np.random.default_rng([seed, 1])
+        self._pending: dict[tuple[int, int], list] = defaultdict(list)  # (step, receiver) -> messages
+        self.sent = 0
+        self.delays: list[int] = []
+
+    def publish(self, step: int, sender: int, message) -> None:
+        for receiver in self.vehicle_ids:
+            if receiver == sender:
+                continue
+            d = int(self._rng.integers(0, self.max_delay_steps + 1))
+            self.delays.append(d)
+            self._pending[(step + 1 + d, receiver)].append(message)
+            self.sent += 1
+
+    def deliver(self, step: int, receiver: int) -> list:
+        """Messages arriving at ``receiver`` at ``step`` (each is delivered once)."""
+        return self._pending.pop((step, receiver), [])

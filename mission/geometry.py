@@ -1,0 +1,41 @@
+"""Formation geometry, eq. (2.4): a slot fixed in the reference point's body frame.
+
+Offsets are (lateral-right, forward) in metres (PAPER_NOTES); they rotate with the course,
+so the arrow always points along the track. Works on floats, numpy arrays and casadi
+symbols alike (only ``cos``/``sin`` of the course are needed, passed in by the caller).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["SlotOffset", "slot_position", "slot_positions"]
+
+
+@dataclass(frozen=True)
+class SlotOffset:
+    """A UAV's place in the formation, in the reference point's frame."""
+
+    right_m: float
+    forward_m: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.right_m) and math.isfinite(self.forward_m)):
+            raise ValueError(f"slot offset must be finite, got ({self.right_m}, {self.forward_m})")
+
+
+def slot_position(ref_north_m, ref_east_m, cos_psi, sin_psi, offset: SlotOffset):
+    """Desired (north, east) of a slot: p_r + forward * (cos, sin) + right * (-sin, cos)."""
+    north = ref_north_m + offset.forward_m * cos_psi - offset.right_m * sin_psi
+    east = ref_east_m + offset.forward_m * sin_psi + offset.right_m * cos_psi
+    return north, east
+
+
+def slot_positions(reference_rows: np.ndarray, offset: SlotOffset) -> np.ndarray:
+    """Desired (north, east) for rows of ``ReferenceTrajectory.sample``: shape (n, 2)."""
+    psi = reference_rows[:, 2]
+    north, east = slot_position(reference_rows[:, 0], reference_rows[:, 1], np.cos(psi), np.sin(psi), offset)
+    return np.column_stack([north, east])

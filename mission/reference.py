@@ -1,0 +1,120 @@
+"""The virtual reference point, eq. (2.2), flown exactly for a piecewise-constant turn rate.
+
+Frame: NED, x north, y east, course psi clockwise from north (PAPER_NOTES "Frames").
+``north' = v cos(psi)``, ``east' = v sin(psi)``, ``psi' = w_r(t)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["TurnSegment", "ReferenceTrajectory", "ReferenceState"]
+
+
+@dataclass(frozen=True)
+class TurnSegment:
+    """The reference turns at ``rate_rad_s`` for ``start_s < t <= end_s`` (w_r of eq. 4.1)."""
+
+    start_s: float
+    end_s: float
+    rate_rad_s: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.start_s) and math.isfinite(self.end_s)):
+            raise ValueError(f"turn segment times must be finite, got {self.start_s}, {self.end_s}")
+        if self.end_s <= self.start_s:
+            raise ValueError(f"turn segment end_s={self.end_s} must be after start_s={self.start_s}")
+        if not math.isfinite(self.rate_rad_s):
+            raise ValueError(f"turn segment rate_rad_s must be finite, got {self.rate_rad_s}")
+
+
+@dataclass(frozen=True)
+class ReferenceState:
+    """Position, course, speed and turn rate of the reference point at one time."""
+
+    north_m: float
+    east_m: float
+    psi_rad: float
+    speed_m_s: float
+    turn_rate_rad_s: float
+
+
+@dataclass(frozen=True)
+class ReferenceTrajectory:
+    """Reference point of eq. (2.2): constant speed, turn rate given by ``turns`` (0 elsewhere)."""
+
+    north0_m: float
+    east0_m: float
+    psi0_rad: float
+    speed_m_s: float
+    turns: tuple[TurnSegment, ...] = ()
+    max_turn_rate_rad_s: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not self.speed_m_s > 0:
+            raise ValueError(f"reference speed_m_s must be > 0, got {self.speed_m_s}")
+        ordered = sorted(self.turns, key=lambda seg: seg.start_s)
+        for a, b in zip(ordered, ordered[1:]):
+            if b.start_s < a.end_s:
+                raise ValueError(f"turn segments overlap: {a} and {b}")
+        for seg in ordered:
+            if abs(seg.rate_rad_s) > self.max_turn_rate_rad_s:
+                raise ValueError(
+                    f"turn rate {seg.rate_rad_s} rad/s exceeds w_max={self.max_turn_rate_rad_s} rad/s (2.3)"
+                )
+        object.__setattr__(self, "turns", tuple(ordered))
+
+    def turn_rate(self, t_s: float) -> float:
+        """w_r(t): the rate of the segment with ``start < t <= end``, else 0."""
+        for seg in self.turns:
+            if seg.start_s < t_s <= seg.end_s:
+                return seg.rate_rad_s
+        return 0.0
+
+    def _breakpoints(self, t_s: float) -> list[tuple[float, float, float]]:
+        """Pieces (t_from, t_to, rate) covering [0, t_s] with constant rate on each."""
+        pieces = []
+        cursor = 0.0
+        for seg in self.turns:
+            if seg.end_s <= 0.0:
+                continue
+            if seg.start_s >= t_s:
+                break
+            start = max(seg.start_s, 0.0)
+            if start > cursor:
+                pieces.append((cursor, start, 0.0))
+            end = min(seg.end_s, t_s)
+            pieces.append((start, end, seg.rate_rad_s))
+            cursor = end
+        if cursor < t_s:
+            pieces.append((cursor, t_s, 0.0))
+        return pieces
+
+    def at(self, t_s: float) -> ReferenceState:
+        """Exact state at ``t_s >= 0`` (arcs of constant rate are integrated in closed form)."""
+        if t_s < 0:
+            raise ValueError(f"reference time must be >= 0, got {t_s}")
+        north, east, psi = self.north0_m, self.east0_m, self.psi0_rad
+        v = self.speed_m_s
+        for t_from, t_to, rate in self._breakpoints(t_s):
+            dt = t_to - t_from
+            if abs(rate) < 1e-12:
+                north += v * math.cos(psi) * dt
+                east += v * math.sin(psi) * dt
+            else:
+                psi_end = psi + rate * dt
+                north += v / rate * (math.sin(psi_end) - math.sin(psi))
+                east += v / rate * (math.cos(psi) - math.cos(psi_end))
+                psi = psi_end
+        return ReferenceState(north, east, psi, v, self.turn_rate(t_s))
+
+    def sample(self, times_s: np.ndarray) -> np.ndarray:
+        """Rows ``[north_m, east_m, psi_rad, speed_m_s, turn_rate_rad_s]`` for each time."""
+        out = np.empty((len(times_s), 5))
+        for row, t in enumerate(times_s):
+            s = self.at(float(t))
+            out[row] = (s.north_m, s.east_m, s.psi_rad, s.speed_m_s, s.turn_rate_rad_s)
+        return out

@@ -1,0 +1,87 @@
+"""The paper's aircraft as a plant: eq. (2.1) with first-order inner loops, RK4 at a fine step.
+
+Written independently of the NMPC's casadi model on purpose (a test makes them agree).
+State ``[north_m, east_m, psi_rad, v_m_s, roll_rad]`` (NED), command ``[v_cmd_m_s, roll_cmd_rad]``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["KinematicPlantParams", "kinematics", "propagate", "KinematicAircraft", "GRAVITY_M_S2"]
+
+GRAVITY_M_S2 = 9.80665
+
+
+@dataclass(frozen=True)
+class KinematicPlantParams:
+    alpha_v_s: float = 3.2
+    """Airspeed loop time constant (the paper's alpha_v)."""
+    alpha_roll_s: float = 0.6
+    """Roll loop time constant (the paper's alpha_gamma)."""
+    step_s: float = 0.01
+    """Fixed RK4 integration step (100 Hz)."""
+
+    def __post_init__(self) -> None:
+        for name in ("alpha_v_s", "alpha_roll_s", "step_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"KinematicPlantParams.{name} must be > 0, got {value!r}")
+
+
+def kinematics(t_s: float, state: np.ndarray, command: np.ndarray, params: KinematicPlantParams) -> np.ndarray:
+    """d(state)/dt of eq. (2.1) (roll loop with alpha_roll, PAPER_NOTES)."""
+    del t_s
+    _, _, psi, v, roll = state
+    return np.array(
+        [
+            v * math.cos(psi),
+            v * math.sin(psi),
+            GRAVITY_M_S2 * math.tan(roll) / v,
+            (command[0] - v) / params.alpha_v_s,
+            (command[1] - roll) / params.alpha_roll_s,
+        ]
+    )
+
+
+def propagate(
+    state: np.ndarray, command: np.ndarray, duration_s: float, params: KinematicPlantParams
+) -> np.ndarray:
+    """States at every fine step over ``duration_s`` with the command held: shape (steps + 1, 5)."""
+    steps = max(1, int(round(duration_s / params.step_s)))
+    h = duration_s / steps
+    out = np.empty((steps + 1, 5))
+    x = np.asarray(state, dtype=float).copy()
+    out[0] = x
+    u = np.asarray(command, dtype=float)
+    for i in range(steps):
+        t = i * h
+        k1 = kinematics(t, x, u, params)
+        k2 = kinematics(t + h / 2, x + h / 2 * k1, u, params)
+        k3 = kinematics(t + h / 2, x + h / 2 * k2, u, params)
+        k4 = kinematics(t + h, x + h * k3, u, params)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[i + 1] = x
+    return out
+
+
+class KinematicAircraft:
+    """One aircraft flying the kinematic plant: holds its state, advances under a command."""
+
+    plant_name = "kinematic"
+
+    def __init__(self, initial_state: np.ndarray, params: KinematicPlantParams) -> None:
+        initial_state = np.asarray(initial_state, dtype=float)
+        if initial_state.shape != (5,) or not np.all(np.isfinite(initial_state)) or initial_state[3] <= 0:
+            raise ValueError(f"initial state must be 5 finite numbers with v > 0, got {initial_state}")
+        self.params = params
+        self.state = initial_state.copy()
+
+    def advance(self, command: np.ndarray, duration_s: float) -> np.ndarray:
+        """Fly ``duration_s`` holding ``command``; returns the fine-step states (first = now)."""
+        path = propagate(self.state, command, duration_s, self.params)
+        self.state = path[-1].copy()
+        return path

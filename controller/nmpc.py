@@ -21,7 +21,7 @@ import numpy as np
 
 from controller.model import GRAVITY_M_S2, discrete_model_function
 from controller.neighbours import NeighbourPrediction, aligned_positions
-from controller.penalties import ahead_weight, clearance, course_closest_approach
+from controller.penalties import ahead_weight, clearance, course_closest_approach, within_reach
 from controller.priority import PriorityKey, has_priority_over, priority_key
 from controller.settings import NmpcSettings
 from controller.solvers import make_solver
@@ -33,7 +33,7 @@ __all__ = ["VehicleMission", "NmpcStep", "FormationNmpc"]
 
 _TRACK_COLUMNS = 6  # north, east, cos psi_d, sin psi_d, v_d, roll_d
 _OBSTACLE_COLUMNS = 4  # north, east, radius, switch
-_FEASIBILITY_TOL = 1e-7
+_HESSIAN_RIDGE = 1e-3  # Levenberg-Marquardt term: keeps the QP strictly convex
 
 
 @dataclass(frozen=True)
@@ -210,9 +210,11 @@ class FormationNmpc:
                     linear.append(switch * term)
                     raw += term
                     continue
-                near = ca.fmax((l_m - l_s) / L, 0)
+                near = ca.fmax((l_m - l_s) / l_m, 0)
                 along, l_sp = course_closest_approach(X[0, k], X[1, k], ca.cos(X[2, k]), ca.sin(X[2, k]), on, oe, rad)
-                course = ahead_weight(along) * ca.fmax((l_m + safe.obstacle_lookahead_margin_m - l_sp) / L, 0)
+                reach = within_reach(along, X[3, k] * safe.obstacle_lookahead_s)
+                wanted = l_m + safe.obstacle_lookahead_margin_m
+                course = ahead_weight(along) * reach * ca.fmax((wanted - l_sp) / wanted, 0)
                 add(a_w, switch * near)
                 add(a_w / n, switch * course)
                 raw += a_w * near**2 + a_w / n * course**2
@@ -220,6 +222,7 @@ class FormationNmpc:
 
         nb = ca.reshape(parts["neighbours"], 2 * n + 1, self._n_nb) if self._n_nb else None
         two_d_d = 2 * safe.protected_radius_m
+        d_d = safe.protected_radius_m
         b_w = safe.collision_weight
         for j in range(self._n_nb):
             switch = nb[2 * n, j]
@@ -228,7 +231,9 @@ class FormationNmpc:
                 if s.penalty == "paper":
                     linear.append(switch * -b_w * (d - two_d_d) / L)
                 else:
-                    add(b_w, switch * ca.fmax((two_d_d - d) / L, 0))
+                    # smooth: free in the outer protected zone, steep once the other UAV
+                    # is inside this one's own protected circle (d < d_D)
+                    add(b_w, switch * ca.fmax((d_d - d) / d_d, 0))
 
         r = ca.vertcat(*residuals)
         cost = ca.sumsqr(r) + (sum(linear) if linear else 0)
@@ -241,7 +246,7 @@ class FormationNmpc:
         gauss_newton = ca.Function(
             "nlp_hess_l",
             [zv, p, lam_f, lam_g],
-            [ca.densify(2 * lam_f * ca.mtimes(jac_r.T, jac_r))],
+            [ca.densify(2 * lam_f * (ca.mtimes(jac_r.T, jac_r) + _HESSIAN_RIDGE * ca.DM.eye(2 * n)))],
             ["x", "p", "lam_f", "lam_g"],
             ["hess_gamma_x_x"],
         )
@@ -279,19 +284,25 @@ class FormationNmpc:
         return np.clip(command, lo, hi)
 
     def _obstacle_switches(self, state: np.ndarray) -> np.ndarray:
-        """Which obstacles are switched on at time k (outside the optimisation, as in (3.3))."""
+        """Which obstacles are switched on at time k (outside the optimisation, as in (3.3)).
+
+        Paper mode: l^s(k) < l_D and l^sp(k) < l_M. Smooth mode: l^s(k) < l_D, or the
+        course's closest approach is less than ``obstacle_lookahead_s`` ahead and closer
+        than l_M plus the margin (the penalty then decides how much to turn).
+        """
         safe = self.settings.safety
         switches = np.zeros(self._n_obs)
+        c, s_ = math.cos(state[2]), math.sin(state[2])
         for j, (on, oe, rad) in enumerate(self._obstacle_rows):
             l_s = math.hypot(state[0] - on, state[1] - oe) - rad
-            if l_s >= safe.obstacle_check_distance_m:
-                continue
-            if self.settings.penalty == "smooth":
-                switches[j] = 1.0
-                continue
-            along, l_sp = course_closest_approach(state[0], state[1], math.cos(state[2]), math.sin(state[2]), on, oe, rad)
-            if float(along) > 0 and float(l_sp) < safe.obstacle_clearance_m:
-                switches[j] = 1.0
+            along, l_sp = (float(v) for v in course_closest_approach(state[0], state[1], c, s_, on, oe, rad))
+            if self.settings.penalty == "paper":
+                on_now = l_s < safe.obstacle_check_distance_m and along > 0 and l_sp < safe.obstacle_clearance_m
+            else:
+                reach = state[3] * safe.obstacle_lookahead_s
+                conflict = 0 < along < reach and l_sp < safe.obstacle_clearance_m + safe.obstacle_lookahead_margin_m
+                on_now = l_s < safe.obstacle_check_distance_m or conflict
+            switches[j] = float(on_now)
         return switches
 
     # ------------------------------------------------------------------ the step

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-__all__ = ["clearance", "course_closest_approach", "squared_hinge", "ahead_weight"]
+__all__ = ["clearance", "course_closest_approach", "ahead_weight", "within_reach"]
 
 _EPS_M2 = 1.0  # keeps sqrt smooth at zero (1 m^2: far below any distance that matters)
 
@@ -29,11 +29,11 @@ def course_closest_approach(north, east, cos_psi, sin_psi, obs_north, obs_east, 
     return along, ca.sqrt(cross**2 + _EPS_M2) - radius
 
 
-def squared_hinge(z):
-    """max(0, z)^2: zero on the safe side, once differentiable."""
-    return ca.fmax(z, 0) ** 2
-
-
 def ahead_weight(along, softness_m: float = 100.0):
     """Smooth 0..1 switch, ~1 for an obstacle ahead, ~0 for one behind."""
     return 0.5 * (1 + ca.tanh(along / softness_m))
+
+
+def within_reach(along, reach_m, softness_m: float = 100.0):
+    """Smooth 0..1 switch, ~1 while the closest approach is less than ``reach_m`` ahead."""
+    return 0.5 * (1 - ca.tanh((along - reach_m) / softness_m))

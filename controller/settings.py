@@ -106,6 +106,9 @@ class SafetySettings:
     """b of eq. (3.6)."""
     obstacle_lookahead_margin_m: float = 250.0
     """Smooth mode: the straight-course closest approach l^sp is kept above l_M plus this."""
+    obstacle_lookahead_s: float = 30.0
+    """Smooth mode: an obstacle whose closest approach lies less than this many seconds of
+    flight ahead is avoided even beyond l_D (the horizon is too short to see it, PAPER_NOTES)."""
 
     def __post_init__(self) -> None:
         _positive(
@@ -117,7 +120,11 @@ class SafetySettings:
             obstacle_weight=self.obstacle_weight,
             collision_weight=self.collision_weight,
         )
-        _non_negative("SafetySettings", obstacle_lookahead_margin_m=self.obstacle_lookahead_margin_m)
+        _non_negative(
+            "SafetySettings",
+            obstacle_lookahead_margin_m=self.obstacle_lookahead_margin_m,
+            obstacle_lookahead_s=self.obstacle_lookahead_s,
+        )
         if self.protected_radius_m <= self.collision_radius_m:
             raise ValueError(
                 f"SafetySettings.protected_radius_m={self.protected_radius_m} must exceed "

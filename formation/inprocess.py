@@ -93,7 +93,8 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
         paths = np.stack([aircraft[v].advance(results[v].command, ts)[:, :2] for v in ids], axis=1)
         truth.observe_step(paths)
         if progress is not None:
-            progress(k + 1, steps, {"t_s": t + ts, "max_error_m": float(rec.distance_error_m[k].max())})
+            errors = np.linalg.norm(rec.state[k, :, :2] - rec.desired_ne[k], axis=1)
+            progress(k + 1, steps, {"t_s": t + ts, "max_error_m": float(errors.max())})
 
     metrics = compute_metrics(
         rec, truth, scenario=scenario.name, plant="kinematic", transport="inprocess", seed=scenario.seed,

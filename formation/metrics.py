@@ -74,6 +74,8 @@ def compute_metrics(record: RunRecord, truth, *, scenario: str, plant: str, tran
         "rendezvous_time_s": None if k_r is None else float(record.time_s[k_r]),
         "formation_error_rms_m": float(np.sqrt(np.mean(after**2))) if after.size else None,
         "formation_error_max_m": float(after.max()) if after.size else None,
+        # the same after the hold window: without the arrival tail (just under 50 m) at rendezvous
+        "formation_error_max_settled_m": float(after[hold:].max()) if after[hold:].size else None,
         "min_separation_m": _none_if_nan(truth.min_separation_m),
         "min_obstacle_clearance_m": _none_if_nan(truth.min_obstacle_clearance_m),
         "collisions": int(truth.collisions),

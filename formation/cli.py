@@ -1,0 +1,142 @@
+"""The ``formation`` command: each subcommand parses its arguments and calls a plain function."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from controller.settings import PENALTY_MODES
+from controller.solvers import SOLVERS
+from formation.scenario import ScenarioError, load_scenario
+
+__all__ = ["main", "summary_table"]
+
+EXIT_BAD_INPUT = 2
+
+
+def _fmt(value, digits: int = 1) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def summary_table(metrics: dict) -> str:
+    """A short human table of one run's metrics."""
+    s = metrics["solver"]
+    rows = [
+        ("rendezvous time (s)", _fmt(metrics["rendezvous_time_s"])),
+        ("formation error after it, rms / max (m)",
+         f"{_fmt(metrics['formation_error_rms_m'])} / {_fmt(metrics['formation_error_max_m'])}"),
+        ("min separation (m)", _fmt(metrics["min_separation_m"])),
+        ("min obstacle clearance (m)", _fmt(metrics["min_obstacle_clearance_m"])),
+        ("collisions / incursions", f"{metrics['collisions']} / {metrics['obstacle_incursions']}"),
+        ("command violations", str(metrics["command_violations"])),
+        ("obstacle / collision avoidance steps",
+         f"{metrics['obstacle_avoidance_steps']} / {metrics['collision_avoidance_steps']}"),
+        (f"solver {s['name']}: solves, failures", f"{s['solves']}, {s['failures']}"),
+        ("solve time median / p99 / max (ms)", f"{_fmt(s['median_ms'], 2)} / {_fmt(s['p99_ms'], 2)} / {_fmt(s['max_ms'], 2)}"),
+        ("wall time (s)", _fmt(metrics["wall_time_s"], 2)),
+    ]
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"  {k:<{width}}  {v}" for k, v in rows)
+
+
+def _progress_printer(stream):
+    state = {"last": -1}
+
+    def report(done: int, total: int, info: dict) -> None:
+        percent = int(100 * done / total)
+        if percent // 10 != state["last"] // 10 or done == total:
+            state["last"] = percent
+            print(f"  t = {info['t_s']:6.1f} s  ({percent:3d}%)  largest distance error {info['max_error_m']:8.1f} m",
+                  file=stream, flush=True)
+
+    return report
+
+
+def cmd_run(args) -> int:
+    from formation.inprocess import fly_inprocess
+    from formation.run_dir import write_run_dir
+
+    scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, penalty=args.penalty, solver=args.solver)
+    out = Path(args.out) if args.out else Path("runs") / scenario.name
+    print(f"flying {scenario.name}: {scenario.vehicles} UAVs, {scenario.duration_s:.0f} s, seed {scenario.seed}, "
+          f"{scenario.nmpc.penalty} penalty, solver {scenario.nmpc.solver}", flush=True)
+    result = fly_inprocess(scenario, progress=_progress_printer(sys.stdout))
+    write_run_dir(out, scenario, result.record, result.metrics)
+    print(summary_table(result.metrics))
+    print(f"wrote {out}/ (metrics.json, trajectory.csv, trajectories.png, controls.png, distance_error.png, separation.png)")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from formation.sweep import run_sweep
+
+    scenario = load_scenario(args.scenario)  # validate before starting any process
+    penalties = args.penalty or [scenario.nmpc.penalty]
+    out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_sweep"
+    run_sweep(Path(args.scenario), seeds=range(args.first_seed, args.first_seed + args.seeds), penalties=penalties,
+              solver=args.solver, out_dir=out, jobs=args.jobs, stream=sys.stdout)
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from formation.bench import run_bench
+
+    scenario = load_scenario(args.scenario)
+    run_bench(scenario, solvers=args.solver or list(SOLVERS), stream=sys.stdout, out=Path(args.out) if args.out else None)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="formation", description="SITL bench for distributed NMPC formation flight")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="fly a scenario and write its run directory")
+    run.add_argument("scenario", help="scenario TOML file")
+    run.add_argument("--out", help="run directory (default runs/<scenario name>)")
+    run.add_argument("--seed", type=int, help="seed of initial positions and delays (default: the scenario's)")
+    run.add_argument("--penalty", choices=PENALTY_MODES, help="penalty mode (default: the scenario's)")
+    run.add_argument("--solver", choices=SOLVERS, help="NLP solver (default: the scenario's)")
+    run.set_defaults(func=cmd_run)
+
+    sweep = sub.add_parser("sweep", help="fly many seeds in parallel processes and summarise")
+    sweep.add_argument("scenario")
+    sweep.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
+    sweep.add_argument("--first-seed", type=int, default=1)
+    sweep.add_argument("--penalty", choices=PENALTY_MODES, action="append",
+                       help="penalty mode; repeat to compare modes (default: the scenario's)")
+    sweep.add_argument("--solver", choices=SOLVERS)
+    sweep.add_argument("--jobs", type=int, default=None, help="parallel processes (default: CPU count)")
+    sweep.add_argument("--out", help="output directory (default runs/<scenario>_sweep)")
+    sweep.set_defaults(func=cmd_sweep)
+
+    bench = sub.add_parser("bench", help="measure NMPC step times with obstacles and four neighbours active")
+    bench.add_argument("scenario")
+    bench.add_argument("--solver", choices=SOLVERS, action="append", help="solver(s) to measure (default: all)")
+    bench.add_argument("--out", help="write the figures as JSON here")
+    bench.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if getattr(args, "seed", None) is not None and args.seed < 0:
+        print(f"formation: error: --seed must be >= 0, got {args.seed}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        return args.func(args)
+    except ScenarioError as exc:
+        print(f"formation: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("formation: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

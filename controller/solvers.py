@@ -14,8 +14,10 @@ def _options(name: str) -> tuple[str, dict]:
     if name == "sqpmethod":
         return "sqpmethod", {
             **common,
-            "qpsol": "qrqp",
-            "qpsol_options": {"error_on_fail": False, "print_iter": False, "print_header": False, "print_info": False},
+            # qpOASES (dense active set): qrqp stalls on this problem's degenerate active sets
+            # (box and rate limits active together) and reports "search direction too small".
+            "qpsol": "qpoases",
+            "qpsol_options": {"error_on_fail": False, "printLevel": "none", "sparse": False},
             "print_header": False,
             "print_iteration": False,
             "print_status": False,

@@ -164,7 +164,7 @@ class _Table:
 
 def _kind_name(kinds) -> str:
     kinds = kinds if isinstance(kinds, tuple) else (kinds,)
-    names = {int: "a number", float: "a number", str: "a string", list: "a list", dict: "a table", bool: "true or false"}
+    names = {int: "a number" if float in kinds else "an integer", float: "a number", str: "a string", list: "a list", dict: "a table", bool: "true or false"}
     return " or ".join(sorted({names.get(k, k.__name__) for k in kinds}))
 
 
@@ -318,6 +318,8 @@ def load_scenario(path: str | Path) -> Scenario:
         text = file.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(f"{file}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{file}: cannot read: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

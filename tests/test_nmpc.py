@@ -1,0 +1,119 @@
+"""The NMPC's contracts: Table 1 as hard constraints, honest failures, penalties, convergence."""
+
+import math
+
+import numpy as np
+import pytest
+
+from controller.neighbours import NeighbourPrediction
+from controller.nmpc import FormationNmpc, VehicleMission
+from controller.settings import NmpcSettings
+from mission.geometry import SlotOffset
+from mission.obstacles import Obstacle
+from mission.reference import ReferenceTrajectory, TurnSegment
+from sim.kinematic_plant import KinematicAircraft, KinematicPlantParams
+
+TOL = 1e-9
+
+
+def demanding_mission(obstacles=()):
+    # the reference turns hard both ways while the UAV starts far off its slot, backwards
+    turns = (TurnSegment(0.0, 15.0, 0.035), TurnSegment(15.0, 30.0, -0.035))
+    ref = ReferenceTrajectory(0.0, 0.0, 0.0, 150.0, turns, 0.035)
+    return VehicleMission(0, SlotOffset(250.0, 144.0), ref, tuple(obstacles))
+
+
+def fly(nmpc, x0, steps, neighbours=lambda t, x: ()):
+    plane = KinematicAircraft(x0, KinematicPlantParams())
+    out = []
+    for k in range(steps):
+        t = k * nmpc.settings.sample_time_s
+        r = nmpc.step(t, plane.state.copy(), neighbours(t, plane.state))
+        out.append(r)
+        plane.advance(r.command, nmpc.settings.sample_time_s)
+    return out, plane
+
+
+@pytest.mark.parametrize("solver", ["sqpmethod", "ipopt"])
+def test_commands_respect_bounds_and_rate_limits(solver):
+    settings = NmpcSettings(solver=solver, max_neighbours=0)
+    nmpc = FormationNmpc(settings, demanding_mission())
+    x0 = np.array([-3000.0, 2000.0, math.pi, 195.0, -0.4])  # flying away from the slot
+    results, _ = fly(nmpc, x0, 60)
+    cmds = np.array([r.command for r in results])
+    lim = settings.limits
+    assert cmds[:, 0].min() >= lim.speed_min_m_s - TOL and cmds[:, 0].max() <= lim.speed_max_m_s + TOL
+    assert np.abs(cmds[:, 1]).max() <= lim.roll_max_rad + TOL
+    first = np.array([195.0, -0.4])
+    steps = np.abs(np.diff(np.vstack([first, cmds]), axis=0))
+    assert steps[:, 0].max() <= 10.0 + TOL  # 20 m/s^2 * 0.5 s
+    assert steps[:, 1].max() <= math.radians(10.0) + TOL  # 20 deg/s * 0.5 s
+    # the demand is real: the limits are reached
+    assert np.isclose(np.abs(cmds[:, 1]).max(), lim.roll_max_rad) or np.isclose(steps[:, 1].max(), math.radians(10))
+    for r in results:  # every plan, not only the applied command, is feasible
+        assert np.all(np.abs(np.diff(r.planned_commands[:, 1])) <= math.radians(10.0) + TOL)
+
+
+def test_closed_loop_converges_to_the_slot():
+    ref = ReferenceTrajectory(0.0, 0.0, math.pi / 2, 150.0)
+    nmpc = FormationNmpc(NmpcSettings(max_neighbours=0), VehicleMission(0, SlotOffset(-250.0, 144.0), ref))
+    results, plane = fly(nmpc, np.array([-800.0, -1500.0, 1.2, 150.0, 0.0]), 160)  # 80 s
+    errors = [r.distance_error_m for r in results]
+    assert errors[0] > 1500
+    assert max(errors[-20:]) < 5.0
+    assert plane.state[3] == pytest.approx(150.0, abs=0.5)
+    assert math.cos(plane.state[2] - math.pi / 2) > 0.999
+
+
+def test_failed_solve_is_reported_and_falls_back_to_shifted_plan(monkeypatch):
+    nmpc = FormationNmpc(NmpcSettings(max_neighbours=0), demanding_mission())
+    x = np.array([-500.0, 0.0, 0.0, 150.0, 0.0])
+    first = nmpc.step(0.0, x)
+    assert first.ok
+    real_solver = nmpc._solver
+
+    class Failing:
+        def __call__(self, **kwargs):
+            return real_solver(**{**kwargs})
+
+        def stats(self):
+            return {"success": False, "return_status": "Injected_Failure", "iter_count": 0, "t_wall_total": 1e-4}
+
+    monkeypatch.setattr(nmpc, "_solver", Failing())
+    second = nmpc.step(0.5, x)
+    assert not second.ok and second.status == "Injected_Failure"
+    assert nmpc.failures == 1 and nmpc.solves == 2
+    np.testing.assert_allclose(second.command, first.planned_commands[1], atol=1e-9)
+
+
+def test_obstacle_ahead_switches_penalty_and_turns_away():
+    ref = ReferenceTrajectory(0.0, 0.0, 0.0, 150.0)  # slot flies north, straight through the obstacle
+    obstacle = Obstacle(3000.0, 50.0, 400.0)
+    mission = VehicleMission(0, SlotOffset(0.0, 0.0), ref, (obstacle,))
+    nmpc = FormationNmpc(NmpcSettings(max_neighbours=0), mission)
+    results, plane = fly(nmpc, np.array([0.0, 0.0, 0.0, 150.0, 0.0]), 60)
+    assert any(r.avoiding_obstacle for r in results[:10])
+    states = np.array([r.predicted_states[0] for r in results])
+    clearance = np.hypot(states[:, 0] - obstacle.north_m, states[:, 1] - obstacle.east_m) - obstacle.radius_m
+    assert clearance.min() > 100.0 - 1.0  # l_M kept (within a metre)
+
+
+def test_lower_priority_uav_yields_and_higher_priority_does_not():
+    ref = ReferenceTrajectory(0.0, 0.0, 0.0, 150.0)
+    mission = VehicleMission(0, SlotOffset(0.0, 0.0), ref)
+    settings = NmpcSettings(max_neighbours=1)
+
+    def neighbour(error_m):
+        def heard(t, x):  # stamped one step ago: a neighbour 100 m ahead now, at 150 m/s
+            pts = np.array([[x[0] + 25.0 + 75.0 * s, x[1]] for s in range(6)])
+            return [NeighbourPrediction(1, t - 0.5, 0.5, pts, error_m, False)]
+        return heard
+
+    low = FormationNmpc(settings, mission)
+    r_low = low.step(0.0, np.array([-300.0, 0.0, 0.0, 150.0, 0.0]), neighbour(0.0)(0.0, np.array([-300.0, 0.0])))
+    assert r_low.avoiding_collision and r_low.yielding_to == (1,)
+    high = FormationNmpc(settings, mission)
+    r_high = high.step(0.0, np.array([-300.0, 0.0, 0.0, 150.0, 0.0]), neighbour(900.0)(0.0, np.array([-300.0, 0.0])))
+    assert not r_high.avoiding_collision and r_high.yielding_to == ()
+    # the yielding one slows down more than the one that keeps its course
+    assert r_low.planned_commands[:, 0].mean() < r_high.planned_commands[:, 0].mean()

@@ -17,7 +17,7 @@ _TOL = 1e-6
 
 
 def rendezvous_index(within: np.ndarray, hold_steps: int) -> int | None:
-    """First step from which ``within`` stays true for ``hold_steps`` steps (and to the end, if shorter)."""
+    """First step from which ``within`` stays true for at least ``hold_steps`` steps (None if never)."""
     n = len(within)
     runs = np.zeros(n + 1, dtype=int)
     for k in range(n - 1, -1, -1):

@@ -295,7 +295,7 @@ class FormationNmpc:
         c, s_ = math.cos(state[2]), math.sin(state[2])
         for j, (on, oe, rad) in enumerate(self._obstacle_rows):
             l_s = math.hypot(state[0] - on, state[1] - oe) - rad
-            along, l_sp = (float(v) for v in course_closest_approach(state[0], state[1], c, s_, on, oe, rad))
+            along, l_sp = course_closest_approach(state[0], state[1], c, s_, on, oe, rad, sqrt=math.sqrt)
             if self.settings.penalty == "paper":
                 on_now = l_s < safe.obstacle_check_distance_m and along > 0 and l_sp < safe.obstacle_clearance_m
             else:

@@ -20,13 +20,16 @@ def clearance(north, east, obs_north, obs_east, radius):
     return ca.sqrt((north - obs_north) ** 2 + (east - obs_east) ** 2 + _EPS_M2) - radius
 
 
-def course_closest_approach(north, east, cos_psi, sin_psi, obs_north, obs_east, radius):
-    """(along, l^sp): distance ahead to the closest point of the course, and the clearance there."""
+def course_closest_approach(north, east, cos_psi, sin_psi, obs_north, obs_east, radius, sqrt=ca.sqrt):
+    """(along, l^sp): distance ahead to the closest point of the course, and the clearance there.
+
+    Pass ``sqrt=math.sqrt`` to evaluate it on floats without building casadi values.
+    """
     rel_n = obs_north - north
     rel_e = obs_east - east
     along = rel_n * cos_psi + rel_e * sin_psi
     cross = rel_n * sin_psi - rel_e * cos_psi
-    return along, ca.sqrt(cross**2 + _EPS_M2) - radius
+    return along, sqrt(cross**2 + _EPS_M2) - radius
 
 
 def ahead_weight(along, softness_m: float = 100.0):

@@ -1,8 +1,8 @@
 """Benchmark of the NMPC step: obstacles and four neighbours active, every solver; and a whole run.
 
 Prints measured figures (no pass/fail: machines are noisy). The scene: a UAV 2 km behind its
-slot, an obstacle dead ahead inside l_D, four neighbours flying alongside within 2 d_D with
-smaller errors (so this UAV yields to all four); it is reset every 10 s so that the
+slot, an obstacle dead ahead inside l_D, four neighbours flying alongside within 2 d_D, also
+avoiding the obstacle and with smaller errors (so this UAV yields to all four); it is reset every 10 s so that the
 penalties stay switched on.
 """
 
@@ -49,7 +49,8 @@ def bench_step(scenario: Scenario, solver: str, steps: int = 600) -> dict:
             p0 = x[:2] + fwd * np.array([c, s]) + right * np.array([-s, c])
             vel = 150.0 * np.array([c, s])
             positions = np.array([p0 + vel * ts * (i - 1) for i in range(settings.horizon_steps + 1)])
-            heard.append(NeighbourPrediction(vid, t - ts, ts, positions, 1.0, False))
+            # they avoid the obstacle too, with smaller errors: this UAV yields to all four
+            heard.append(NeighbourPrediction(vid, t - ts, ts, positions, 1.0, True))
         wall = time.perf_counter()
         result = nmpc.step(t, x, heard)
         step_ms.append((time.perf_counter() - wall) * 1e3)

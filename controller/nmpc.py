@@ -140,16 +140,12 @@ class FormationNmpc:
         z = ca.SX.sym("z", 2, n)
         sizes = self._param_sizes()
         p = ca.SX.sym("p", sum(k for _, k in sizes))
-        parts, offset = {}, 0
-        for name, size in sizes:
-            parts[name] = p[offset : offset + size]
-            offset += size
-        self._param_offsets = {}
-        offset = 0
+        self._param_offsets, offset = {}, 0
         for name, size in sizes:
             self._param_offsets[name] = (offset, offset + size)
             offset += size
         self._n_param = offset
+        parts = {name: p[a:b] for name, (a, b) in self._param_offsets.items()}
 
         u_mid = ca.DM(self._u_mid)
         u_half = ca.DM(self._u_half)
@@ -271,7 +267,8 @@ class FormationNmpc:
         a, b = self._param_offsets[name]
         p[a:b] = np.asarray(values, dtype=float).ravel(order="F") if np.ndim(values) > 1 else values
 
-    def _initial_command(self, state: np.ndarray) -> np.ndarray:
+    def initial_command(self, state: np.ndarray) -> np.ndarray:
+        """The command taken as in force before the first step: the state's speed and roll, clipped."""
         lim = self.settings.limits
         return np.array(
             [np.clip(state[3], lim.speed_min_m_s, lim.speed_max_m_s), np.clip(state[4], -lim.roll_max_rad, lim.roll_max_rad)]
@@ -313,7 +310,7 @@ class FormationNmpc:
         state = np.asarray(state, dtype=float)
         if state.shape != (5,) or not np.all(np.isfinite(state)):
             raise ValueError(f"state must be 5 finite numbers [north, east, psi, v, roll], got {state}")
-        u_prev = self.last_command if self.last_command is not None else self._initial_command(state)
+        u_prev = self.last_command if self.last_command is not None else self.initial_command(state)
 
         times = t_s + s.sample_time_s * np.arange(n + 1)
         track = self.mission.slot_track(times)

@@ -63,7 +63,7 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
         time_s=np.arange(steps) * ts,
         state=np.zeros((steps, nv, 5)),
         command=np.zeros((steps, nv, 2)),
-        initial_command=np.array([c._initial_command(a.state) for c, a in zip(controllers, aircraft)]),
+        initial_command=np.array([c.initial_command(a.state) for c, a in zip(controllers, aircraft)]),
         desired_ne=np.zeros((steps, nv, 2)),
         priority=np.zeros((steps, nv), dtype=int),
         solve_time_ms=np.zeros((steps, nv)),

@@ -267,10 +267,7 @@ def _build(file: Path, data: dict) -> Scenario:
             raise fm.fail(f"slots_paper_km[{i}]", item, "expected [lateral_right_km, forward_km]")
         slots.append(SlotOffset(item[0] * 1000.0, item[1] * 1000.0))
     fm.finish()
-    if len(slots) - 1 > 0:
-        nmpc_neighbours = len(slots) - 1
-    else:
-        nmpc_neighbours = 0
+    nmpc_neighbours = len(slots) - 1  # every other UAV can be a neighbour to avoid
 
     obstacles = []
     for ob in top.tables("obstacles"):

@@ -25,7 +25,7 @@ from controller.penalties import ahead_weight, clearance, course_closest_approac
 from controller.priority import PriorityKey, has_priority_over, priority_key
 from controller.settings import NmpcSettings
 from controller.solvers import make_solver
-from mission.geometry import SlotOffset
+from mission.geometry import SlotOffset, slot_position
 from mission.obstacles import Obstacle
 from mission.reference import ReferenceTrajectory
 
@@ -60,8 +60,7 @@ class VehicleMission:
         psi, v_r, w = rows[:, 2], rows[:, 3], rows[:, 4]
         c, s = np.cos(psi), np.sin(psi)
         f, r = self.slot.forward_m, self.slot.right_m
-        north = rows[:, 0] + f * c - r * s
-        east = rows[:, 1] + f * s + r * c
+        north, east = slot_position(rows[:, 0], rows[:, 1], c, s, self.slot)
         v_fwd = v_r - w * r
         v_right = w * f
         speed = np.hypot(v_fwd, v_right)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SlotOffset", "slot_position", "slot_positions"]
+__all__ = ["SlotOffset", "slot_position"]
 
 
 @dataclass(frozen=True)
@@ -33,9 +33,3 @@ def slot_position(ref_north_m, ref_east_m, cos_psi, sin_psi, offset: SlotOffset)
     east = ref_east_m + offset.forward_m * sin_psi + offset.right_m * cos_psi
     return north, east
 
-
-def slot_positions(reference_rows: np.ndarray, offset: SlotOffset) -> np.ndarray:
-    """Desired (north, east) for rows of ``ReferenceTrajectory.sample``: shape (n, 2)."""
-    psi = reference_rows[:, 2]
-    north, east = slot_position(reference_rows[:, 0], reference_rows[:, 1], np.cos(psi), np.sin(psi), offset)
-    return np.column_stack([north, east])

@@ -117,16 +117,13 @@ class _Table:
         return value
 
     def number(self, name: str, default: Any = ..., check=None, why: str = "") -> float:
-        value = self.get(name, _NUMBER, default, check, why)
-        return float(value) if value is not ... and value is not None else value
+        return float(self.get(name, _NUMBER, default, check, why))
 
     def positive(self, name: str, default: Any = ...) -> float:
         return self.number(name, default, lambda v: v > 0, "must be > 0")
 
-    def pair(self, name: str, default: Any = ..., ordered: bool = False) -> tuple[float, float]:
-        value = self.get(name, list, default)
-        if value is default and name not in self.data:
-            return value
+    def pair(self, name: str, ordered: bool = False) -> tuple[float, float]:
+        value = self.get(name, list)
         if len(value) != 2 or not all(isinstance(x, _NUMBER) and not isinstance(x, bool) and math.isfinite(x) for x in value):
             raise self.fail(name, value, "expected a list of two finite numbers")
         if ordered and value[0] > value[1]:

@@ -177,39 +177,37 @@ def test_integer_keys_ask_for_an_integer(tmp_path: pathlib.Path, case: str, edit
     assert "integer" in rest, rest
 
 
-def test_invalid_toml_is_refused(tmp_path: pathlib.Path, capsys) -> None:
-    path = tmp_path / "broken.toml"
-    path.write_text(_sub(r"^seed = \S+", "seed = = 1")(ARROW.read_text(encoding="utf-8")), encoding="utf-8")
+def _refusal_reason(path: pathlib.Path) -> tuple[str, str]:
+    """load_scenario's one-line message for ``path`` and its part after the path."""
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
     message = str(info.value)
     assert "\n" not in message
     assert message.startswith(f"{path}: ")
-    assert "TOML" in message[len(f"{path}: "):]
-    assert "line 6" in message[len(f"{path}: "):]                  # where the mistake is
+    return message, message[len(f"{path}: "):]
+
+
+def test_invalid_toml_is_refused(tmp_path: pathlib.Path, capsys) -> None:
+    path = tmp_path / "broken.toml"
+    path.write_text(_sub(r"^seed = \S+", "seed = = 1")(ARROW.read_text(encoding="utf-8")), encoding="utf-8")
+    message, reason = _refusal_reason(path)
+    assert "TOML" in reason
+    assert "line 6" in reason                  # where the mistake is
     assert _check_cli(path, tmp_path / "out", capsys) == f"formation: error: {message}"
 
 
 def test_file_that_is_not_utf8_is_refused(tmp_path: pathlib.Path, capsys) -> None:
     path = tmp_path / "latin1.toml"
     path.write_bytes(ARROW.read_bytes().replace(b'name = "paper_arrow"', b'name = "caf\xe9"'))
-    with pytest.raises(ScenarioError) as info:
-        load_scenario(path)
-    message = str(info.value)
-    assert "\n" not in message
-    assert message.startswith(f"{path}: ")
-    assert "UTF-8" in message[len(f"{path}: "):]
+    message, reason = _refusal_reason(path)
+    assert "UTF-8" in reason
     assert _check_cli(path, tmp_path / "out", capsys) == f"formation: error: {message}"
 
 
 def test_missing_file_is_refused(tmp_path: pathlib.Path, capsys) -> None:
     path = tmp_path / "does_not_exist.toml"
-    with pytest.raises(ScenarioError) as info:
-        load_scenario(path)
-    message = str(info.value)
-    assert "\n" not in message
-    assert message.startswith(f"{path}: ")
-    assert "No such file" in message[len(f"{path}: "):]
+    message, reason = _refusal_reason(path)
+    assert "No such file" in reason
     assert _check_cli(path, tmp_path / "out", capsys) == f"formation: error: {message}"
 
 

@@ -62,10 +62,11 @@ def cmd_run(args) -> int:
     from formation.inprocess import fly_inprocess
     from formation.run_dir import write_run_dir
 
-    scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, penalty=args.penalty, solver=args.solver)
+    scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, penalty=args.penalty, solver=args.solver,
+                                                           plant=args.plant)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     print(f"flying {scenario.name}: {scenario.vehicles} UAVs, {scenario.duration_s:.0f} s, seed {scenario.seed}, "
-          f"{scenario.nmpc.penalty} penalty, solver {scenario.nmpc.solver}", flush=True)
+          f"{scenario.nmpc.penalty} penalty, solver {scenario.nmpc.solver}, plant {scenario.plant_spec}", flush=True)
     result = fly_inprocess(scenario, progress=_progress_printer(sys.stdout))
     write_run_dir(out, scenario, result.record, result.metrics)
     print(summary_table(result.metrics))
@@ -102,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, help="seed of initial positions and delays (default: the scenario's)")
     run.add_argument("--penalty", choices=PENALTY_MODES, help="penalty mode (default: the scenario's)")
     run.add_argument("--solver", choices=SOLVERS, help="NLP solver (default: the scenario's)")
+    run.add_argument("--plant", help="kinematic, jsbsim (the default jet) or jsbsim:AIRCRAFT (default: the scenario's)")
     run.set_defaults(func=cmd_run)
 
     sweep = sub.add_parser("sweep", help="fly many seeds in parallel processes and summarise")

@@ -20,9 +20,9 @@ from controller.neighbours import NeighbourTable
 from controller.nmpc import FormationNmpc
 from formation.exchange import DelayedExchange
 from formation.metrics import compute_metrics
+from formation.plants import build_aircraft
 from formation.record import RunRecord
 from formation.scenario import Scenario, initial_states
-from sim.kinematic_plant import KinematicAircraft
 from sim.truth import TruthMonitor
 
 __all__ = ["RunResult", "fly_inprocess"]
@@ -45,12 +45,12 @@ def _ranks(keys: list) -> np.ndarray:
 
 
 def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None] | None = None) -> RunResult:
-    """Fly ``scenario`` (its seed, penalty and solver) with the kinematic plant."""
+    """Fly ``scenario`` (its seed, penalty, solver and plant) in this process."""
     wall_start = time.perf_counter()
     ts = scenario.nmpc.sample_time_s
     ids = tuple(range(scenario.vehicles))
     x0 = initial_states(scenario, scenario.seed)
-    aircraft = [KinematicAircraft(x0[v], scenario.plant) for v in ids]
+    aircraft = build_aircraft(scenario, x0)
     controllers = [FormationNmpc(scenario.nmpc, scenario.mission(v)) for v in ids]
     tables = [NeighbourTable(v, scenario.nmpc.neighbour_timeout_s) for v in ids]
     exchange = DelayedExchange(ids, scenario.delay_max_steps, scenario.seed)
@@ -97,7 +97,7 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
             progress(k + 1, steps, {"t_s": t + ts, "max_error_m": float(errors.max())})
 
     metrics = compute_metrics(
-        rec, truth, scenario=scenario.name, plant="kinematic", transport="inprocess", seed=scenario.seed,
+        rec, truth, scenario=scenario.name, plant=scenario.plant_spec, transport="inprocess", seed=scenario.seed,
         limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start,
     )
     return RunResult(rec, metrics, truth)

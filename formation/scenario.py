@@ -19,12 +19,16 @@ import numpy as np
 from controller.nmpc import VehicleMission
 from controller.settings import PENALTY_MODES, CommandLimits, CostWeights, NmpcSettings, SafetySettings
 from controller.solvers import SOLVERS
+from mission.geodetic import GeodeticOrigin
 from mission.geometry import SlotOffset
 from mission.obstacles import Obstacle, clearances
 from mission.reference import ReferenceTrajectory, TurnSegment
+from sim.airframes import AirframeError, get_airframe
 from sim.kinematic_plant import KinematicPlantParams
 
-__all__ = ["ScenarioError", "StartBox", "Scenario", "load_scenario", "initial_states"]
+__all__ = ["ScenarioError", "StartBox", "Scenario", "load_scenario", "initial_states", "KINEMATIC", "check_plant"]
+
+KINEMATIC = "kinematic"
 
 
 class ScenarioError(ValueError):
@@ -44,6 +48,8 @@ class StartBox:
     speed_m_s: tuple[float, float]
     min_separation_m: float
     min_obstacle_clearance_m: float
+    altitude_m: float
+    """Flight altitude above mean sea level (every UAV, held by the inner loop)."""
 
 
 @dataclass(frozen=True)
@@ -60,6 +66,9 @@ class Scenario:
     obstacles: tuple[Obstacle, ...]
     delay_max_steps: int
     start: StartBox
+    origin: GeodeticOrigin
+    plant_spec: str = KINEMATIC
+    """``kinematic`` or ``jsbsim:<aircraft>`` (RESULTS.md's ``plant`` key)."""
 
     @property
     def vehicles(self) -> int:
@@ -73,7 +82,12 @@ class Scenario:
         return VehicleMission(vehicle_id, self.slots[vehicle_id], self.reference, self.obstacles)
 
     def with_overrides(self, *, seed: int | None = None, penalty: str | None = None, solver: str | None = None,
-                       delay_max_steps: int | None = None) -> "Scenario":
+                       delay_max_steps: int | None = None, plant: str | None = None) -> "Scenario":
+        if plant is not None:
+            spec = normalise_plant_spec(plant)
+            changed = replace(self, plant_spec=spec)
+            check_plant(changed)
+            return changed.with_overrides(seed=seed, penalty=penalty, solver=solver, delay_max_steps=delay_max_steps)
         nmpc = self.nmpc
         if penalty is not None:
             nmpc = replace(nmpc, penalty=penalty)
@@ -85,6 +99,37 @@ class Scenario:
             nmpc=nmpc,
             delay_max_steps=self.delay_max_steps if delay_max_steps is None else delay_max_steps,
         )
+
+
+def normalise_plant_spec(spec: str) -> str:
+    """``kinematic``, ``jsbsim`` (the default jet) or ``jsbsim:<aircraft>`` -> the canonical spelling."""
+    if spec == KINEMATIC:
+        return spec
+    kind, _, model = spec.partition(":")
+    if kind != "jsbsim":
+        raise ScenarioError(f"unknown plant {spec!r}: expected 'kinematic', 'jsbsim' or 'jsbsim:<aircraft>'")
+    try:
+        return get_airframe(model or None).spec
+    except AirframeError as exc:
+        raise ScenarioError(str(exc)) from None
+
+
+def check_plant(scenario: "Scenario") -> None:
+    """Refuse, before any flying, a scenario its JSBSim aircraft cannot fly (names aircraft and limit)."""
+    if scenario.plant_spec == KINEMATIC:
+        return
+    airframe = get_airframe(scenario.plant_spec.partition(":")[2])
+    limits = scenario.nmpc.limits
+    try:
+        airframe.check_flyable(
+            airspeed_min_m_s=min(limits.speed_min_m_s, scenario.start.speed_m_s[0]),
+            airspeed_max_m_s=max(limits.speed_max_m_s, scenario.start.speed_m_s[1]),
+            roll_max_rad=limits.roll_max_rad,
+            altitude_m=scenario.start.altitude_m,
+            what=f"scenario {scenario.name} ({scenario.path})",
+        )
+    except AirframeError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 class _Table:
@@ -193,11 +238,18 @@ def _build(file: Path, data: dict) -> Scenario:
     alpha_v = ac.positive("alpha_v_s")
     alpha_roll = ac.positive("alpha_roll_s")
     plant_step = ac.positive("plant_step_s", 0.01)
+    plant_text = ac.get("plant", str, KINEMATIC)
+    try:
+        plant_spec = normalise_plant_spec(plant_text)
+    except ScenarioError as exc:
+        raise ac.fail("plant", plant_text, str(exc)) from None
     ac.finish()
 
     ctl = top.table("controller")
     horizon = ctl.get("horizon_steps", int, check=lambda v: v >= 1, why="N must be an integer >= 1")
     ts = ctl.positive("sample_time_s")
+    length_scale = ctl.positive("length_scale_m", 1000.0)
+    speed_scale = ctl.positive("speed_scale_m_s", 100.0)
     penalty = ctl.get("penalty", str, "smooth", lambda v: v in PENALTY_MODES, f"must be one of {PENALTY_MODES}")
     solver = ctl.get("solver", str, "sqpmethod", lambda v: v in SOLVERS, f"must be one of {SOLVERS}")
     weights_table = ctl.table("weights", optional=True)
@@ -281,10 +333,18 @@ def _build(file: Path, data: dict) -> Scenario:
         speed_m_s=st.pair("speed_m_s", ordered=True),
         min_separation_m=st.number("min_separation_m", check=lambda v: v >= 0, why="must be >= 0"),
         min_obstacle_clearance_m=st.number("min_obstacle_clearance_m", check=lambda v: v >= 0, why="must be >= 0"),
+        altitude_m=st.number("altitude_m", check=lambda v: -500 <= v <= 30000, why="must be within [-500, 30000] m"),
     )
     if start.speed_m_s[0] <= 0:
         raise st.fail("speed_m_s", list(start.speed_m_s), "speeds must be > 0")
     st.finish()
+
+    og = top.table("origin")
+    lat = og.number("latitude_deg", check=lambda v: -85 <= v <= 85, why="must be within [-85, 85]")
+    lon = og.number("longitude_deg", check=lambda v: -180 <= v <= 180, why="must be within [-180, 180]")
+    origin = GeodeticOrigin(lat, lon, og.number("altitude_m", start.altitude_m,
+                                                check=lambda v: -500 <= v <= 30000, why="must be within [-500, 30000] m"))
+    og.finish()
     top.finish()
 
     nmpc = NmpcSettings(
@@ -299,10 +359,14 @@ def _build(file: Path, data: dict) -> Scenario:
         solver=solver,
         max_neighbours=nmpc_neighbours,
         neighbour_timeout_s=timeout,
+        length_scale_m=length_scale,
+        speed_scale_m_s=speed_scale,
     )
     plant = KinematicPlantParams(alpha_v_s=alpha_v, alpha_roll_s=alpha_roll, step_s=plant_step)
-    return Scenario(file, name, description, duration_s, seed, nmpc, plant, reference, tuple(slots),
-                    tuple(obstacles), delay_max, start)
+    scenario = Scenario(file, name, description, duration_s, seed, nmpc, plant, reference, tuple(slots),
+                        tuple(obstacles), delay_max, start, origin, plant_spec)
+    check_plant(scenario)
+    return scenario
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -1,0 +1,81 @@
+"""The formation's common frame on the Earth: a geodetic origin and a flat-earth NED about it.
+
+Every program that turns latitude/longitude into the formation's north/east metres uses
+these two functions: the JSBSim plant, the MAVLink bridge, the NMPC agents reading
+GLOBAL_POSITION_INT, the log reports. One conversion, used everywhere, keeps them in one frame.
+
+The conversion is the equirectangular (flat-earth) projection about the origin with the
+WGS-84 radii of curvature at the origin's latitude, taken at the origin's altitude:
+
+    north = (lat - lat0) * (M(lat0) + h0)
+    east  = (lon - lon0) * (N(lat0) + h0) * cos(lat0)
+    down  = h0 - h
+
+It is exactly invertible (the round trip is tested to micrometres). Against the true
+geodesic its error grows with the square of the distance: about 1 m at 10 km from the
+origin at 47 deg latitude (tan(lat) * d^2 / (2 R) for east offsets), far below the
+formation's 500 m spacing and the same approximation ArduPilot makes for its local offsets.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["WGS84_A_M", "WGS84_F", "GeodeticOrigin", "ned_from_geodetic", "geodetic_from_ned"]
+
+WGS84_A_M = 6378137.0
+WGS84_F = 1.0 / 298.257223563
+_E2 = WGS84_F * (2.0 - WGS84_F)
+
+
+@dataclass(frozen=True)
+class GeodeticOrigin:
+    """Where the formation's NED frame sits: down = 0 at ``altitude_m`` above mean sea level."""
+
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("latitude_deg", "longitude_deg", "altitude_m"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"GeodeticOrigin.{name} must be finite, got {getattr(self, name)!r}")
+        if not -85.0 <= self.latitude_deg <= 85.0:
+            raise ValueError(f"GeodeticOrigin.latitude_deg must be within [-85, 85] (flat-earth frame), got {self.latitude_deg}")
+        if not -180.0 <= self.longitude_deg <= 180.0:
+            raise ValueError(f"GeodeticOrigin.longitude_deg must be within [-180, 180], got {self.longitude_deg}")
+        if not -500.0 <= self.altitude_m <= 30000.0:
+            raise ValueError(f"GeodeticOrigin.altitude_m must be within [-500, 30000], got {self.altitude_m}")
+
+    @property
+    def metres_per_rad(self) -> tuple[float, float]:
+        """(north, east) metres per radian of latitude and of longitude at the origin."""
+        lat = math.radians(self.latitude_deg)
+        s2 = math.sin(lat) ** 2
+        meridian = WGS84_A_M * (1.0 - _E2) / (1.0 - _E2 * s2) ** 1.5
+        prime_vertical = WGS84_A_M / math.sqrt(1.0 - _E2 * s2)
+        return meridian + self.altitude_m, (prime_vertical + self.altitude_m) * math.cos(lat)
+
+
+def ned_from_geodetic(origin: GeodeticOrigin, latitude_deg, longitude_deg, altitude_m):
+    """(north_m, east_m, down_m) of points given in degrees and metres AMSL (scalars or arrays)."""
+    k_north, k_east = origin.metres_per_rad
+    dlat = np.radians(np.asarray(latitude_deg, dtype=float) - origin.latitude_deg)
+    dlon_deg = (np.asarray(longitude_deg, dtype=float) - origin.longitude_deg + 180.0) % 360.0 - 180.0
+    north = dlat * k_north
+    east = np.radians(dlon_deg) * k_east
+    down = origin.altitude_m - np.asarray(altitude_m, dtype=float)
+    return north, east, down
+
+
+def geodetic_from_ned(origin: GeodeticOrigin, north_m, east_m, down_m=0.0):
+    """(latitude_deg, longitude_deg, altitude_m) of NED points: the inverse of ``ned_from_geodetic``."""
+    k_north, k_east = origin.metres_per_rad
+    lat = origin.latitude_deg + np.degrees(np.asarray(north_m, dtype=float) / k_north)
+    lon = origin.longitude_deg + np.degrees(np.asarray(east_m, dtype=float) / k_east)
+    lon = (lon + 180.0) % 360.0 - 180.0
+    alt = origin.altitude_m - np.asarray(down_m, dtype=float)
+    return lat, lon, alt

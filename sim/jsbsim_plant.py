@@ -1,0 +1,202 @@
+"""A JSBSim aircraft behind the paper's inner loop, with the kinematic plant's interface.
+
+``JsbsimAircraft(initial_state, params)`` loads a shipped JSBSim model with the project's own
+autopilot system (``sim/systems/formation_inner_loop.xml``) appended to it, places it at the
+scenario state (latitude/longitude from the formation's geodetic origin, heading, true
+airspeed, altitude), starts its engines, trims it in level flight and engages the inner loop.
+``advance(command, duration_s)`` flies the command ``[airspeed_m_s, roll_rad]`` at the
+model's native rate and returns the states at every JSBSim step, like the kinematic plant.
+
+State ``[north_m, east_m, psi_rad, v_m_s, roll_rad]``: NED position about the origin, true
+heading (unwrapped, continuous), true airspeed (= ground speed: the atmosphere is still), roll.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import jsbsim
+import numpy as np
+
+from mission.geodetic import GeodeticOrigin, geodetic_from_ned, ned_from_geodetic
+from sim.airframes import Airframe, AirframeError
+from sim.units import m_s_to_fps, m_to_ft, fps_to_m_s, ft_to_m
+
+__all__ = ["INNER_LOOP_XML", "JsbsimPlantParams", "JsbsimAircraft", "FlightDetail", "TrimError"]
+
+INNER_LOOP_XML = Path(__file__).with_name("systems") / "formation_inner_loop.xml"
+_SYSTEM_NAME = INNER_LOOP_XML.stem
+
+
+class TrimError(AirframeError):
+    """JSBSim could not trim the aircraft at the asked state."""
+
+
+@dataclass(frozen=True)
+class JsbsimPlantParams:
+    airframe: Airframe
+    origin: GeodeticOrigin
+    altitude_m: float
+    """Flight altitude above mean sea level, held by the inner loop."""
+    rate_hz: float = 120.0
+    """JSBSim integration rate (the shipped models' native 120 Hz)."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.rate_hz) and 10.0 <= self.rate_hz <= 1000.0):
+            raise ValueError(f"JsbsimPlantParams.rate_hz must be within [10, 1000], got {self.rate_hz!r}")
+        if not math.isfinite(self.altitude_m):
+            raise ValueError(f"JsbsimPlantParams.altitude_m must be finite, got {self.altitude_m!r}")
+
+    @property
+    def step_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True)
+class FlightDetail:
+    """What ``advance`` flew besides the state, at the same fine steps."""
+
+    altitude_m: np.ndarray
+    sideslip_rad: np.ndarray
+    pitch_rad: np.ndarray
+
+
+def _with_inner_loop(model: str, root: Path, workdir: Path) -> Path:
+    """An aircraft directory holding ``model`` with the inner-loop system appended; returns it."""
+    source = root / "aircraft" / model
+    if not (source / f"{model}.xml").is_file():
+        raise AirframeError(f"JSBSim has no aircraft {model!r} under {root / 'aircraft'}")
+    target = workdir / "aircraft" / model
+    target.mkdir(parents=True)
+    for entry in source.iterdir():
+        if entry.name != f"{model}.xml":
+            os.symlink(entry, target / entry.name)
+    os.symlink(INNER_LOOP_XML, target / INNER_LOOP_XML.name)
+    text = (source / f"{model}.xml").read_text(encoding="utf-8")
+    end = text.rindex("</fdm_config>")
+    (target / f"{model}.xml").write_text(f'{text[:end]}  <system file="{_SYSTEM_NAME}"/>\n{text[end:]}', encoding="utf-8")
+    return workdir / "aircraft"
+
+
+def load_with_inner_loop(model: str, rate_hz: float = 120.0) -> "jsbsim.FGFDMExec":
+    """A headless FGFDMExec with ``model`` and the inner loop loaded (nothing initialised yet)."""
+    jsbsim.FGJSBBase().debug_lvl = 0  # no banner, no load chatter on stdout
+    root = Path(jsbsim.get_default_root_dir())
+    fdm = jsbsim.FGFDMExec(str(root), None)
+    fdm.set_debug_level(0)
+    workdir = Path(tempfile.mkdtemp(prefix="formation-jsbsim-"))
+    try:
+        fdm.set_aircraft_path(str(_with_inner_loop(model, root, workdir)))
+        if not fdm.load_model(model):
+            raise AirframeError(f"JSBSim failed to load aircraft {model!r} with {INNER_LOOP_XML.name}")
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)  # JSBSim has read every file by now
+    if not fdm.get_property_manager().hasNode("formation/engaged"):
+        raise AirframeError(f"{model}: {INNER_LOOP_XML.name} did not load")
+    fdm.disable_output()  # some models (c172x) declare CSV outputs of their own
+    fdm.set_dt(1.0 / rate_hz)
+    return fdm
+
+
+class JsbsimAircraft:
+    """One JSBSim aircraft flown by the inner loop: holds its state, advances under a command."""
+
+    plant_name = "jsbsim"
+
+    def __init__(self, initial_state: np.ndarray, params: JsbsimPlantParams) -> None:
+        initial_state = np.asarray(initial_state, dtype=float)
+        if initial_state.shape != (5,) or not np.all(np.isfinite(initial_state)) or initial_state[3] <= 0:
+            raise ValueError(f"initial state must be 5 finite numbers with v > 0, got {initial_state}")
+        self.params = params
+        airframe = params.airframe
+        north, east, psi, v, _ = initial_state
+        self.fdm = fdm = load_with_inner_loop(airframe.model, params.rate_hz)
+        lat, lon, _ = geodetic_from_ned(params.origin, north, east)
+        fdm["ic/lat-geod-deg"] = float(lat)
+        fdm["ic/long-gc-deg"] = float(lon)
+        fdm["ic/h-sl-ft"] = m_to_ft(params.altitude_m)
+        fdm["ic/psi-true-deg"] = math.degrees(psi) % 360.0
+        fdm["ic/vt-fps"] = m_s_to_fps(v)
+        fdm["ic/phi-deg"] = 0.0
+        fdm["ic/gamma-deg"] = 0.0
+        if airframe.piston:
+            fdm["fcs/mixture-cmd-norm"] = 1.0
+            fdm["propulsion/magneto_cmd"] = 3
+        fdm["propulsion/set-running"] = -1
+        for name, value in airframe.gains.properties().items():
+            fdm[name] = value
+        fdm["formation/limits/roll-max-rad"] = math.radians(airframe.roll_max_deg)
+        fdm["formation/limits/airspeed-min-mps"] = airframe.airspeed_min_m_s
+        fdm["formation/limits/airspeed-max-mps"] = airframe.airspeed_max_m_s
+        fdm["formation/limits/climb-rate-max-fps"] = m_s_to_fps(airframe.climb_rate_max_m_s)
+        self.set_altitude(params.altitude_m)
+        fdm["formation/airspeed-cmd-mps"] = v
+        fdm["formation/trim/airspeed-mps"] = v
+        fdm["formation/roll-cmd-rad"] = 0.0
+        fdm["formation/engaged"] = 0
+        if not fdm.run_ic():
+            raise TrimError(f"{airframe.spec}: JSBSim refused the initial conditions at {v:g} m/s, {params.altitude_m:g} m")
+        try:
+            fdm["simulation/do_simple_trim"] = 1
+        except jsbsim.TrimFailureError:
+            raise TrimError(f"{airframe.spec} cannot trim in level flight at {v:g} m/s true airspeed and "
+                            f"{params.altitude_m:g} m") from None
+        for surface in ("aileron", "elevator", "rudder"):
+            fdm[f"formation/trim/{surface}"] = fdm[f"fcs/{surface}-cmd-norm"]
+        fdm["formation/trim/throttle"] = fdm["fcs/throttle-cmd-norm[0]"]
+        rho_slug_ft3 = fdm["atmosphere/rho-slugs_ft3"]
+        fdm["formation/gains/qbar-ref-psf"] = 0.5 * rho_slug_ft3 * m_s_to_fps(airframe.reference_airspeed_m_s) ** 2
+        fdm["formation/engaged"] = 1
+        self._nodes = [fdm.get_property_manager().get_node(p) for p in (
+            "position/lat-geod-deg", "position/long-gc-deg", "attitude/psi-rad", "velocities/vtrue-fps",
+            "attitude/phi-rad", "position/h-sl-ft", "aero/beta-rad", "attitude/theta-rad")]
+        self._psi_unwrapped = psi
+        self.state = self._read_state(self._sample()[None, :])[-1]
+        self.last_detail: FlightDetail | None = None
+
+    def set_altitude(self, altitude_m: float) -> None:
+        """The altitude (AMSL) the elevator holds; clamped to the airframe's band."""
+        airframe = self.params.airframe
+        clamped = min(max(altitude_m, airframe.altitude_min_m), airframe.altitude_max_m)
+        self.fdm["formation/altitude-cmd-ft"] = m_to_ft(clamped)
+
+    def _sample(self) -> np.ndarray:
+        return np.array([n.get_double_value() for n in self._nodes])
+
+    def _read_state(self, raw: np.ndarray) -> np.ndarray:
+        north, east, _ = ned_from_geodetic(self.params.origin, raw[:, 0], raw[:, 1], 0.0)
+        psi = np.empty(len(raw))
+        prev = self._psi_unwrapped
+        for i, heading in enumerate(raw[:, 2]):
+            prev = prev + (heading - prev + math.pi) % (2 * math.pi) - math.pi
+            psi[i] = prev
+        self._psi_unwrapped = prev
+        return np.column_stack([north, east, psi, fps_to_m_s(raw[:, 3]), raw[:, 4]])
+
+    def advance(self, command: np.ndarray, duration_s: float) -> np.ndarray:
+        """Fly ``duration_s`` holding ``command``; returns the fine-step states (first = now)."""
+        airspeed, roll = float(command[0]), float(command[1])
+        if not (math.isfinite(airspeed) and math.isfinite(roll)):
+            raise ValueError(f"command must be finite, got {command}")
+        steps = max(1, int(round(duration_s * self.params.rate_hz)))
+        fdm = self.fdm
+        fdm["formation/airspeed-cmd-mps"] = airspeed
+        fdm["formation/roll-cmd-rad"] = roll
+        raw = np.empty((steps, len(self._nodes)))
+        for i in range(steps):
+            fdm.run()
+            raw[i] = [n.get_double_value() for n in self._nodes]
+        path = np.vstack([self.state[None, :], self._read_state(raw)])
+        self.state = path[-1].copy()
+        self.last_detail = FlightDetail(altitude_m=ft_to_m(raw[:, 5]), sideslip_rad=raw[:, 6].copy(),
+                                        pitch_rad=raw[:, 7].copy())
+        return path
+
+    @property
+    def altitude_m(self) -> float:
+        return ft_to_m(self._nodes[5].get_double_value())

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 from controller.settings import PENALTY_MODES
 from controller.solvers import SOLVERS
 from formation.scenario import ScenarioError, load_scenario
+from sim.airframes import AirframeError
 
 __all__ = ["main", "summary_table"]
 
@@ -93,6 +95,39 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_identify_airframe(args) -> int:
+    from formation.identify_airframe import identify_airframe, write_time_constants
+    from formation.identify_plot import write_identification_plot
+    from formation.scenario import normalise_plant_spec
+    from sim.airframes import get_airframe
+
+    spec = normalise_plant_spec(args.plant)
+    if spec == "kinematic":
+        raise ScenarioError("identify-airframe flies a JSBSim aircraft: give jsbsim or jsbsim:AIRCRAFT")
+    airframe = get_airframe(spec.partition(":")[2])
+    scenario = load_scenario(args.write) if args.write else None
+    airspeed = args.airspeed if args.airspeed is not None else (
+        scenario.reference.speed_m_s if scenario else airframe.reference_airspeed_m_s)
+    altitude = args.altitude if args.altitude is not None else (scenario.start.altitude_m if scenario else 3000.0)
+    step = args.airspeed_step if args.airspeed_step is not None else min(10.0, 0.2 * airspeed)
+    print(f"identifying {spec} at {airspeed:g} m/s, {altitude:g} m: roll steps of {args.roll_step:g} deg, "
+          f"airspeed steps of {step:g} m/s", flush=True)
+    ident = identify_airframe(airframe, airspeed_m_s=airspeed, altitude_m=altitude, roll_step_deg=args.roll_step,
+                              airspeed_step_m_s=step)
+    print(ident.table())
+    print(f"  during the steps: altitude within {ident.max_altitude_error_m:.1f} m, "
+          f"sideslip below {math.degrees(ident.max_sideslip_rad):.2f} deg")
+    out = Path(args.out) if args.out else Path("runs") / f"identify_{airframe.model}"
+    plot = write_identification_plot(out, ident)
+    print(f"wrote {plot}")
+    if args.write:
+        write_time_constants(Path(args.write), ident.roll_fit.tau_s, ident.airspeed_fit.tau_s)
+        load_scenario(args.write)  # the file must still load
+        print(f"wrote alpha_roll_s = {ident.roll_fit.tau_s:.2f} and alpha_v_s = {ident.airspeed_fit.tau_s:.2f} "
+              f"into {args.write}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="formation", description="SITL bench for distributed NMPC formation flight")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -122,6 +157,18 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--solver", choices=SOLVERS, action="append", help="solver(s) to measure (default: all)")
     bench.add_argument("--out", help="write the figures as JSON here")
     bench.set_defaults(func=cmd_bench)
+
+    ident = sub.add_parser("identify-airframe",
+                           help="fly roll and airspeed steps on a JSBSim aircraft and fit the NMPC's time constants")
+    ident.add_argument("plant", help="jsbsim (the default jet) or jsbsim:AIRCRAFT")
+    ident.add_argument("--airspeed", type=float, help="trim airspeed, m/s (default: the scenario's reference speed, "
+                                                     "else the aircraft's reference airspeed)")
+    ident.add_argument("--altitude", type=float, help="altitude AMSL, m (default: the scenario's, else 3000)")
+    ident.add_argument("--roll-step", type=float, default=20.0, help="roll step, deg (default 20)")
+    ident.add_argument("--airspeed-step", type=float, help="airspeed step, m/s (default: 10, at most 20%% of the airspeed)")
+    ident.add_argument("--write", metavar="SCENARIO", help="write the fitted alpha_roll_s and alpha_v_s into this scenario")
+    ident.add_argument("--out", help="directory of the response plot (default runs/identify_<aircraft>)")
+    ident.set_defaults(func=cmd_identify_airframe)
     return parser
 
 
@@ -132,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         return args.func(args)
-    except ScenarioError as exc:
+    except (ScenarioError, AirframeError) as exc:
         print(f"formation: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

@@ -22,8 +22,7 @@ __all__ = ["write_plots", "PLOT_NAMES"]
 
 PLOT_NAMES = ("trajectories.png", "controls.png", "distance_error.png", "separation.png")
 
-V_MIN_M_S, V_MAX_M_S = 100.0, 200.0   # Table 1 airspeed bounds
-ROLL_MAX_DEG = 30.0                   # Table 1 roll bound
+TABLE1_LIMITS = (100.0, 200.0, 30.0)  # Table 1: airspeed bounds (m/s) and roll bound (deg)
 RENDEZVOUS_M = 50.0                   # distance-error threshold of rendezvous_time_s
 ARROW_PERIOD_S = 25.0
 DPI = 110
@@ -84,17 +83,18 @@ def _trajectories(ax: Any, record: RunRecord, obstacles: Sequence[tuple[float, f
     ax.legend(loc="best", fontsize=8)
 
 
-def _controls(axes: Any, record: RunRecord, v: int) -> None:
+def _controls(axes: Any, record: RunRecord, v: int, limits: tuple[float, float, float]) -> None:
     t = record.time_s
     ax_v, ax_r, ax_e = axes
     ax_v.plot(t, record.command[:, v, 0], lw=1.0, label="airspeed command")
     ax_v.plot(t, record.state[:, v, 3], lw=1.0, label="airspeed")
-    for b in (V_MIN_M_S, V_MAX_M_S):
+    v_min, v_max, roll_max_deg = limits
+    for b in (v_min, v_max):
         ax_v.axhline(b, color="k", ls=":", lw=1.0)
     ax_v.set_ylabel("airspeed (m/s)")
     ax_r.plot(t, np.degrees(record.command[:, v, 1]), lw=1.0, label="roll command")
     ax_r.plot(t, np.degrees(record.state[:, v, 4]), lw=1.0, label="roll")
-    for b in (-ROLL_MAX_DEG, ROLL_MAX_DEG):
+    for b in (-roll_max_deg, roll_max_deg):
         ax_r.axhline(b, color="k", ls=":", lw=1.0)
     ax_r.set_ylabel("roll (deg)")
     ax_e.plot(t, record.distance_error_m[:, v], lw=1.0, color="C2", label="distance error")
@@ -114,6 +114,7 @@ def write_plots(
     protected_distance_m: float,
     focus_vehicle: int | None = None,
     title: str = "",
+    command_limits: tuple[float, float, float] = TABLE1_LIMITS,
 ) -> list[pathlib.Path]:
     """Write the four PNGs of RESULTS.md into ``out_dir`` and return their paths.
 
@@ -121,7 +122,8 @@ def write_plots(
     the record's vehicle axis (not a vehicle id) choosing the vehicle of controls.png;
     by default the one with the most obstacle-avoidance steps (ties: lowest index).
     ``collision_distance_m`` (2 d_M) and ``protected_distance_m`` (2 d_D) are drawn on
-    separation.png.
+    separation.png. ``command_limits`` (airspeed min, max in m/s, roll max in deg) are drawn
+    on controls.png.
     """
     n_vehicles = len(record.vehicle_ids)
     if n_vehicles == 0:
@@ -157,7 +159,7 @@ def write_plots(
     save(fig, paths[0])
 
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
-    _controls(axes, record, focus)
+    _controls(axes, record, focus, command_limits)
     axes[0].set_title(_title(f"commands and tracking of {_label(record, focus)}", title))
     save(fig, paths[1])
 

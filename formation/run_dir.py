@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import shutil
 import tempfile
 from pathlib import Path
@@ -30,14 +31,15 @@ def write_run_dir(out_dir: Path, scenario: Scenario, record: RunRecord, metrics:
             writer.writerow(TRAJECTORY_COLUMNS)
             for row in record.rows():
                 writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
-        safety = scenario.nmpc.safety
+        safety, limits = scenario.nmpc.safety, scenario.nmpc.limits
         write_plots(
             staging,
             record,
             [(o.north_m, o.east_m, o.radius_m) for o in scenario.obstacles],
             collision_distance_m=2 * safety.collision_radius_m,
             protected_distance_m=2 * safety.protected_radius_m,
-            title=f"{scenario.name} (seed {metrics['seed']}, {scenario.nmpc.penalty} penalty)",
+            title=f"{scenario.name} (seed {metrics['seed']}, {scenario.nmpc.penalty} penalty, {scenario.plant_spec})",
+            command_limits=(limits.speed_min_m_s, limits.speed_max_m_s, math.degrees(limits.roll_max_rad)),
         )
         if out_dir.exists():
             shutil.rmtree(out_dir)

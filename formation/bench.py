@@ -1,4 +1,4 @@
-"""Benchmark of the NMPC step: obstacles and four neighbours active, every solver; and a whole run.
+"""Benchmark of the NMPC step (obstacles and four neighbours active, every solver), the plants, whole runs.
 
 Prints measured figures (no pass/fail: machines are noisy). The scene: a UAV 2 km behind its
 slot, an obstacle dead ahead inside l_D, four neighbours flying alongside within 2 d_D, also
@@ -93,6 +93,21 @@ def run_bench(scenario: Scenario, solvers: list[str], stream: TextIO, out: Path 
                                "median_ms": m["solver"]["median_ms"], "p99_ms": m["solver"]["p99_ms"]})
         print(f"  whole {scenario.name} run with {solver}: {m['wall_time_s']:.2f} s wall for {m['sim_time_s']:.0f} s "
               f"simulated, {m['solver']['failures']} failed solves of {m['solver']['solves']}", file=stream, flush=True)
+    from formation.plant_bench import bench_plant, print_plant_bench
+
+    print("Plants alone (no controller), 200 s of the scenario's start:", file=stream)
+    figures["plant"] = []
+    jsbsim = scenario.with_overrides(plant="jsbsim")
+    for plant_scenario in (scenario.with_overrides(plant="kinematic"), jsbsim):
+        figures["plant"].append(bench_plant(plant_scenario))
+        print_plant_bench(figures["plant"][-1], stream)
+    m = fly_inprocess(jsbsim).metrics
+    figures["run"].append({"solver": jsbsim.nmpc.solver, "plant": jsbsim.plant_spec, "wall_time_s": m["wall_time_s"],
+                           "failures": m["solver"]["failures"], "median_ms": m["solver"]["median_ms"],
+                           "p99_ms": m["solver"]["p99_ms"]})
+    print(f"  whole {scenario.name} run with {jsbsim.plant_spec} and {jsbsim.nmpc.solver}: {m['wall_time_s']:.2f} s wall "
+          f"for {m['sim_time_s']:.0f} s simulated, {m['solver']['failures']} failed solves of {m['solver']['solves']}",
+          file=stream, flush=True)
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(figures, indent=2) + "\n", encoding="utf-8")

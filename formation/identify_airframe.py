@@ -85,14 +85,14 @@ def _fly_schedule(aircraft: JsbsimAircraft, schedule: list[tuple[float, float, f
 
 def identify_airframe(airframe: Airframe, *, airspeed_m_s: float | None = None, altitude_m: float = 3000.0,
                       origin: GeodeticOrigin | None = None, roll_step_deg: float = 20.0,
-                      airspeed_step_m_s: float = 10.0, max_delay_s: float = 0.5) -> AirframeIdentification:
+                      airspeed_step_m_s: float = 10.0, max_delay_s: float = 1.0) -> AirframeIdentification:
     """Fly the step schedule on ``airframe`` and fit the NMPC's first-order loops."""
     v = airframe.reference_airspeed_m_s if airspeed_m_s is None else airspeed_m_s
     origin = origin or GeodeticOrigin(0.0, 0.0, 0.0)
     airframe.check_flyable(airspeed_min_m_s=v, airspeed_max_m_s=v + airspeed_step_m_s,
                            roll_max_rad=math.radians(roll_step_deg), altitude_m=altitude_m, what="the identification")
     params = JsbsimPlantParams(airframe, origin, altitude_m)
-    aircraft = JsbsimAircraft(np.array([0.0, 0.0, 0.0, v, 0.0]), params)
+    aircraft = JsbsimAircraft(np.array([0.0, 0.0, 0.0, v, 0.0]), params, record_detail=True)
     r = math.radians(roll_step_deg)
     roll_schedule = [(v, 0.0, 2.0), (v, r, 8.0), (v, -r, 8.0), (v, 0.0, 8.0)]
     speed_schedule = [(v, 0.0, 2.0), (v + airspeed_step_m_s, 0.0, 30.0), (v, 0.0, 30.0)]

@@ -28,8 +28,8 @@ class InnerLoopGains:
     roll_kp: float = 2.0
     roll_ki: float = 0.5
     roll_rate_kd: float = 0.3
-    beta_kp: float = 8.0
-    yaw_rate_kd: float = 0.5
+    beta_kp: float = 30.0
+    yaw_rate_kd: float = 0.2
     altitude_kp: float = 0.1
     climb_rate_kp: float = 0.02
     climb_rate_ki: float = 0.005
@@ -122,7 +122,6 @@ AIRFRAMES: dict[str, Airframe] = {
             altitude_min_m=300.0,
             altitude_max_m=9000.0,
             reference_airspeed_m_s=150.0,
-            gains=InnerLoopGains(beta_kp=20.0),
         ),
         Airframe(
             model="c172x",
@@ -134,7 +133,7 @@ AIRFRAMES: dict[str, Airframe] = {
             altitude_max_m=3000.0,
             reference_airspeed_m_s=45.0,
             piston=True,
-            gains=InnerLoopGains(airspeed_kp=0.15, airspeed_ki=0.03),
+            gains=InnerLoopGains(airspeed_kp=0.2, airspeed_ki=0.005),
             climb_rate_max_m_s=4.0,
         ),
     )

@@ -25,12 +25,15 @@ import numpy as np
 
 from mission.geodetic import GeodeticOrigin, geodetic_from_ned, ned_from_geodetic
 from sim.airframes import Airframe, AirframeError
-from sim.units import m_s_to_fps, m_to_ft, fps_to_m_s, ft_to_m
+from sim.units import fps_to_m_s, ft_to_m, m_s_to_fps, m_to_ft
 
 __all__ = ["INNER_LOOP_XML", "JsbsimPlantParams", "JsbsimAircraft", "FlightDetail", "TrimError"]
 
 INNER_LOOP_XML = Path(__file__).with_name("systems") / "formation_inner_loop.xml"
 _SYSTEM_NAME = INNER_LOOP_XML.stem
+_STATE_PROPERTIES = ("position/lat-geod-deg", "position/long-gc-deg", "attitude/psi-rad", "velocities/vtrue-fps",
+                     "attitude/phi-rad")
+_DETAIL_PROPERTIES = ("position/h-sl-ft", "aero/beta-rad", "attitude/theta-rad")
 
 
 class TrimError(AirframeError):
@@ -108,7 +111,7 @@ class JsbsimAircraft:
 
     plant_name = "jsbsim"
 
-    def __init__(self, initial_state: np.ndarray, params: JsbsimPlantParams) -> None:
+    def __init__(self, initial_state: np.ndarray, params: JsbsimPlantParams, record_detail: bool = False) -> None:
         initial_state = np.asarray(initial_state, dtype=float)
         if initial_state.shape != (5,) or not np.all(np.isfinite(initial_state)) or initial_state[3] <= 0:
             raise ValueError(f"initial state must be 5 finite numbers with v > 0, got {initial_state}")
@@ -152,11 +155,12 @@ class JsbsimAircraft:
         rho_slug_ft3 = fdm["atmosphere/rho-slugs_ft3"]
         fdm["formation/gains/qbar-ref-psf"] = 0.5 * rho_slug_ft3 * m_s_to_fps(airframe.reference_airspeed_m_s) ** 2
         fdm["formation/engaged"] = 1
-        self._nodes = [fdm.get_property_manager().get_node(p) for p in (
-            "position/lat-geod-deg", "position/long-gc-deg", "attitude/psi-rad", "velocities/vtrue-fps",
-            "attitude/phi-rad", "position/h-sl-ft", "aero/beta-rad", "attitude/theta-rad")]
+        manager = fdm.get_property_manager()
+        self._state_getters = tuple(manager.get_node(p).get_double_value for p in _STATE_PROPERTIES)
+        self._detail_getters = tuple(manager.get_node(p).get_double_value for p in _DETAIL_PROPERTIES)
         self._psi_unwrapped = psi
-        self.state = self._read_state(self._sample()[None, :])[-1]
+        self.state = self._read_state(np.array([[g() for g in self._state_getters]]))[-1]
+        self.record_detail = record_detail
         self.last_detail: FlightDetail | None = None
 
     def set_altitude(self, altitude_m: float) -> None:
@@ -165,21 +169,17 @@ class JsbsimAircraft:
         clamped = min(max(altitude_m, airframe.altitude_min_m), airframe.altitude_max_m)
         self.fdm["formation/altitude-cmd-ft"] = m_to_ft(clamped)
 
-    def _sample(self) -> np.ndarray:
-        return np.array([n.get_double_value() for n in self._nodes])
-
     def _read_state(self, raw: np.ndarray) -> np.ndarray:
         north, east, _ = ned_from_geodetic(self.params.origin, raw[:, 0], raw[:, 1], 0.0)
-        psi = np.empty(len(raw))
-        prev = self._psi_unwrapped
-        for i, heading in enumerate(raw[:, 2]):
-            prev = prev + (heading - prev + math.pi) % (2 * math.pi) - math.pi
-            psi[i] = prev
-        self._psi_unwrapped = prev
+        psi = np.unwrap(np.concatenate([[self._psi_unwrapped], raw[:, 2]]))[1:]  # continuous from the last state
+        self._psi_unwrapped = float(psi[-1])
         return np.column_stack([north, east, psi, fps_to_m_s(raw[:, 3]), raw[:, 4]])
 
     def advance(self, command: np.ndarray, duration_s: float) -> np.ndarray:
-        """Fly ``duration_s`` holding ``command``; returns the fine-step states (first = now)."""
+        """Fly ``duration_s`` holding ``command``; returns the states at every JSBSim step (first = now).
+
+        With ``record_detail``, ``last_detail`` holds altitude, sideslip and pitch at the same steps.
+        """
         airspeed, roll = float(command[0]), float(command[1])
         if not (math.isfinite(airspeed) and math.isfinite(roll)):
             raise ValueError(f"command must be finite, got {command}")
@@ -187,16 +187,27 @@ class JsbsimAircraft:
         fdm = self.fdm
         fdm["formation/airspeed-cmd-mps"] = airspeed
         fdm["formation/roll-cmd-rad"] = roll
-        raw = np.empty((steps, len(self._nodes)))
-        for i in range(steps):
-            fdm.run()
-            raw[i] = [n.get_double_value() for n in self._nodes]
-        path = np.vstack([self.state[None, :], self._read_state(raw)])
+        run = fdm.run
+        lat, lon, psi, vt, phi = self._state_getters
+        rows = []
+        append = rows.append
+        if self.record_detail:
+            alt, beta, theta = self._detail_getters
+            detail = []
+            for _ in range(steps):
+                run()
+                append((lat(), lon(), psi(), vt(), phi()))
+                detail.append((alt(), beta(), theta()))
+            d = np.array(detail)
+            self.last_detail = FlightDetail(altitude_m=ft_to_m(d[:, 0]), sideslip_rad=d[:, 1], pitch_rad=d[:, 2])
+        else:
+            for _ in range(steps):
+                run()
+                append((lat(), lon(), psi(), vt(), phi()))
+        path = np.vstack([self.state[None, :], self._read_state(np.array(rows))])
         self.state = path[-1].copy()
-        self.last_detail = FlightDetail(altitude_m=ft_to_m(raw[:, 5]), sideslip_rad=raw[:, 6].copy(),
-                                        pitch_rad=raw[:, 7].copy())
         return path
 
     @property
     def altitude_m(self) -> float:
-        return ft_to_m(self._nodes[5].get_double_value())
+        return ft_to_m(self._detail_getters[0]())

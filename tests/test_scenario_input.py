@@ -119,6 +119,11 @@ BAD_CASES = [
      "reference.turns[0].rate_rad_s", "0.05"),
     ("turn_ends_before_start", _sub(r"end_s = 175\.0", "end_s = 50.0"), "reference.turns[0].end_s", "50.0"),
     ("reference_speed_outside", _sub(r"^speed_m_s = 150\.0", "speed_m_s = 250.0"), "reference.speed_m_s", "250.0"),
+    ("unknown_plant_kind", _sub(r'^plant = "kinematic"', 'plant = "warp"'), "aircraft.plant", "'warp'"),
+    ("unknown_aircraft", _sub(r'^plant = "kinematic"', 'plant = "jsbsim:B52"'), "aircraft.plant", "'jsbsim:B52'"),
+    ("origin_latitude_95", _sub(r"^latitude_deg = \S+", "latitude_deg = 95.0"), "origin.latitude_deg", "95.0"),
+    ("origin_missing", _sub(r"^\[origin\].*\n", "[origin_typo]\n"), "origin", None),
+    ("altitude_string", _sub(r"^altitude_m = 3000\.0", 'altitude_m = "high"'), "start.altitude_m", "'high'"),
 ]
 
 

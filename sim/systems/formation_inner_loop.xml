@@ -53,7 +53,7 @@
   <property value="0.01">formation/gains/airspeed-ki</property>
   <property value="0.2">formation/gains/speedbrake-kp</property>
 
-  <channel name="formation commands">
+  <channel name="formation commands" execrate="2">
     <!-- PID triggers (JSBSim): 0 integrates, > 0 holds the integrator (anti-windup), < 0 resets it -->
     <fcs_function name="formation/gains/schedule">
       <!-- surface gains scale with 1/dynamic pressure about the trim point (qbar-ref-psf) -->
@@ -115,7 +115,7 @@
     </fcs_function>
   </channel>
 
-  <channel name="formation roll hold">
+  <channel name="formation roll hold" execrate="2">
     <summer name="formation/roll/error-rad">
       <input>formation/cmd/roll-shaped-rad</input>
       <input>-attitude/phi-rad</input>
@@ -167,7 +167,7 @@
     </switch>
   </channel>
 
-  <channel name="formation turn coordination">
+  <channel name="formation turn coordination" execrate="2">
     <washout_filter name="formation/yaw/rate-washout">
       <input>velocities/r-rad_sec</input>
       <c1>1.0</c1>
@@ -200,7 +200,7 @@
     </switch>
   </channel>
 
-  <channel name="formation altitude hold">
+  <channel name="formation altitude hold" execrate="2">
     <fcs_function name="formation/alt/climb-rate-cmd-fps">
       <function>
         <product>
@@ -283,7 +283,7 @@
     </switch>
   </channel>
 
-  <channel name="formation airspeed hold">
+  <channel name="formation airspeed hold" execrate="2">
     <summer name="formation/speed/error-mps">
       <input>formation/cmd/airspeed-shaped-mps</input>
       <input>-formation/state/airspeed-mps</input>

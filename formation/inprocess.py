@@ -90,7 +90,7 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
         rec.priority[k] = _ranks([r.priority for r in results])
         for v in ids:
             exchange.publish(k, v, controllers[v].prediction_message(t, results[v]))
-        paths = np.stack([aircraft[v].advance(results[v].command, ts)[:, :2] for v in ids], axis=1)
+        paths = np.stack([aircraft[v].advance_positions(results[v].command, ts) for v in ids], axis=1)
         truth.observe_step(paths)
         if progress is not None:
             errors = np.linalg.norm(rec.state[k, :, :2] - rec.desired_ne[k], axis=1)

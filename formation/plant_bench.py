@@ -1,7 +1,8 @@
 """Benchmark of the plants alone: 5 aircraft stepped at their native rate, no controller.
 
 Each aircraft flies a slow roll weave (+-20 deg every 10 s) at the scenario's reference speed,
-in chunks of one control period, as a run does (state read out at every step). Prints the
+in chunks of one control period, as a run does (positions read out at every step, for the
+truth monitor; the full state at the end of each period). Prints the
 real-time factor (simulated seconds per wall second for all aircraft together) and the cost of
 one aircraft-step; for JSBSim also the factor of FGFDMExec.run alone, 200 s more of flight.
 """
@@ -33,7 +34,7 @@ def bench_plant(scenario: Scenario, simulated_s: float = 200.0) -> dict:
     for k in range(chunks):
         roll = math.radians(20.0) * (1 if (k * ts) % 20.0 < 10.0 else -1)
         for a in aircraft:
-            fine_steps += len(a.advance(np.array([v, roll]), ts)) - 1
+            fine_steps += len(a.advance_positions(np.array([v, roll]), ts)) - 1
     wall = time.perf_counter() - wall
     stepping = {}
     if all(hasattr(a, "fdm") for a in aircraft):  # JSBSim: its own stepping, without reading any state out

@@ -19,7 +19,11 @@ def jsbsim_params(scenario: Scenario) -> JsbsimPlantParams:
 
 
 def build_aircraft(scenario: Scenario, initial_states: np.ndarray) -> list:
-    """One aircraft per row of ``initial_states``; each has ``.state`` and ``.advance(command, duration_s)``."""
+    """One aircraft per row of ``initial_states``.
+
+    Each has ``.state``, ``.advance(command, duration_s)`` (fine-step states) and
+    ``.advance_positions(command, duration_s)`` (fine-step north/east only).
+    """
     if scenario.plant_spec == KINEMATIC:
         return [KinematicAircraft(x0, scenario.plant) for x0 in initial_states]
     params = jsbsim_params(scenario)

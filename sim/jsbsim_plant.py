@@ -158,6 +158,11 @@ class JsbsimAircraft:
         manager = fdm.get_property_manager()
         self._state_getters = tuple(manager.get_node(p).get_double_value for p in _STATE_PROPERTIES)
         self._detail_getters = tuple(manager.get_node(p).get_double_value for p in _DETAIL_PROPERTIES)
+        self._set_airspeed = manager.get_node("formation/airspeed-cmd-mps").set_double_value
+        self._set_roll = manager.get_node("formation/roll-cmd-rad").set_double_value
+        k_north, k_east = params.origin.metres_per_rad
+        self._flat_earth = (params.origin.latitude_deg, params.origin.longitude_deg,
+                            math.radians(k_north), math.radians(k_east))  # ned_from_geodetic, per degree
         self._psi_unwrapped = psi
         self.state = self._read_state(np.array([[g() for g in self._state_getters]]))[-1]
         self.record_detail = record_detail
@@ -175,19 +180,22 @@ class JsbsimAircraft:
         self._psi_unwrapped = float(psi[-1])
         return np.column_stack([north, east, psi, fps_to_m_s(raw[:, 3]), raw[:, 4]])
 
+    def _command(self, command: np.ndarray, duration_s: float) -> int:
+        """Set the inner loop's commands; returns the number of JSBSim steps in ``duration_s``."""
+        airspeed, roll = float(command[0]), float(command[1])
+        if not (math.isfinite(airspeed) and math.isfinite(roll)):
+            raise ValueError(f"command must be finite, got {command}")
+        self._set_airspeed(airspeed)
+        self._set_roll(roll)
+        return max(1, int(round(duration_s * self.params.rate_hz)))
+
     def advance(self, command: np.ndarray, duration_s: float) -> np.ndarray:
         """Fly ``duration_s`` holding ``command``; returns the states at every JSBSim step (first = now).
 
         With ``record_detail``, ``last_detail`` holds altitude, sideslip and pitch at the same steps.
         """
-        airspeed, roll = float(command[0]), float(command[1])
-        if not (math.isfinite(airspeed) and math.isfinite(roll)):
-            raise ValueError(f"command must be finite, got {command}")
-        steps = max(1, int(round(duration_s * self.params.rate_hz)))
-        fdm = self.fdm
-        fdm["formation/airspeed-cmd-mps"] = airspeed
-        fdm["formation/roll-cmd-rad"] = roll
-        run = fdm.run
+        steps = self._command(command, duration_s)
+        run = self.fdm.run
         lat, lon, psi, vt, phi = self._state_getters
         rows = []
         append = rows.append
@@ -207,6 +215,32 @@ class JsbsimAircraft:
         path = np.vstack([self.state[None, :], self._read_state(np.array(rows))])
         self.state = path[-1].copy()
         return path
+
+    def advance_positions(self, command: np.ndarray, duration_s: float) -> np.ndarray:
+        """Like ``advance``, but returns only the (north, east) positions at every JSBSim step.
+
+        What the runner's truth monitor needs, read out at 2 properties per step instead of 5
+        (this is the runner's hot loop: see the README's "JSBSim speed"). ``state`` is the full
+        state at the end, as after ``advance``.
+        """
+        steps = self._command(command, duration_s)
+        run = self.fdm.run
+        lat, lon = self._state_getters[:2]
+        rows = [(run(), lat(), lon()) for _ in range(steps)]  # a comprehension: the cheapest Python loop
+        out = np.empty((steps + 1, 2))
+        out[0] = self.state[:2]
+        lat0, lon0, k_north, k_east = self._flat_earth
+        lat_lon = np.array(rows)
+        out[1:, 0] = (lat_lon[:, 1] - lat0) * k_north
+        out[1:, 1] = ((lat_lon[:, 2] - lon0 + 180.0) % 360.0 - 180.0) * k_east
+        self.state = self._current_state(out[-1])
+        return out
+
+    def _current_state(self, north_east: np.ndarray) -> np.ndarray:
+        _, _, psi, vt, phi = (g() for g in self._state_getters)
+        prev = self._psi_unwrapped
+        self._psi_unwrapped = prev + (psi - prev + math.pi) % (2.0 * math.pi) - math.pi
+        return np.array([north_east[0], north_east[1], self._psi_unwrapped, fps_to_m_s(vt), phi])
 
     @property
     def altitude_m(self) -> float:

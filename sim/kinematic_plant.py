@@ -85,3 +85,7 @@ class KinematicAircraft:
         path = propagate(self.state, command, duration_s, self.params)
         self.state = path[-1].copy()
         return path
+
+    def advance_positions(self, command: np.ndarray, duration_s: float) -> np.ndarray:
+        """Like ``advance``, but returns only the (north, east) positions at every fine step."""
+        return self.advance(command, duration_s)[:, :2]

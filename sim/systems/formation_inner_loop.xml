@@ -53,7 +53,7 @@
   <property value="0.01">formation/gains/airspeed-ki</property>
   <property value="0.2">formation/gains/speedbrake-kp</property>
 
-  <channel name="formation commands" execrate="2">
+  <channel name="formation commands" execrate="3">
     <!-- PID triggers (JSBSim): 0 integrates, > 0 holds the integrator (anti-windup), < 0 resets it -->
     <fcs_function name="formation/gains/schedule">
       <!-- surface gains scale with 1/dynamic pressure about the trim point (qbar-ref-psf) -->
@@ -108,14 +108,13 @@
       <input>formation/trim/airspeed-mps</input>
       <input>formation/cmd/airspeed-step-shaped-mps</input>
     </summer>
-    <fcs_function name="formation/state/airspeed-mps">
-      <function>
-        <product><property>velocities/vtrue-fps</property><value>0.3048</value></product>
-      </function>
-    </fcs_function>
+    <pure_gain name="formation/state/airspeed-mps">
+      <input>velocities/vtrue-fps</input>
+      <gain>0.3048</gain>
+    </pure_gain>
   </channel>
 
-  <channel name="formation roll hold" execrate="2">
+  <channel name="formation roll hold" execrate="3">
     <summer name="formation/roll/error-rad">
       <input>formation/cmd/roll-shaped-rad</input>
       <input>-attitude/phi-rad</input>
@@ -167,7 +166,7 @@
     </switch>
   </channel>
 
-  <channel name="formation turn coordination" execrate="2">
+  <channel name="formation turn coordination" execrate="3">
     <washout_filter name="formation/yaw/rate-washout">
       <input>velocities/r-rad_sec</input>
       <c1>1.0</c1>
@@ -200,7 +199,7 @@
     </switch>
   </channel>
 
-  <channel name="formation altitude hold" execrate="2">
+  <channel name="formation altitude hold" execrate="3">
     <fcs_function name="formation/alt/climb-rate-cmd-fps">
       <function>
         <product>
@@ -225,11 +224,11 @@
       <test value="-1">formation/engaged LT 0.5</test>
       <test logic="OR" value="1">
         <test logic="AND">
-          formation/alt/elevator-neg GE 0.999
+          formation/alt/elevator LE -0.999
           formation/alt/climb-rate-error-fps GT 0
         </test>
         <test logic="AND">
-          formation/alt/elevator-neg LE -0.999
+          formation/alt/elevator GE 0.999
           formation/alt/climb-rate-error-fps LT 0
         </test>
       </test>
@@ -272,10 +271,6 @@
       </function>
       <clipto><min>-1</min><max>1</max></clipto>
     </fcs_function>
-    <pure_gain name="formation/alt/elevator-neg">
-      <input>formation/alt/elevator</input>
-      <gain>-1</gain>
-    </pure_gain>
     <switch name="formation/alt/elevator-out">
       <default value="fcs/elevator-cmd-norm"/>
       <test value="formation/alt/elevator">formation/engaged GT 0.5</test>
@@ -283,7 +278,7 @@
     </switch>
   </channel>
 
-  <channel name="formation airspeed hold" execrate="2">
+  <channel name="formation airspeed hold" execrate="3">
     <summer name="formation/speed/error-mps">
       <input>formation/cmd/airspeed-shaped-mps</input>
       <input>-formation/state/airspeed-mps</input>
@@ -323,11 +318,6 @@
       <default value="fcs/throttle-cmd-norm[0]"/>
       <test value="formation/speed/throttle">formation/engaged GT 0.5</test>
       <output>fcs/throttle-cmd-norm[0]</output>
-    </switch>
-    <switch name="formation/speed/throttle-out-1">
-      <default value="fcs/throttle-cmd-norm[1]"/>
-      <test value="formation/speed/throttle">formation/engaged GT 0.5</test>
-      <output>fcs/throttle-cmd-norm[1]</output>
     </switch>
     <fcs_function name="formation/speed/speedbrake">
       <function>

@@ -137,6 +137,8 @@ class JsbsimAircraft:
         fdm["formation/limits/airspeed-min-mps"] = airframe.airspeed_min_m_s
         fdm["formation/limits/airspeed-max-mps"] = airframe.airspeed_max_m_s
         fdm["formation/limits/climb-rate-max-fps"] = m_s_to_fps(airframe.climb_rate_max_m_s)
+        fdm["formation/limits/altitude-min-ft"] = m_to_ft(airframe.altitude_min_m)
+        fdm["formation/limits/altitude-max-ft"] = m_to_ft(airframe.altitude_max_m)
         self.set_altitude(params.altitude_m)
         fdm["formation/airspeed-cmd-mps"] = v
         fdm["formation/trim/airspeed-mps"] = v
@@ -169,10 +171,10 @@ class JsbsimAircraft:
         self.last_detail: FlightDetail | None = None
 
     def set_altitude(self, altitude_m: float) -> None:
-        """The altitude (AMSL) the elevator holds; clamped to the airframe's band."""
-        airframe = self.params.airframe
-        clamped = min(max(altitude_m, airframe.altitude_min_m), airframe.altitude_max_m)
-        self.fdm["formation/altitude-cmd-ft"] = m_to_ft(clamped)
+        """The altitude (AMSL) the elevator holds; the inner loop clamps it to the airframe's band."""
+        if not math.isfinite(altitude_m):
+            raise ValueError(f"altitude must be finite, got {altitude_m!r}")
+        self.fdm["formation/altitude-cmd-ft"] = m_to_ft(altitude_m)
 
     def _read_state(self, raw: np.ndarray) -> np.ndarray:
         north, east, _ = ned_from_geodetic(self.params.origin, raw[:, 0], raw[:, 1], 0.0)

@@ -126,3 +126,14 @@ def test_first_order_fit_recovers_tau_and_dead_time():
     assert no_delay.delay_s == 0.0 and 1.7 < no_delay.tau_s < 2.1  # the lag absorbs the dead time
     with pytest.raises(ValueError, match="never changes"):
         fit_first_order(np.ones(50), np.ones(50), dt)
+
+
+def test_altitude_command_is_flown_and_clamped_to_the_airframe_band():
+    airframe = get_airframe("c172x")
+    aircraft = JsbsimAircraft(np.array([0.0, 0.0, 0.0, 45.0, 0.0]),
+                              JsbsimPlantParams(airframe, ORIGIN, airframe.altitude_max_m - 100.0), record_detail=True)
+    aircraft.set_altitude(airframe.altitude_max_m + 2000.0)  # asks 2 km above what the Cessna is allowed
+    aircraft.advance(np.array([45.0, 0.0]), 90.0)
+    altitude = aircraft.last_detail.altitude_m
+    assert altitude.max() <= airframe.altitude_max_m + 5.0
+    assert abs(altitude[-1] - airframe.altitude_max_m) < 5.0  # climbed the 100 m it may, and holds there

@@ -29,6 +29,8 @@
   <property value="100">formation/limits/airspeed-min-mps</property>
   <property value="200">formation/limits/airspeed-max-mps</property>
   <property value="50">formation/limits/climb-rate-max-fps</property>
+  <property value="1000">formation/limits/altitude-min-ft</property>
+  <property value="20000">formation/limits/altitude-max-ft</property>
 
   <property value="0">formation/trim/aileron</property>
   <property value="0">formation/trim/elevator</property>
@@ -200,12 +202,20 @@
   </channel>
 
   <channel name="formation altitude hold" execrate="3">
+    <pure_gain name="formation/cmd/altitude-clamped-ft">
+      <input>formation/altitude-cmd-ft</input>
+      <gain>1.0</gain>
+      <clipto>
+        <min>formation/limits/altitude-min-ft</min>
+        <max>formation/limits/altitude-max-ft</max>
+      </clipto>
+    </pure_gain>
     <fcs_function name="formation/alt/climb-rate-cmd-fps">
       <function>
         <product>
           <property>formation/gains/altitude-kp</property>
           <difference>
-            <property>formation/altitude-cmd-ft</property>
+            <property>formation/cmd/altitude-clamped-ft</property>
             <property>position/h-sl-ft</property>
           </difference>
         </product>

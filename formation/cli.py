@@ -128,6 +128,33 @@ def cmd_identify_airframe(args) -> int:
     return 0
 
 
+def cmd_sitl(args) -> int:
+    from formation.sitl import SitlOptions, run_sitl
+    from mission.signing_key import parse_signing_key
+
+    scenario = load_scenario(args.scenario)
+    plant = args.plant or (scenario.plant_spec if scenario.plant_spec != "kinematic" else "jsbsim")
+    scenario = scenario.with_overrides(plant=plant, seed=args.seed)
+    key = None
+    if args.signing_key:
+        try:
+            key = parse_signing_key(Path(args.signing_key).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ScenarioError(f"--signing-key {args.signing_key}: {exc}") from None
+    elif scenario.signing_key is not None:
+        key = scenario.signing_key
+    if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
+        raise ScenarioError(f"--speedup must be > 0, got {args.speedup}")
+    options = SitlOptions(
+        out_dir=Path(args.out) if args.out else Path("runs") / f"sitl_{scenario.name}",
+        base_port=args.base_port, lockstep=args.speedup is None, speedup=args.speedup or 1.0,
+        deadline_s=args.deadline, start_when_guided=args.wait_guided, guided_timeout_s=args.guided_timeout,
+        signing_key=key,
+    )
+    run_sitl(scenario, options, sys.stdout, until_s=args.duration)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="formation", description="SITL bench for distributed NMPC formation flight")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -157,6 +184,24 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--solver", choices=SOLVERS, action="append", help="solver(s) to measure (default: all)")
     bench.add_argument("--out", help="write the figures as JSON here")
     bench.set_defaults(func=cmd_bench)
+
+    sitl = sub.add_parser("sitl", help="serve every aircraft of a scenario as an ArduPlane-like MAVLink vehicle")
+    sitl.add_argument("scenario")
+    sitl.add_argument("--plant", help="kinematic, jsbsim or jsbsim:AIRCRAFT (default: the scenario's JSBSim "
+                                      "aircraft, else the default jet)")
+    clock = sitl.add_mutually_exclusive_group()
+    clock.add_argument("--lockstep", action="store_true", help="advance only when every GUIDED vehicle has "
+                                                               "answered the current step (the default)")
+    clock.add_argument("--speedup", type=float, help="free run at X times real time (1 = real time)")
+    sitl.add_argument("--base-port", type=int, default=14550, help="vehicle i sends to 127.0.0.1:BASE+10i (default 14550)")
+    sitl.add_argument("--out", help="directory of the per-vehicle tlogs (default runs/sitl_<scenario>)")
+    sitl.add_argument("--signing-key", help="file holding a MAVLink 2 signing key (64 hex digits or a passphrase)")
+    sitl.add_argument("--guided-timeout", type=float, default=3.0, help="GUID_TIMEOUT, s (default 3)")
+    sitl.add_argument("--deadline", type=float, default=2.0, help="lockstep: wall seconds to answer a step (default 2)")
+    sitl.add_argument("--wait-guided", type=int, default=1, help="lockstep: start once this many vehicles are in GUIDED")
+    sitl.add_argument("--seed", type=int, help="seed of the initial positions (default: the scenario's)")
+    sitl.add_argument("--duration", type=float, help="stop at this simulated time, s (default: run until stopped)")
+    sitl.set_defaults(func=cmd_sitl)
 
     ident = sub.add_parser("identify-airframe",
                            help="fly roll and airspeed steps on a JSBSim aircraft and fit the NMPC's time constants")

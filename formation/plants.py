@@ -25,6 +25,6 @@ def build_aircraft(scenario: Scenario, initial_states: np.ndarray) -> list:
     ``.advance_positions(command, duration_s)`` (fine-step north/east only).
     """
     if scenario.plant_spec == KINEMATIC:
-        return [KinematicAircraft(x0, scenario.plant) for x0 in initial_states]
+        return [KinematicAircraft(x0, scenario.plant, scenario.start.altitude_m) for x0 in initial_states]
     params = jsbsim_params(scenario)
     return [JsbsimAircraft(x0, params) for x0 in initial_states]

@@ -22,6 +22,7 @@ from controller.solvers import SOLVERS
 from mission.geodetic import GeodeticOrigin
 from mission.geometry import SlotOffset
 from mission.obstacles import Obstacle, clearances
+from mission.signing_key import parse_signing_key
 from mission.reference import ReferenceTrajectory, TurnSegment
 from sim.airframes import AirframeError, get_airframe
 from sim.kinematic_plant import KinematicPlantParams
@@ -69,6 +70,8 @@ class Scenario:
     origin: GeodeticOrigin
     plant_spec: str = KINEMATIC
     """``kinematic`` or ``jsbsim:<aircraft>`` (RESULTS.md's ``plant`` key)."""
+    signing_key: bytes | None = None
+    """MAVLink 2 signing key of the scenario's links (``[mavlink] signing_key``), if any."""
 
     @property
     def vehicles(self) -> int:
@@ -345,6 +348,16 @@ def _build(file: Path, data: dict) -> Scenario:
     origin = GeodeticOrigin(lat, lon, og.number("altitude_m", start.altitude_m,
                                                 check=lambda v: -500 <= v <= 30000, why="must be within [-500, 30000] m"))
     og.finish()
+
+    ml = top.table("mavlink", optional=True)
+    key_text = ml.get("signing_key", str, None)
+    signing_key = None
+    if key_text is not None:
+        try:
+            signing_key = parse_signing_key(key_text)
+        except ValueError as exc:
+            raise ml.fail("signing_key", key_text, str(exc)) from None
+    ml.finish()
     top.finish()
 
     nmpc = NmpcSettings(
@@ -364,7 +377,7 @@ def _build(file: Path, data: dict) -> Scenario:
     )
     plant = KinematicPlantParams(alpha_v_s=alpha_v, alpha_roll_s=alpha_roll, step_s=plant_step)
     scenario = Scenario(file, name, description, duration_s, seed, nmpc, plant, reference, tuple(slots),
-                        tuple(obstacles), delay_max, start, origin, plant_spec)
+                        tuple(obstacles), delay_max, start, origin, plant_spec, signing_key)
     check_plant(scenario)
     return scenario
 

@@ -49,6 +49,10 @@ class InnerLoopGains:
         """JSBSim property name -> value."""
         return {f"formation/gains/{name.replace('_', '-')}": value for name, value in asdict(self).items()}
 
+    def properties_by_field(self) -> dict[str, float]:
+        """Field name -> value."""
+        return asdict(self)
+
 
 @dataclass(frozen=True)
 class Airframe:

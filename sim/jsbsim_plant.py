@@ -25,6 +25,7 @@ import numpy as np
 
 from mission.geodetic import GeodeticOrigin, geodetic_from_ned, ned_from_geodetic
 from sim.airframes import Airframe, AirframeError
+from sim.snapshot import AircraftSnapshot
 from sim.units import fps_to_m_s, ft_to_m, m_s_to_fps, m_to_ft
 
 __all__ = ["INNER_LOOP_XML", "JsbsimPlantParams", "JsbsimAircraft", "FlightDetail", "TrimError"]
@@ -247,3 +248,29 @@ class JsbsimAircraft:
     @property
     def altitude_m(self) -> float:
         return ft_to_m(self._detail_getters[0]())
+
+    def snapshot(self) -> AircraftSnapshot:
+        """Everything telemetry needs, read from JSBSim now."""
+        fdm = self.fdm
+        return AircraftSnapshot(
+            north_m=float(self.state[0]), east_m=float(self.state[1]), altitude_m=self.altitude_m,
+            roll_rad=fdm["attitude/phi-rad"], pitch_rad=fdm["attitude/theta-rad"],
+            yaw_rad=fdm["attitude/psi-rad"] % (2.0 * math.pi),
+            roll_rate_rad_s=fdm["velocities/p-rad_sec"], pitch_rate_rad_s=fdm["velocities/q-rad_sec"],
+            yaw_rate_rad_s=fdm["velocities/r-rad_sec"], airspeed_m_s=fps_to_m_s(fdm["velocities/vtrue-fps"]),
+            velocity_north_m_s=fps_to_m_s(fdm["velocities/v-north-fps"]),
+            velocity_east_m_s=fps_to_m_s(fdm["velocities/v-east-fps"]),
+            velocity_down_m_s=fps_to_m_s(fdm["velocities/v-down-fps"]),
+            throttle=fdm["fcs/throttle-cmd-norm[0]"],
+        )
+
+    def set_gain(self, name: str, value: float) -> None:
+        """Change one inner-loop gain (``InnerLoopGains`` field name) in flight."""
+        if name not in self.params.airframe.gains.properties_by_field():
+            raise KeyError(f"no inner-loop gain {name!r}")
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"gain {name} must be finite and >= 0, got {value!r}")
+        self.fdm[f"formation/gains/{name.replace('_', '-')}"] = value
+
+    def gain(self, name: str) -> float:
+        return self.fdm[f"formation/gains/{name.replace('_', '-')}"]

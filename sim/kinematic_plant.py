@@ -11,9 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["KinematicPlantParams", "kinematics", "propagate", "KinematicAircraft", "GRAVITY_M_S2"]
+from sim.snapshot import AircraftSnapshot
+
+__all__ = ["KinematicPlantParams", "kinematics", "propagate", "KinematicAircraft", "GRAVITY_M_S2", "CLIMB_RATE_M_S"]
 
 GRAVITY_M_S2 = 9.80665
+CLIMB_RATE_M_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -73,19 +76,48 @@ class KinematicAircraft:
 
     plant_name = "kinematic"
 
-    def __init__(self, initial_state: np.ndarray, params: KinematicPlantParams) -> None:
+    def __init__(self, initial_state: np.ndarray, params: KinematicPlantParams, altitude_m: float = 0.0) -> None:
         initial_state = np.asarray(initial_state, dtype=float)
         if initial_state.shape != (5,) or not np.all(np.isfinite(initial_state)) or initial_state[3] <= 0:
             raise ValueError(f"initial state must be 5 finite numbers with v > 0, got {initial_state}")
         self.params = params
         self.state = initial_state.copy()
+        self.altitude_m = float(altitude_m)
+        """Eq. (2.1) is planar; altitude is bookkeeping: it moves toward ``set_altitude``'s target at
+        ``CLIMB_RATE_M_S`` and has no effect on the motion."""
+        self._altitude_target_m = self.altitude_m
+        self._climb_rate_m_s = 0.0
+        self._last_command = np.array([initial_state[3], initial_state[4]])
 
     def advance(self, command: np.ndarray, duration_s: float) -> np.ndarray:
         """Fly ``duration_s`` holding ``command``; returns the fine-step states (first = now)."""
         path = propagate(self.state, command, duration_s, self.params)
         self.state = path[-1].copy()
+        self._last_command = np.asarray(command, dtype=float).copy()
+        climb = CLIMB_RATE_M_S * duration_s
+        change = max(-climb, min(climb, self._altitude_target_m - self.altitude_m))
+        self.altitude_m += change
+        self._climb_rate_m_s = change / duration_s
         return path
+
+    def set_altitude(self, altitude_m: float) -> None:
+        """The altitude to move to (bookkeeping only: eq. (2.1) is planar)."""
+        if not math.isfinite(altitude_m):
+            raise ValueError(f"altitude must be finite, got {altitude_m!r}")
+        self._altitude_target_m = float(altitude_m)
 
     def advance_positions(self, command: np.ndarray, duration_s: float) -> np.ndarray:
         """Like ``advance``, but returns only the (north, east) positions at every fine step."""
         return self.advance(command, duration_s)[:, :2]
+
+    def snapshot(self) -> AircraftSnapshot:
+        """The state as telemetry shows it: level flight, yaw rate and roll rate of eq. (2.1)."""
+        north, east, psi, v, roll = (float(x) for x in self.state)
+        rates = kinematics(0.0, self.state, self._last_command, self.params)
+        return AircraftSnapshot(
+            north_m=north, east_m=east, altitude_m=self.altitude_m, roll_rad=roll, pitch_rad=0.0,
+            yaw_rad=psi % (2.0 * math.pi), roll_rate_rad_s=float(rates[4]), pitch_rate_rad_s=0.0,
+            yaw_rate_rad_s=float(rates[2]) * math.cos(roll), airspeed_m_s=v,
+            velocity_north_m_s=v * math.cos(psi), velocity_east_m_s=v * math.sin(psi), velocity_down_m_s=-self._climb_rate_m_s,
+            throttle=0.0,  # no engine in eq. (2.1)
+        )

@@ -1,0 +1,135 @@
+"""One vehicle's MAVLink endpoint over UDP: frames in, frames out, a .tlog of both.
+
+The endpoint sends to ``udp:127.0.0.1:PORT`` from its own socket, as ArduPilot SITL's
+``--out`` does: a client listens on PORT (``mavproxy.py --master=udp:127.0.0.1:PORT``,
+``mavutil.mavlink_connection("udpin:127.0.0.1:PORT")``) and replies to the address the
+frames came from. Anything received is decoded by the endpoint's own codec; bytes that
+are not MAVLink, frames with a bad CRC, and frames refused by signing are counted, never
+raised.
+"""
+
+from __future__ import annotations
+
+import socket
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bridge.tlog import TlogWriter
+from bridge.vehicle import SIM_EPOCH_UNIX_S, SimulatedPlane
+from bridge.wire import mavlink, refusal_reason
+
+__all__ = ["LinkCounters", "UdpEndpoint"]
+
+_MAX_DATAGRAM = 65535
+
+
+@dataclass
+class LinkCounters:
+    datagrams_in: int = 0
+    bytes_in: int = 0
+    frames_in: int = 0
+    frames_out: int = 0
+    bad_data: int = 0
+    """Byte runs that were not a MAVLink frame, or frames with a bad CRC or length."""
+    unknown_messages: int = 0
+    refused: dict = field(default_factory=lambda: {"unsigned": 0, "bad_signature": 0, "replay": 0})
+    send_errors: int = 0
+
+
+class UdpEndpoint:
+    """Vehicle ``plane`` on the wire: bound to ``bind_port``, sending to ``client_port`` on loopback."""
+
+    def __init__(self, plane: SimulatedPlane, *, client_port: int, bind_port: int = 0, host: str = "127.0.0.1",
+                 tlog_path: Path | None = None, signing_key: bytes | None = None) -> None:
+        self.plane = plane
+        self.codec = plane.codec
+        self.signing_key = signing_key
+        self.counters = LinkCounters()
+        self.client = (host, client_port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        try:
+            self.sock.bind((host, bind_port))
+        except OSError as exc:
+            self.sock.close()
+            raise OSError(f"vehicle {plane.system_id}: cannot bind udp {host}:{bind_port}: {exc.strerror}") from None
+        self.sock.setblocking(False)
+        self.tlog = TlogWriter(tlog_path) if tlog_path is not None else None
+
+    @property
+    def address(self) -> str:
+        return f"udp:{self.client[0]}:{self.client[1]}"
+
+    @property
+    def local_port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def _stamp_us(self, now_s: float) -> int:
+        return int(SIM_EPOCH_UNIX_S * 1_000_000 + round(now_s * 1e6))
+
+    def send(self, messages: list, now_s: float) -> None:
+        for msg in messages:
+            if msg is None:
+                continue
+            frame = msg.pack(self.codec)
+            try:
+                self.sock.sendto(frame, self.client)
+            except OSError:
+                self.counters.send_errors += 1
+                continue
+            self.counters.frames_out += 1
+            if self.tlog is not None:
+                self.tlog.write(self._stamp_us(now_s), frame)
+
+    def receive(self, now_s: float) -> int:
+        """Read and handle every waiting datagram; returns how many frames were decoded."""
+        decoded = 0
+        while True:
+            try:
+                data, sender = self.sock.recvfrom(_MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return decoded
+            except OSError:  # e.g. ICMP port unreachable reported on a later recv: nothing to read
+                return decoded
+            self.counters.datagrams_in += 1
+            self.counters.bytes_in += len(data)
+            decoded += self._handle_bytes(data, now_s)
+
+    def _handle_bytes(self, data: bytes, now_s: float) -> int:
+        try:
+            messages = self.codec.parse_buffer(data) or []
+        except Exception:  # pymavlink raises on some malformed input even when parsing robustly
+            self.counters.bad_data += 1
+            self.codec.buf = bytearray()
+            self.codec.buf_index = 0
+            return 0
+        decoded = 0
+        for msg in messages:
+            if isinstance(msg, mavlink.MAVLink_bad_data):
+                if msg.reason == "Invalid signature":
+                    self.counters.refused[refusal_reason(bytes(msg.data), self.signing_key)] += 1
+                else:
+                    self.counters.bad_data += 1
+                continue
+            if isinstance(msg, mavlink.MAVLink_unknown):
+                self.counters.unknown_messages += 1
+                continue
+            decoded += 1
+            self.counters.frames_in += 1
+            if self.tlog is not None:
+                self.tlog.write(self._stamp_us(now_s), bytes(msg.get_msgbuf()))
+            try:
+                replies = self.plane.handle(msg, now_s)
+            except (ValueError, TypeError, OverflowError):  # a field no handler could use
+                self.plane.counters.invalid_fields += 1
+                replies = []
+            self.send(replies, now_s)
+        return decoded
+
+    def close(self) -> None:
+        self.sock.close()
+        if self.tlog is not None:
+            self.tlog.close()

@@ -1,0 +1,217 @@
+"""The simulated world behind the endpoints: every aircraft, one clock, lockstep or free run.
+
+The world advances in frames (``frame_s``, 50 ms by default: the finest telemetry period)
+and publishes after each frame the telemetry each vehicle has due. Every ``time_boot_ms``
+is simulated time.
+
+**Lockstep** (the default for tests and batch runs). The world stops at every control
+boundary t_k = k Ts. There it publishes each vehicle's state (GLOBAL_POSITION_INT and
+ATTITUDE are always sent at a boundary, whatever their rate), and waits. It advances to
+t_k+1 only when every vehicle in GUIDED has sent a SET_ATTITUDE_TARGET whose
+``time_boot_ms`` equals t_k in ms: the answer to the state it was computed from. Commands
+sent before that message (airspeed, altitude) apply to the same step. A vehicle that has not
+answered ``deadline_s`` of wall time after the boundary counts one ``missed_deadlines`` and
+keeps its last command; the world goes on. Before the first step, the world waits until
+``start_when_guided`` vehicles are in GUIDED, sending 1 Hz heartbeats meanwhile.
+
+**Free run** (``speedup`` X): simulated time follows the wall clock times X. At each control
+boundary, a GUIDED vehicle that never answered the previous boundary counts a missed
+deadline.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from bridge.endpoint import UdpEndpoint
+from bridge.wire import mavlink
+
+__all__ = ["WorldSettings", "WorldStats", "World"]
+
+_BOUNDARY_STATE = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE,
+                   mavlink.MAVLINK_MSG_ID_VFR_HUD)
+
+
+@dataclass(frozen=True)
+class WorldSettings:
+    control_period_s: float = 0.5
+    frame_s: float = 0.05
+    lockstep: bool = True
+    speedup: float = 1.0
+    deadline_s: float = 2.0
+    """Lockstep: wall seconds a GUIDED vehicle has to answer a boundary."""
+    start_when_guided: int = 1
+
+    def __post_init__(self) -> None:
+        for name in ("control_period_s", "frame_s", "speedup", "deadline_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"WorldSettings.{name} must be > 0, got {value!r}")
+        ratio = self.control_period_s / self.frame_s
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(f"WorldSettings: frame_s = {self.frame_s} must divide control_period_s = "
+                             f"{self.control_period_s}")
+        if self.start_when_guided < 0:
+            raise ValueError(f"WorldSettings.start_when_guided must be >= 0, got {self.start_when_guided}")
+
+    @property
+    def frames_per_period(self) -> int:
+        return int(round(self.control_period_s / self.frame_s))
+
+
+@dataclass
+class WorldStats:
+    control_steps: int = 0
+    missed_deadlines: list = field(default_factory=list)
+    plant_s: float = 0.0
+    """Wall time spent stepping the plants."""
+    bridge_s: float = 0.0
+    """Wall time spent in telemetry out and commands in (everything but the plants and waiting)."""
+
+
+class World:
+    """Aircraft ``i`` flies behind ``endpoints[i]``; ``aircraft[i]`` has advance_positions, snapshot, set_altitude."""
+
+    def __init__(self, aircraft: list, endpoints: list[UdpEndpoint], settings: WorldSettings,
+                 clock: Callable[[], float] = time.monotonic, on_frame: Callable[[np.ndarray], None] | None = None) -> None:
+        if len(aircraft) != len(endpoints) or not aircraft:
+            raise ValueError("need one endpoint per aircraft, and at least one aircraft")
+        self.aircraft = aircraft
+        self.endpoints = endpoints
+        self.settings = settings
+        self.clock = clock
+        self.on_frame = on_frame
+        self.frame_index = 0
+        self.stats = WorldStats(missed_deadlines=[0] * len(aircraft))
+        self.started = settings.start_when_guided == 0
+
+    @property
+    def time_s(self) -> float:
+        return self.frame_index * self.settings.frame_s
+
+    @property
+    def boundary_ms(self) -> int:
+        return int(round(self.time_s * 1000.0))
+
+    # ------------------------------------------------------------ pieces
+    def poll(self, timeout_s: float) -> int:
+        """Wait up to ``timeout_s`` for datagrams and handle them all; returns frames decoded."""
+        try:
+            ready, _, _ = select.select(self.endpoints, [], [], max(0.0, timeout_s))
+        except InterruptedError:
+            ready = []
+        busy = time.perf_counter()
+        decoded = sum(e.receive(self.time_s) for e in ready)
+        self.stats.bridge_s += time.perf_counter() - busy
+        return decoded
+
+    def publish(self, boundary: bool) -> None:
+        busy = time.perf_counter()
+        t = self.time_s
+        for a, e in zip(self.aircraft, self.endpoints):
+            e.send(e.plane.telemetry(t, a.snapshot(), force=_BOUNDARY_STATE if boundary else ()), t)
+        self.stats.bridge_s += time.perf_counter() - busy
+
+    def heartbeats(self) -> None:
+        t = self.time_s
+        for e in self.endpoints:
+            e.send([e.plane.heartbeat()] + e.plane.take_outbox(), t)
+
+    def step_frame(self) -> None:
+        """Fly every aircraft one frame under its vehicle's command, then publish."""
+        s = self.settings
+        t = self.time_s
+        busy = time.perf_counter()
+        commands = [e.plane.flight_command(t, a.snapshot()) for a, e in zip(self.aircraft, self.endpoints)]
+        plant_start = time.perf_counter()
+        self.stats.bridge_s += plant_start - busy
+        paths = []
+        for a, (airspeed, roll, altitude) in zip(self.aircraft, commands):
+            a.set_altitude(altitude)
+            paths.append(a.advance_positions(np.array([airspeed, roll]), s.frame_s))
+        self.stats.plant_s += time.perf_counter() - plant_start
+        if self.on_frame is not None:
+            self.on_frame(np.stack(paths, axis=1))
+        self.frame_index += 1
+        boundary = self.frame_index % s.frames_per_period == 0
+        if boundary:
+            self.stats.control_steps += 1
+        self.publish(boundary)
+
+    def step_period(self) -> None:
+        for _ in range(self.settings.frames_per_period):
+            self.step_frame()
+
+    def guided(self) -> list[int]:
+        return [i for i, e in enumerate(self.endpoints) if e.plane.guided]
+
+    def waiting_for(self) -> list[int]:
+        """GUIDED vehicles that have not answered the current boundary."""
+        ms = self.boundary_ms
+        return [i for i in self.guided() if self.endpoints[i].plane.answered_ms != ms]
+
+    # ------------------------------------------------------------ loops
+    def run(self, should_stop: Callable[[], bool], until_s: float | None = None) -> None:
+        """Run until ``should_stop()`` or simulated ``until_s``."""
+        if self.settings.lockstep:
+            self._run_lockstep(should_stop, until_s)
+        else:
+            self._run_free(should_stop, until_s)
+
+    def _run_lockstep(self, should_stop, until_s) -> None:
+        s = self.settings
+        self.publish(boundary=True)
+        boundary_wall = self.clock()
+        last_beat = self.clock()
+        while not should_stop():
+            if until_s is not None and self.time_s >= until_s - 1e-9:
+                return
+            if not self.started:
+                self.poll(0.05)
+                if self.clock() - last_beat >= 1.0:
+                    self.heartbeats()
+                    last_beat = self.clock()
+                if len(self.guided()) >= s.start_when_guided:
+                    self.started = True
+                    self.publish(boundary=True)
+                    boundary_wall = self.clock()
+                continue
+            waiting = self.waiting_for()
+            if waiting:
+                left = s.deadline_s - (self.clock() - boundary_wall)
+                if left > 0:
+                    self.poll(min(left, 0.05))
+                    continue
+                for i in waiting:
+                    self.stats.missed_deadlines[i] += 1
+            self.step_period()
+            boundary_wall = self.clock()
+            self.poll(0.0)
+
+    def _run_free(self, should_stop, until_s) -> None:
+        s = self.settings
+        self.publish(boundary=True)
+        wall0 = self.clock()
+        previous_boundary_ms, guided_then = 0, set(self.guided())
+        while not should_stop():
+            if until_s is not None and self.time_s >= until_s - 1e-9:
+                return
+            target = s.speedup * (self.clock() - wall0)
+            while self.time_s + s.frame_s <= target + 1e-9:
+                self.step_frame()
+                if self.frame_index % s.frames_per_period == 0:
+                    for i in guided_then & set(self.guided()):  # in GUIDED since the previous boundary
+                        answered = self.endpoints[i].plane.answered_ms
+                        if answered is None or answered < previous_boundary_ms:
+                            self.stats.missed_deadlines[i] += 1
+                    previous_boundary_ms, guided_then = self.boundary_ms, set(self.guided())
+                if until_s is not None and self.time_s >= until_s - 1e-9:
+                    return
+            next_frame_wall = wall0 + (self.time_s + s.frame_s) / s.speedup
+            self.poll(max(0.0, min(0.05, next_frame_wall - self.clock())))

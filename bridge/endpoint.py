@@ -98,14 +98,24 @@ class UdpEndpoint:
             self.counters.bytes_in += len(data)
             decoded += self._handle_bytes(data, now_s)
 
+    def _reset_parser(self) -> None:
+        codec = self.codec
+        codec.buf = bytearray()
+        codec.buf_index = 0
+        codec.expected_length = mavlink.HEADER_LEN_V1 + 2
+        codec.have_prefix_error = False
+
     def _handle_bytes(self, data: bytes, now_s: float) -> int:
+        """Decode one datagram. A frame never spans datagrams, so a truncated tail is dropped, counted."""
         try:
             messages = self.codec.parse_buffer(data) or []
         except Exception:  # pymavlink raises on some malformed input even when parsing robustly
             self.counters.bad_data += 1
-            self.codec.buf = bytearray()
-            self.codec.buf_index = 0
+            self._reset_parser()
             return 0
+        if self.codec.buf_len() > 0:
+            self.counters.bad_data += 1  # the datagram ended inside a frame
+        self._reset_parser()
         decoded = 0
         for msg in messages:
             if isinstance(msg, mavlink.MAVLink_bad_data):

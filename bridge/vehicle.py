@@ -498,7 +498,8 @@ class SimulatedPlane:
             sensors = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                        | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
                        | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE)
-            return self.codec.sys_status_encode(sensors, sensors, sensors, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
+            healthy = sensors | mavlink.MAV_SYS_STATUS_GEOFENCE  # ArduPilot: fence bit healthy = no breach
+            return self.codec.sys_status_encode(sensors, sensors, healthy, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
         if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME:
             return self.codec.system_time_encode(int(SIM_EPOCH_UNIX_S * 1_000_000 + round(now_s * 1e6)), ms)
         if msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:

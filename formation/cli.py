@@ -87,6 +87,19 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_bench_bridge(args) -> int:
+    from formation.bridge_bench import run_bridge_bench
+
+    scenario = load_scenario(args.scenario)
+    scenario = scenario.with_overrides(plant=args.plant or (scenario.plant_spec if scenario.plant_spec != "kinematic"
+                                                            else "jsbsim"))
+    figures = run_bridge_bench(scenario, Path(args.out_dir), args.base_port, sys.stdout)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(figures, indent=2) + "\n", encoding="utf-8")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from formation.bench import run_bench
 
@@ -184,6 +197,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--solver", choices=SOLVERS, action="append", help="solver(s) to measure (default: all)")
     bench.add_argument("--out", help="write the figures as JSON here")
     bench.set_defaults(func=cmd_bench)
+
+    bb = sub.add_parser("bench-bridge", help="measure the MAVLink bridge: lockstep cost per vehicle, incoming rate")
+    bb.add_argument("scenario")
+    bb.add_argument("--plant", help="default: the scenario's JSBSim aircraft, else the default jet")
+    bb.add_argument("--base-port", type=int, default=14650)
+    bb.add_argument("--out-dir", default="runs/bench_bridge", help="where the benchmark's tlogs go")
+    bb.add_argument("--out", help="write the figures as JSON here")
+    bb.set_defaults(func=cmd_bench_bridge)
 
     sitl = sub.add_parser("sitl", help="serve every aircraft of a scenario as an ArduPlane-like MAVLink vehicle")
     sitl.add_argument("scenario")

@@ -11,7 +11,6 @@ from pathlib import Path
 from controller.settings import PENALTY_MODES
 from controller.solvers import SOLVERS
 from formation.scenario import ScenarioError, load_scenario
-from sim.airframes import AirframeError
 
 __all__ = ["main", "summary_table"]
 
@@ -112,7 +111,7 @@ def cmd_identify_airframe(args) -> int:
     from formation.identify_airframe import identify_airframe, write_time_constants
     from formation.identify_plot import write_identification_plot
     from formation.scenario import normalise_plant_spec
-    from sim.airframes import get_airframe
+    from sim.airframes import AirframeError, get_airframe
 
     spec = normalise_plant_spec(args.plant)
     if spec == "kinematic":
@@ -125,8 +124,11 @@ def cmd_identify_airframe(args) -> int:
     step = args.airspeed_step if args.airspeed_step is not None else min(10.0, 0.2 * airspeed)
     print(f"identifying {spec} at {airspeed:g} m/s, {altitude:g} m: roll steps of {args.roll_step:g} deg, "
           f"airspeed steps of {step:g} m/s", flush=True)
-    ident = identify_airframe(airframe, airspeed_m_s=airspeed, altitude_m=altitude, roll_step_deg=args.roll_step,
-                              airspeed_step_m_s=step)
+    try:
+        ident = identify_airframe(airframe, airspeed_m_s=airspeed, altitude_m=altitude, roll_step_deg=args.roll_step,
+                                  airspeed_step_m_s=step)
+    except AirframeError as exc:
+        raise ScenarioError(str(exc)) from None
     print(ident.table())
     print(f"  during the steps: altitude within {ident.max_altitude_error_m:.1f} m, "
           f"sideslip below {math.degrees(ident.max_sideslip_rad):.2f} deg")
@@ -139,6 +141,56 @@ def cmd_identify_airframe(args) -> int:
         print(f"wrote alpha_roll_s = {ident.roll_fit.tau_s:.2f} and alpha_v_s = {ident.airspeed_fit.tau_s:.2f} "
               f"into {args.write}")
     return 0
+
+
+def _peers(text: str) -> list[tuple[str, int]]:
+    peers = []
+    for item in text.split(","):
+        host, _, port = item.strip().rpartition(":")
+        try:
+            peers.append((host or "127.0.0.1", int(port)))
+        except ValueError:
+            raise ScenarioError(f"--neighbours: {item!r} is not HOST:PORT") from None
+    return peers
+
+
+def cmd_agent(args) -> int:
+    """One NMPC client (imports controller/ and mission/ only: never sim/ or bridge/)."""
+    from controller.agent import AgentConfig, run_agent
+    from controller.neighbour_link import LinkFaults, NeighbourLink
+    from controller.nmpc import FormationNmpc
+    from mission.signing_key import parse_signing_key
+
+    scenario = load_scenario(args.scenario, check_plant_spec=False).with_overrides(
+        seed=args.seed, penalty=args.penalty, solver=args.solver, delay_max_steps=args.delay_max)
+    v = args.vehicle - 1
+    if not 0 <= v < scenario.vehicles:
+        raise ScenarioError(f"--vehicle must be 1..{scenario.vehicles} for {scenario.name}, got {args.vehicle}")
+    key = scenario.signing_key
+    if args.signing_key:
+        try:
+            key = parse_signing_key(Path(args.signing_key).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ScenarioError(f"--signing-key {args.signing_key}: {exc}") from None
+    peers = _peers(args.neighbours) if args.neighbours else [
+        ("127.0.0.1", args.exchange_port + j) for j in range(scenario.vehicles) if j != v]
+    try:
+        faults = LinkFaults(loss=args.loss, duplicate=args.duplicate)
+        link = NeighbourLink(v, listen_port=args.exchange_port + v, peers=peers, seed=scenario.seed,
+                             max_delay_steps=scenario.delay_max_steps, timeout_s=scenario.nmpc.neighbour_timeout_s,
+                             lockstep=args.speedup is None, speedup=args.speedup or 1.0, faults=faults, signing_key=key)
+        config = AgentConfig(vehicle_id=v, mavlink_url=args.mavlink, origin=scenario.origin,
+                             duration_s=args.duration or scenario.duration_s, arm=args.arm,
+                             telemetry_timeout_s=args.telemetry_timeout, log_path=Path(args.log) if args.log else None,
+                             signing_key=key)
+    except (ValueError, OSError) as exc:
+        raise ScenarioError(str(exc)) from None
+    nmpc = FormationNmpc(scenario.nmpc, scenario.mission(v))
+    try:
+        outcome = run_agent(config, nmpc, link)
+    finally:
+        link.close()
+    return outcome.exit_code
 
 
 def cmd_sitl(args) -> int:
@@ -198,6 +250,30 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--out", help="write the figures as JSON here")
     bench.set_defaults(func=cmd_bench)
 
+    agent = sub.add_parser("agent", help="one NMPC client flying one vehicle over MAVLink")
+    agent.add_argument("scenario")
+    agent.add_argument("--vehicle", type=int, required=True, help="vehicle number, 1..N (its system id)")
+    agent.add_argument("--mavlink", required=True, help="pymavlink URL of the vehicle, e.g. udpin:127.0.0.1:14550")
+    agent.add_argument("--neighbours", help="HOST:PORT,... where the neighbours listen (default: 127.0.0.1, "
+                                            "exchange port + vehicle index)")
+    agent.add_argument("--exchange-port", type=int, default=14700,
+                       help="vehicle i (0-based) listens for predictions on this + i (default 14700)")
+    agent.add_argument("--speedup", type=float, help="free run: delays in wall time scaled by X (default: lockstep, "
+                                                     "delays in simulated steps)")
+    agent.add_argument("--arm", action="store_true", help="arm the vehicle after switching to GUIDED")
+    agent.add_argument("--seed", type=int)
+    agent.add_argument("--penalty", choices=PENALTY_MODES)
+    agent.add_argument("--solver", choices=SOLVERS)
+    agent.add_argument("--delay-max", type=int, help="d_max, control steps (default: the scenario's)")
+    agent.add_argument("--loss", type=float, default=0.0, help="test: probability a prediction is lost")
+    agent.add_argument("--duplicate", type=float, default=0.0, help="test: probability a prediction comes twice")
+    agent.add_argument("--telemetry-timeout", type=float, default=3.0, help="stop commanding after this many "
+                                                                            "seconds without telemetry (default 3)")
+    agent.add_argument("--duration", type=float, help="mission time to fly, s (default: the scenario's)")
+    agent.add_argument("--signing-key", help="file holding the MAVLink 2 signing key")
+    agent.add_argument("--log", help="CSV of every step (state, command, desired slot, priority, solve)")
+    agent.set_defaults(func=cmd_agent)
+
     bb = sub.add_parser("bench-bridge", help="measure the MAVLink bridge: lockstep cost per vehicle, incoming rate")
     bb.add_argument("scenario")
     bb.add_argument("--plant", help="default: the scenario's JSBSim aircraft, else the default jet")
@@ -245,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         return args.func(args)
-    except (ScenarioError, AirframeError) as exc:
+    except ScenarioError as exc:
         print(f"formation: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

@@ -1,15 +1,16 @@
 """The in-memory network between vehicles, with the delay semantics of PAPER_NOTES.
 
-A message published at step k reaches each other vehicle at step k + 1 + d, d drawn
-uniformly in [0, d_max] independently per message and receiver from a seeded generator.
-Messages are immutable values (what a network could carry); nothing else is shared.
+A message published at step k reaches each other vehicle at step k + 1 + d, with d from
+``mission.delays.delay_steps`` (seeded, keyed by sender, receiver and step: the UDP exchange
+of the agents draws the same d). Messages are immutable values (what a network could
+carry); nothing else is shared.
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
 
-import numpy as np
+from mission.delays import delay_steps
 
 __all__ = ["DelayedExchange"]
 
@@ -20,7 +21,7 @@ class DelayedExchange:
             raise ValueError(f"max_delay_steps must be >= 0, got {max_delay_steps}")
         self.vehicle_ids = vehicle_ids
         self.max_delay_steps = max_delay_steps
-        self._rng = np.random.default_rng([seed, 1])
+        self.seed = seed
         self._pending: dict[tuple[int, int], list] = defaultdict(list)  # (step, receiver) -> messages
         self.sent = 0
         self.delays: list[int] = []
@@ -29,7 +30,7 @@ class DelayedExchange:
         for receiver in self.vehicle_ids:
             if receiver == sender:
                 continue
-            d = int(self._rng.integers(0, self.max_delay_steps + 1))
+            d = delay_steps(self.seed, sender, receiver, step, self.max_delay_steps)
             self.delays.append(d)
             self._pending[(step + 1 + d, receiver)].append(message)
             self.sent += 1

@@ -24,8 +24,6 @@ from mission.geometry import SlotOffset
 from mission.obstacles import Obstacle, clearances
 from mission.signing_key import parse_signing_key
 from mission.reference import ReferenceTrajectory, TurnSegment
-from sim.airframes import AirframeError, get_airframe
-from sim.kinematic_plant import KinematicPlantParams
 
 __all__ = ["ScenarioError", "StartBox", "Scenario", "load_scenario", "initial_states", "KINEMATIC", "check_plant"]
 
@@ -61,7 +59,7 @@ class Scenario:
     duration_s: float
     seed: int
     nmpc: NmpcSettings
-    plant: KinematicPlantParams
+    plant_step_s: float
     reference: ReferenceTrajectory
     slots: tuple[SlotOffset, ...]
     obstacles: tuple[Obstacle, ...]
@@ -72,6 +70,14 @@ class Scenario:
     """``kinematic`` or ``jsbsim:<aircraft>`` (RESULTS.md's ``plant`` key)."""
     signing_key: bytes | None = None
     """MAVLink 2 signing key of the scenario's links (``[mavlink] signing_key``), if any."""
+
+    @property
+    def plant(self):
+        """The kinematic plant's parameters (sim/ is imported only when a plant is wanted: agents never do)."""
+        from sim.kinematic_plant import KinematicPlantParams
+
+        return KinematicPlantParams(alpha_v_s=self.nmpc.alpha_v_s, alpha_roll_s=self.nmpc.alpha_roll_s,
+                                    step_s=self.plant_step_s)
 
     @property
     def vehicles(self) -> int:
@@ -108,6 +114,8 @@ def normalise_plant_spec(spec: str) -> str:
     """``kinematic``, ``jsbsim`` (the default jet) or ``jsbsim:<aircraft>`` -> the canonical spelling."""
     if spec == KINEMATIC:
         return spec
+    from sim.airframes import AirframeError, get_airframe
+
     kind, _, model = spec.partition(":")
     if kind != "jsbsim":
         raise ScenarioError(f"unknown plant {spec!r}: expected 'kinematic', 'jsbsim' or 'jsbsim:<aircraft>'")
@@ -121,6 +129,8 @@ def check_plant(scenario: "Scenario") -> None:
     """Refuse, before any flying, a scenario its JSBSim aircraft cannot fly (names aircraft and limit)."""
     if scenario.plant_spec == KINEMATIC:
         return
+    from sim.airframes import AirframeError, get_airframe
+
     airframe = get_airframe(scenario.plant_spec.partition(":")[2])
     limits = scenario.nmpc.limits
     try:
@@ -218,7 +228,7 @@ def _paper_km_to_ne_m(pair: tuple[float, float]) -> tuple[float, float]:
     return pair[1] * 1000.0, pair[0] * 1000.0
 
 
-def _build(file: Path, data: dict) -> Scenario:
+def _build(file: Path, data: dict, check_plant_spec: bool = True) -> Scenario:
     top = _Table(file, data, "")
     name = top.get("name", str)
     description = top.get("description", str, "")
@@ -243,7 +253,7 @@ def _build(file: Path, data: dict) -> Scenario:
     plant_step = ac.positive("plant_step_s", 0.01)
     plant_text = ac.get("plant", str, KINEMATIC)
     try:
-        plant_spec = normalise_plant_spec(plant_text)
+        plant_spec = normalise_plant_spec(plant_text) if check_plant_spec else plant_text
     except ScenarioError as exc:
         raise ac.fail("plant", plant_text, str(exc)) from None
     ac.finish()
@@ -375,15 +385,21 @@ def _build(file: Path, data: dict) -> Scenario:
         length_scale_m=length_scale,
         speed_scale_m_s=speed_scale,
     )
-    plant = KinematicPlantParams(alpha_v_s=alpha_v, alpha_roll_s=alpha_roll, step_s=plant_step)
-    scenario = Scenario(file, name, description, duration_s, seed, nmpc, plant, reference, tuple(slots),
+    if not 0 < plant_step:
+        raise ac.fail("plant_step_s", plant_step, "must be > 0")
+    scenario = Scenario(file, name, description, duration_s, seed, nmpc, plant_step, reference, tuple(slots),
                         tuple(obstacles), delay_max, start, origin, plant_spec, signing_key)
-    check_plant(scenario)
+    if check_plant_spec:
+        check_plant(scenario)
     return scenario
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file; raises ``ScenarioError`` with one clear line."""
+def load_scenario(path: str | Path, *, check_plant_spec: bool = True) -> Scenario:
+    """Read and validate a scenario file; raises ``ScenarioError`` with one clear line.
+
+    ``check_plant_spec=False`` leaves ``aircraft.plant`` unchecked: an NMPC agent flies whatever
+    is at the other end of its MAVLink link and must not import sim/ to validate the plant.
+    """
     file = Path(path)
     try:
         text = file.read_text(encoding="utf-8")
@@ -396,7 +412,7 @@ def load_scenario(path: str | Path) -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{file}: not valid TOML: {exc}") from None
     try:
-        return _build(file, data)
+        return _build(file, data, check_plant_spec)
     except ScenarioError:
         raise
     except ValueError as exc:  # a dataclass refused a combination the table checks let through

@@ -31,6 +31,7 @@ import numpy as np
 
 from bridge.endpoint import UdpEndpoint
 from bridge.wire import mavlink
+from sim.truth import TruthMonitor
 
 __all__ = ["WorldSettings", "WorldStats", "World"]
 
@@ -76,17 +77,21 @@ class WorldStats:
 
 
 class World:
-    """Aircraft ``i`` flies behind ``endpoints[i]``; ``aircraft[i]`` has advance_positions, snapshot, set_altitude."""
+    """Aircraft ``i`` flies behind ``endpoints[i]``; ``aircraft[i]`` has advance_positions, snapshot, set_altitude.
+
+    With ``truth``, every control step's fine positions (all frames) go to the truth monitor.
+    """
 
     def __init__(self, aircraft: list, endpoints: list[UdpEndpoint], settings: WorldSettings,
-                 clock: Callable[[], float] = time.monotonic, on_frame: Callable[[np.ndarray], None] | None = None) -> None:
+                 clock: Callable[[], float] = time.monotonic, truth: TruthMonitor | None = None) -> None:
         if len(aircraft) != len(endpoints) or not aircraft:
             raise ValueError("need one endpoint per aircraft, and at least one aircraft")
         self.aircraft = aircraft
         self.endpoints = endpoints
         self.settings = settings
         self.clock = clock
-        self.on_frame = on_frame
+        self.truth = truth
+        self._step_paths: list[np.ndarray] = []
         self.frame_index = 0
         self.stats = WorldStats(missed_deadlines=[0] * len(aircraft))
         self.started = settings.start_when_guided == 0
@@ -136,12 +141,16 @@ class World:
             a.set_altitude(altitude)
             paths.append(a.advance_positions(np.array([airspeed, roll]), s.frame_s))
         self.stats.plant_s += time.perf_counter() - plant_start
-        if self.on_frame is not None:
-            self.on_frame(np.stack(paths, axis=1))
+        if self.truth is not None:
+            frame = np.stack(paths, axis=1)
+            self._step_paths.append(frame if not self._step_paths else frame[1:])
         self.frame_index += 1
         boundary = self.frame_index % s.frames_per_period == 0
         if boundary:
             self.stats.control_steps += 1
+            if self.truth is not None:
+                self.truth.observe_step(np.concatenate(self._step_paths, axis=0))
+                self._step_paths.clear()
         self.publish(boundary)
 
     def step_period(self) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shutil
 import sys
 from pathlib import Path
 
@@ -60,18 +61,40 @@ def _progress_printer(stream):
 
 
 def cmd_run(args) -> int:
-    from formation.inprocess import fly_inprocess
     from formation.run_dir import write_run_dir
 
     scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, penalty=args.penalty, solver=args.solver,
-                                                           plant=args.plant)
+                                                           plant=args.plant, delay_max_steps=args.delay_max)
+    if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
+        raise ScenarioError(f"--speedup must be > 0, got {args.speedup}")
+    if args.speedup is not None and args.transport != "mavlink":
+        raise ScenarioError("--speedup applies to --transport mavlink only")
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     print(f"flying {scenario.name}: {scenario.vehicles} UAVs, {scenario.duration_s:.0f} s, seed {scenario.seed}, "
-          f"{scenario.nmpc.penalty} penalty, solver {scenario.nmpc.solver}, plant {scenario.plant_spec}", flush=True)
-    result = fly_inprocess(scenario, progress=_progress_printer(sys.stdout))
-    write_run_dir(out, scenario, result.record, result.metrics)
+          f"{scenario.nmpc.penalty} penalty, solver {scenario.nmpc.solver}, plant {scenario.plant_spec}, "
+          f"transport {args.transport}", flush=True)
+    tlogs = None
+    if args.transport == "mavlink":
+        from formation.mavlink_run import MavlinkRunOptions, RunFailure, fly_mavlink, new_work_dir
+
+        work = new_work_dir(out.resolve().parent)
+        try:
+            result = fly_mavlink(scenario, work, MavlinkRunOptions(speedup=args.speedup), stream=sys.stdout)
+            tlogs = work / "tlogs"
+            write_run_dir(out, scenario, result.record, result.metrics, tlog_dir=tlogs)
+        except RunFailure as exc:
+            print(f"formation: run failed: {exc}", file=sys.stderr)
+            print(f"formation: the processes' logs are kept in {work}", file=sys.stderr)
+            return 1
+        shutil.rmtree(work, ignore_errors=True)
+    else:
+        from formation.inprocess import fly_inprocess
+
+        result = fly_inprocess(scenario, progress=_progress_printer(sys.stdout))
+        write_run_dir(out, scenario, result.record, result.metrics)
     print(summary_table(result.metrics))
-    print(f"wrote {out}/ (metrics.json, trajectory.csv, trajectories.png, controls.png, distance_error.png, separation.png)")
+    print(f"wrote {out}/ (metrics.json, trajectory.csv, trajectories.png, controls.png, distance_error.png, "
+          f"separation.png{', tlogs/' if tlogs else ''})")
     return 0
 
 
@@ -214,7 +237,7 @@ def cmd_sitl(args) -> int:
         out_dir=Path(args.out) if args.out else Path("runs") / f"sitl_{scenario.name}",
         base_port=args.base_port, lockstep=args.speedup is None, speedup=args.speedup or 1.0,
         deadline_s=args.deadline, start_when_guided=args.wait_guided, guided_timeout_s=args.guided_timeout,
-        signing_key=key,
+        signing_key=key, truth_path=Path(args.truth) if args.truth else None,
     )
     run_sitl(scenario, options, sys.stdout, until_s=args.duration)
     return 0
@@ -231,6 +254,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--penalty", choices=PENALTY_MODES, help="penalty mode (default: the scenario's)")
     run.add_argument("--solver", choices=SOLVERS, help="NLP solver (default: the scenario's)")
     run.add_argument("--plant", help="kinematic, jsbsim (the default jet) or jsbsim:AIRCRAFT (default: the scenario's)")
+    run.add_argument("--transport", choices=("inprocess", "mavlink"), default="inprocess",
+                     help="inprocess: one process; mavlink: the bridge and one agent process per vehicle")
+    run.add_argument("--speedup", type=float, help="mavlink: free run at X times real time (default: lockstep)")
+    run.add_argument("--delay-max", type=int, help="d_max, control steps (default: the scenario's)")
     run.set_defaults(func=cmd_run)
 
     sweep = sub.add_parser("sweep", help="fly many seeds in parallel processes and summarise")
@@ -298,6 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
     sitl.add_argument("--wait-guided", type=int, default=1, help="lockstep: start once this many vehicles are in GUIDED")
     sitl.add_argument("--seed", type=int, help="seed of the initial positions (default: the scenario's)")
     sitl.add_argument("--duration", type=float, help="stop at this simulated time, s (default: run until stopped)")
+    sitl.add_argument("--truth", help="write what was flown (separations, incursions, deadlines) here as JSON at the end")
     sitl.set_defaults(func=cmd_sitl)
 
     ident = sub.add_parser("identify-airframe",

@@ -14,6 +14,7 @@ __all__ = ["RENDEZVOUS_ERROR_M", "RENDEZVOUS_HOLD_S", "rendezvous_index", "comma
 RENDEZVOUS_ERROR_M = 50.0
 RENDEZVOUS_HOLD_S = 10.0
 _TOL = 1e-6
+_FLOAT32_EPS = 2.0**-23  # MAVLink carries commands as float32
 
 
 def rendezvous_index(within: np.ndarray, hold_steps: int) -> int | None:
@@ -29,13 +30,20 @@ def rendezvous_index(within: np.ndarray, hold_steps: int) -> int | None:
 
 
 def command_violations(record: RunRecord, limits: CommandLimits, sample_time_s: float) -> int:
-    """Commands outside Table 1's bounds or rate limits (the first against the command in force)."""
+    """Commands outside Table 1's bounds or rate limits (the first against the command in force).
+
+    The tolerance is 1e-6 plus float32 rounding (2^-23 of the values compared): over MAVLink a
+    command is a float32, and a step of exactly the rate limit can read back 2e-5 m/s above it.
+    """
     cmd = record.command
     prev = np.concatenate([record.initial_command[None], cmd[:-1]], axis=0)
     v, roll = cmd[..., 0], cmd[..., 1]
-    bad = (v < limits.speed_min_m_s - _TOL) | (v > limits.speed_max_m_s + _TOL) | (np.abs(roll) > limits.roll_max_rad + _TOL)
-    bad |= np.abs(cmd[..., 0] - prev[..., 0]) > limits.speed_rate_max_m_s2 * sample_time_s + _TOL
-    bad |= np.abs(cmd[..., 1] - prev[..., 1]) > limits.roll_rate_max_rad_s * sample_time_s + _TOL
+    tol = _TOL + _FLOAT32_EPS * np.abs(cmd)
+    bad = (v < limits.speed_min_m_s - tol[..., 0]) | (v > limits.speed_max_m_s + tol[..., 0])
+    bad |= np.abs(roll) > limits.roll_max_rad + tol[..., 1]
+    rate_tol = tol + _FLOAT32_EPS * np.abs(prev)
+    bad |= np.abs(cmd[..., 0] - prev[..., 0]) > limits.speed_rate_max_m_s2 * sample_time_s + rate_tol[..., 0]
+    bad |= np.abs(cmd[..., 1] - prev[..., 1]) > limits.roll_rate_max_rad_s * sample_time_s + rate_tol[..., 1]
     bad |= ~np.isfinite(cmd).all(axis=-1)
     return int(bad.sum())
 

@@ -20,7 +20,9 @@ from formation.scenario import Scenario
 __all__ = ["write_run_dir"]
 
 
-def write_run_dir(out_dir: Path, scenario: Scenario, record: RunRecord, metrics: dict) -> Path:
+def write_run_dir(out_dir: Path, scenario: Scenario, record: RunRecord, metrics: dict,
+                  tlog_dir: Path | None = None) -> Path:
+    """Write the run directory; ``tlog_dir`` (a MAVLink run's tlogs) is moved in as ``tlogs/``."""
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
@@ -41,6 +43,8 @@ def write_run_dir(out_dir: Path, scenario: Scenario, record: RunRecord, metrics:
             title=f"{scenario.name} (seed {metrics['seed']}, {scenario.nmpc.penalty} penalty, {scenario.plant_spec})",
             command_limits=(limits.speed_min_m_s, limits.speed_max_m_s, math.degrees(limits.roll_max_rad)),
         )
+        if tlog_dir is not None:
+            shutil.move(str(tlog_dir), str(staging / "tlogs"))
         if out_dir.exists():
             shutil.rmtree(out_dir)
         staging.rename(out_dir)

@@ -8,6 +8,7 @@ and answers to where the frames came from. Each vehicle's traffic, both ways, go
 
 from __future__ import annotations
 
+import json
 import math
 import signal
 from dataclasses import dataclass
@@ -22,8 +23,9 @@ from bridge.world import World, WorldSettings
 from formation.plants import build_aircraft
 from formation.scenario import KINEMATIC, Scenario, initial_states
 from sim.airframes import get_airframe
+from sim.truth import TruthMonitor
 
-__all__ = ["SitlOptions", "build_world", "run_sitl", "vehicle_limits"]
+__all__ = ["SitlOptions", "build_world", "run_sitl", "vehicle_limits", "truth_summary"]
 
 DEFAULT_BASE_PORT = 14550
 
@@ -39,6 +41,8 @@ class SitlOptions:
     guided_timeout_s: float = 3.0
     signing_key: bytes | None = None
     frame_s: float = 0.05
+    truth_path: Path | None = None
+    """Where to write what was flown (separations, incursions, deadlines) when the world stops."""
 
     def __post_init__(self) -> None:
         if not 1024 <= self.base_port <= 65535 - 100:
@@ -80,7 +84,23 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
     settings = WorldSettings(control_period_s=scenario.nmpc.sample_time_s, frame_s=options.frame_s,
                              lockstep=options.lockstep, speedup=options.speedup, deadline_s=options.deadline_s,
                              start_when_guided=options.start_when_guided)
-    return World(aircraft, endpoints, settings)
+    truth = TruthMonitor(len(aircraft), scenario.obstacles, 2 * scenario.nmpc.safety.collision_radius_m)
+    return World(aircraft, endpoints, settings, truth=truth)
+
+
+def truth_summary(world: World) -> dict:
+    t = world.truth
+    finite = lambda x: float(x) if math.isfinite(x) else None  # noqa: E731
+    return {
+        "sim_time_s": world.time_s, "control_steps": world.stats.control_steps,
+        "min_separation_m": finite(t.min_separation_m), "min_obstacle_clearance_m": finite(t.min_obstacle_clearance_m),
+        "per_vehicle_min_clearance_m": [finite(x) for x in t.per_vehicle_min_clearance_m],
+        "collisions": int(t.collisions), "obstacle_incursions": int(t.obstacle_incursions),
+        "missed_deadlines": list(world.stats.missed_deadlines),
+        "links": [{"system_id": e.plane.system_id, "frames_in": e.counters.frames_in, "frames_out": e.counters.frames_out,
+                   "bad_data": e.counters.bad_data, "refused": dict(e.counters.refused),
+                   "nacked_commands": e.plane.counters.nacked_commands} for e in world.endpoints],
+    }
 
 
 def run_sitl(scenario: Scenario, options: SitlOptions, stream: TextIO, until_s: float | None = None) -> World:
@@ -106,6 +126,9 @@ def run_sitl(scenario: Scenario, options: SitlOptions, stream: TextIO, until_s: 
             signal.signal(s, handler)
         for e in world.endpoints:
             e.close()
+        if options.truth_path is not None:
+            options.truth_path.parent.mkdir(parents=True, exist_ok=True)
+            options.truth_path.write_text(json.dumps(truth_summary(world), indent=2) + "\n", encoding="utf-8")
     print(f"stopped at t = {world.time_s:.2f} s after {world.stats.control_steps} control steps; "
           f"missed deadlines {world.stats.missed_deadlines}", file=stream, flush=True)
     return world

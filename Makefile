@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/formation run scenarios/paper_arrow.toml --out runs/paper_arrow
+	$(BIN)/formation run scenarios/paper_arrow.toml --plant jsbsim --transport mavlink --out runs/paper_arrow
 
 test: $(STAMP)
 	$(BIN)/python -m pytest tests

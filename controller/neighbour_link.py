@@ -82,6 +82,7 @@ class NeighbourLink:
             self.codec.signing.timestamp = int((time.time() - 1420070400) * 1e5)
             self.codec.signing.allow_unsigned_callback = lambda _c, _m: False
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         try:
             self.sock.bind((host, listen_port))
         except OSError as exc:

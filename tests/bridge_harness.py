@@ -60,6 +60,7 @@ def served(tmp_path: Path, plant: str = "jsbsim", scenario: str = "paper_arrow",
 
     thread = threading.Thread(target=serve, daemon=True)
     thread.start()
+    world.stop_serving = stop.set  # the test can silence every vehicle, sockets kept open
     try:
         yield world, base
     finally:

@@ -33,3 +33,22 @@ def test_checker_sees_a_forbidden_import(tmp_path):
     probe = tmp_path / "probe.py"
     probe.write_text("import os\nfrom sim.truth import TruthMonitor\n")
     assert "sim" in imported_packages(probe)
+
+
+def test_an_agent_process_loads_no_simulator_and_no_bridge():
+    """What `formation agent` imports to fly: controller/ and mission/, never sim/ or bridge/ (nor JSBSim)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from formation.cli import build_parser\n"
+        "from formation.scenario import load_scenario\n"
+        "import controller.agent, controller.neighbour_link, controller.nmpc\n"
+        "s = load_scenario('scenarios/light_arrow.toml', check_plant_spec=False)\n"
+        "controller.nmpc.FormationNmpc(s.nmpc, s.mission(0))\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('sim', 'bridge', 'jsbsim'))\n"
+        "print(bad)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"

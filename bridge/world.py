@@ -11,8 +11,10 @@ t_k+1 only when every vehicle in GUIDED has sent a SET_ATTITUDE_TARGET whose
 ``time_boot_ms`` equals t_k in ms: the answer to the state it was computed from. Commands
 sent before that message (airspeed, altitude) apply to the same step. A vehicle that has not
 answered ``deadline_s`` of wall time after the boundary counts one ``missed_deadlines`` and
-keeps its last command; the world goes on. Before the first step, the world waits until
-``start_when_guided`` vehicles are in GUIDED, sending 1 Hz heartbeats meanwhile.
+keeps its last command; the world goes on.
+
+In both modes the world holds t = 0 until ``start_when_guided`` vehicles are in GUIDED,
+sending 1 Hz heartbeats meanwhile.
 
 **Free run** (``speedup`` X): simulated time follows the wall clock times X. At each control
 boundary, a GUIDED vehicle that never answered the previous boundary counts a missed
@@ -173,24 +175,30 @@ class World:
         else:
             self._run_free(should_stop, until_s)
 
+    def _wait_for_start(self, should_stop) -> bool:
+        """Hold simulated time at 0, with 1 Hz heartbeats, until ``start_when_guided`` vehicles are in GUIDED."""
+        self.publish(boundary=True)
+        last_beat = self.clock()
+        while not self.started:
+            if should_stop():
+                return False
+            self.poll(0.05)
+            if self.clock() - last_beat >= 1.0:
+                self.heartbeats()
+                last_beat = self.clock()
+            if len(self.guided()) >= self.settings.start_when_guided:
+                self.started = True
+                self.publish(boundary=True)
+        return True
+
     def _run_lockstep(self, should_stop, until_s) -> None:
         s = self.settings
-        self.publish(boundary=True)
+        if not self._wait_for_start(should_stop):
+            return
         boundary_wall = self.clock()
-        last_beat = self.clock()
         while not should_stop():
             if until_s is not None and self.time_s >= until_s - 1e-9:
                 return
-            if not self.started:
-                self.poll(0.05)
-                if self.clock() - last_beat >= 1.0:
-                    self.heartbeats()
-                    last_beat = self.clock()
-                if len(self.guided()) >= s.start_when_guided:
-                    self.started = True
-                    self.publish(boundary=True)
-                    boundary_wall = self.clock()
-                continue
             waiting = self.waiting_for()
             if waiting:
                 left = s.deadline_s - (self.clock() - boundary_wall)
@@ -205,7 +213,8 @@ class World:
 
     def _run_free(self, should_stop, until_s) -> None:
         s = self.settings
-        self.publish(boundary=True)
+        if not self._wait_for_start(should_stop):
+            return
         wall0 = self.clock()
         previous_boundary_ms, guided_then = 0, set(self.guided())
         while not should_stop():

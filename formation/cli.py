@@ -216,6 +216,25 @@ def cmd_agent(args) -> int:
     return outcome.exit_code
 
 
+def cmd_report(args) -> int:
+    from formation.report import inputs_of, report, scenario_for
+    from formation.tlog_reader import TlogError
+
+    try:
+        inputs, metrics_path = inputs_of(args.inputs)
+        scenario = load_scenario(args.scenario) if args.scenario else scenario_for(metrics_path)
+        first = Path(args.inputs[0])
+        out = Path(args.out) if args.out else (first / "report" if first.is_dir() else Path("runs") / f"report_{first.stem}")
+        print(f"report of {len(inputs)} tlog(s){f' against {scenario.name}' if scenario else ' (no scenario)'}")
+        metrics = report(inputs, scenario, out, stream=sys.stdout)
+    except TlogError as exc:
+        print(f"formation: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(summary_table(metrics))
+    print(f"wrote {out}/ (metrics.json, trajectory.csv, trajectories.png, controls.png, distance_error.png, separation.png)")
+    return 0
+
+
 def cmd_sitl(args) -> int:
     from formation.sitl import SitlOptions, run_sitl
     from mission.signing_key import parse_signing_key
@@ -276,6 +295,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--solver", choices=SOLVERS, action="append", help="solver(s) to measure (default: all)")
     bench.add_argument("--out", help="write the figures as JSON here")
     bench.set_defaults(func=cmd_bench)
+
+    rep = sub.add_parser("report", help="rebuild a run directory (metrics, trajectory, plots) from tlogs alone")
+    rep.add_argument("inputs", nargs="+", help="TLOG... or a RUN_DIR with tlogs/")
+    rep.add_argument("--scenario", help="scenario to measure the formation against (default: the run's own)")
+    rep.add_argument("--out", help="output directory (default RUN_DIR/report or runs/report_<tlog>)")
+    rep.set_defaults(func=cmd_report)
 
     agent = sub.add_parser("agent", help="one NMPC client flying one vehicle over MAVLink")
     agent.add_argument("scenario")

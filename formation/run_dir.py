@@ -20,7 +20,7 @@ from formation.scenario import Scenario
 __all__ = ["write_run_dir"]
 
 
-def write_run_dir(out_dir: Path, scenario: Scenario, record: RunRecord, metrics: dict,
+def write_run_dir(out_dir: Path, scenario: Scenario | None, record: RunRecord, metrics: dict,
                   tlog_dir: Path | None = None) -> Path:
     """Write the run directory; ``tlog_dir`` (a MAVLink run's tlogs) is moved in as ``tlogs/``."""
     out_dir = Path(out_dir)
@@ -33,16 +33,20 @@ def write_run_dir(out_dir: Path, scenario: Scenario, record: RunRecord, metrics:
             writer.writerow(TRAJECTORY_COLUMNS)
             for row in record.rows():
                 writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
-        safety, limits = scenario.nmpc.safety, scenario.nmpc.limits
-        write_plots(
-            staging,
-            record,
-            [(o.north_m, o.east_m, o.radius_m) for o in scenario.obstacles],
-            collision_distance_m=2 * safety.collision_radius_m,
-            protected_distance_m=2 * safety.protected_radius_m,
-            title=f"{scenario.name} (seed {metrics['seed']}, {scenario.nmpc.penalty} penalty, {scenario.plant_spec})",
-            command_limits=(limits.speed_min_m_s, limits.speed_max_m_s, math.degrees(limits.roll_max_rad)),
-        )
+        if scenario is not None:
+            safety, limits = scenario.nmpc.safety, scenario.nmpc.limits
+            write_plots(
+                staging,
+                record,
+                [(o.north_m, o.east_m, o.radius_m) for o in scenario.obstacles],
+                collision_distance_m=2 * safety.collision_radius_m,
+                protected_distance_m=2 * safety.protected_radius_m,
+                title=f"{scenario.name} (seed {metrics['seed']}, {scenario.nmpc.penalty} penalty, {scenario.plant_spec})",
+                command_limits=(limits.speed_min_m_s, limits.speed_max_m_s, math.degrees(limits.roll_max_rad)),
+            )
+        else:  # a log flown without a scenario: no obstacles, no slots (errors are zero), Table 1's lines
+            write_plots(staging, record, [], collision_distance_m=40.0, protected_distance_m=400.0,
+                        title=f"{metrics.get('scenario', 'tlog')} (no scenario)")
         if tlog_dir is not None:
             shutil.move(str(tlog_dir), str(staging / "tlogs"))
         if out_dir.exists():

@@ -122,6 +122,14 @@ def cmd_bench_bridge(args) -> int:
     return 0
 
 
+def cmd_bench_report(args) -> int:
+    from formation.report_bench import bench_report
+
+    print("formation report on a large tlog:")
+    bench_report(Path(args.tlog), args.megabytes, sys.stdout)
+    return 0
+
+
 def cmd_bench(args) -> int:
     from formation.bench import run_bench
 
@@ -442,6 +450,11 @@ def build_parser() -> argparse.ArgumentParser:
     bb.add_argument("--out-dir", default="runs/bench_bridge", help="where the benchmark's tlogs go")
     bb.add_argument("--out", help="write the figures as JSON here")
     bb.set_defaults(func=cmd_bench_bridge)
+
+    br = sub.add_parser("bench-report", help="measure formation report in MB of tlog per minute")
+    br.add_argument("tlog", help="a tlog to copy into a large one")
+    br.add_argument("--megabytes", type=float, default=100.0)
+    br.set_defaults(func=cmd_bench_report)
 
     sitl = sub.add_parser("sitl", help="serve every aircraft of a scenario as an ArduPlane-like MAVLink vehicle")
     sitl.add_argument("scenario")

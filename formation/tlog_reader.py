@@ -127,6 +127,9 @@ def read_tlog(path: str | Path, types: set[str] | None = None,
             stats.truncated_tail_bytes += n - i
             break
         j = i + 8
+        if j + 3 > n and data[j] in (_V1, _V2):  # a stamp and the start of a frame, then the end of the file
+            stats.truncated_tail_bytes += n - i
+            break
         length = _frame_length(data, j)
         stamp = int.from_bytes(data[i:j], "big")
         plausible = last_us is None or abs(stamp - last_us) < _DAY_US

@@ -17,6 +17,7 @@ import csv
 import json
 import math
 import os
+import random
 import shutil
 import signal
 import socket
@@ -56,14 +57,14 @@ class MavlinkRunOptions:
 
 
 def free_udp_base(count: int, spacing: int) -> int:
-    """A base port such that base + spacing * i, i < count, are all free on loopback now."""
-    for _ in range(100):
-        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        probe.bind(("127.0.0.1", 0))
-        base = probe.getsockname()[1]
-        probe.close()
-        if base + spacing * count > 65000:
-            continue
+    """A base port such that base + spacing * i, i < count, are all free on loopback now.
+
+    Drawn below Linux's ephemeral range (32768 and up), so that no socket bound to port 0
+    (the bridge's own senders) can take one of them between this check and its use.
+    """
+    rng = random.Random()
+    for _ in range(200):
+        base = rng.randrange(20000, 32000 - spacing * count)
         held = []
         try:
             for i in range(count):

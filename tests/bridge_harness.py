@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import socket
 import threading
 import time
 from contextlib import contextmanager
@@ -13,6 +12,7 @@ os.environ.setdefault("MAVLINK20", "1")  # before mavutil is imported: its proto
 
 from pymavlink import mavutil  # noqa: E402
 
+from formation.mavlink_run import free_udp_base  # noqa: E402
 from formation.scenario import load_scenario  # noqa: E402
 from formation.sitl import SitlOptions, build_world  # noqa: E402
 
@@ -20,27 +20,8 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
 def free_base_port() -> int:
-    """A base port whose 5 vehicle ports (base + 10 i) are free on loopback now."""
-    for _ in range(50):
-        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        probe.bind(("127.0.0.1", 0))
-        base = probe.getsockname()[1]
-        probe.close()
-        if base > 65000:
-            continue
-        socks = []
-        try:
-            for i in range(5):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + 10 * i))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP ports")
+    """A base port whose 5 vehicle ports (base + 10 i) are free on loopback now (below the ephemeral range)."""
+    return free_udp_base(5, 10)
 
 
 @contextmanager

@@ -227,11 +227,11 @@ class SimulatedPlane:
             return mavlink.MAV_RESULT_UNSUPPORTED
         if mode != self.mode:
             self.mode = mode
-            self._start_hold(now_s, announce=False)
+            self._start_hold(announce=False)
             self.statustext(mavlink.MAV_SEVERITY_INFO, f"Mode {_ARDUPLANE_MODES[mode]}")
         return mavlink.MAV_RESULT_ACCEPTED
 
-    def _start_hold(self, now_s: float, announce: bool) -> None:
+    def _start_hold(self, announce: bool) -> None:
         self.holding = True
         self.override_until_s = -math.inf
         snap = self.last_snapshot
@@ -247,7 +247,7 @@ class SimulatedPlane:
         """(airspeed_m_s, roll_rad, altitude_m) for the inner loop at ``now_s``."""
         self.last_snapshot = snapshot
         if self.guided and not self.holding and now_s > self.override_until_s:
-            self._start_hold(now_s, announce=True)
+            self._start_hold(announce=True)
         if self.guided and not self.holding:
             roll = self.target_roll_rad
         else:  # hold the heading: a coordinated turn at a rate proportional to the heading error

@@ -5,8 +5,8 @@ and publishes after each frame the telemetry each vehicle has due. Every ``time_
 is simulated time.
 
 **Lockstep** (the default for tests and batch runs). The world stops at every control
-boundary t_k = k Ts. There it publishes each vehicle's state (GLOBAL_POSITION_INT and
-ATTITUDE are always sent at a boundary, whatever their rate), and waits. It advances to
+boundary t_k = k Ts. There it publishes each vehicle's state (GLOBAL_POSITION_INT, ATTITUDE
+and VFR_HUD are always sent at a boundary, whatever their rate), and waits. It advances to
 t_k+1 only when every vehicle in GUIDED has sent a SET_ATTITUDE_TARGET whose
 ``time_boot_ms`` equals t_k in ms: the answer to the state it was computed from. Commands
 sent before that message (airspeed, altitude) apply to the same step. A vehicle that has not

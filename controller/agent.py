@@ -137,6 +137,20 @@ def run_agent(config: AgentConfig, nmpc: FormationNmpc, link: NeighbourLink, str
         conn.close()
 
 
+PAIR_TOLERANCE_MS = 100
+"""GLOBAL_POSITION_INT and ATTITUDE closer than this in time_boot_ms are one state (the project's
+bridge stamps them alike; ArduPlane sends them a few ms apart)."""
+
+
+def _pair(gpi: dict, att: dict) -> tuple[int, int] | None:
+    """(GLOBAL_POSITION_INT ms, ATTITUDE ms) of the newest position with an attitude close enough."""
+    for g_ms in sorted(gpi, reverse=True):
+        near = [a for a in att if abs(a - g_ms) <= PAIR_TOLERANCE_MS]
+        if near:
+            return g_ms, min(near, key=lambda a: abs(a - g_ms))
+    return None
+
+
 def _vehicle_message(conn, config: AgentConfig, timeout_s: float, types=None):
     msg = conn.recv_match(type=types, blocking=True, timeout=timeout_s)
     if msg is None or msg.get_srcSystem() != config.system_id or msg.get_type() == "BAD_DATA":
@@ -216,15 +230,15 @@ def _fly(config: AgentConfig, nmpc: FormationNmpc, link: NeighbourLink, conn, lo
         if kind not in ("GLOBAL_POSITION_INT", "ATTITUDE"):
             continue
         keep_state(msg)
-        ready = sorted(set(gpi) & set(att))
-        if not ready:
+        pair = _pair(gpi, att)
+        if pair is None:
             continue
-        t_ms = ready[-1]
+        t_ms, a_ms = pair
         last_state_wall = time.monotonic()
-        g, a = gpi.pop(t_ms), att.pop(t_ms)
+        g, a = gpi.pop(t_ms), att.pop(a_ms)
         for old in [k for k in gpi if k < t_ms]:
             del gpi[old]
-        for old in [k for k in att if k < t_ms]:
+        for old in [k for k in att if k < a_ms]:
             del att[old]
         if next_step_ms is not None and t_ms < next_step_ms - 1:
             continue

@@ -134,8 +134,10 @@ class NeighbourLink:
                     self.stats.bad += 1
                 continue
             prediction = decode_prediction(msg)
-            if prediction is None or prediction.vehicle_id == self.vehicle_id:
-                self.stats.bad += prediction is None
+            if prediction is None or prediction.vehicle_id < 0:  # system id 0 is no vehicle
+                self.stats.bad += 1
+                continue
+            if prediction.vehicle_id == self.vehicle_id:
                 continue
             self.stats.received += 1
             if self.faults.loss and self._rng.random() < self.faults.loss:

@@ -97,7 +97,7 @@ def run_bench(scenario: Scenario, solvers: list[str], stream: TextIO, out: Path 
 
     print("Plants alone (no controller), 200 s of the scenario's start:", file=stream)
     figures["plant"] = []
-    jsbsim = scenario.with_overrides(plant="jsbsim")
+    jsbsim = scenario.with_overrides(plant=scenario.plant_spec if scenario.plant_spec != "kinematic" else "jsbsim")
     for plant_scenario in (scenario.with_overrides(plant="kinematic"), jsbsim):
         figures["plant"].append(bench_plant(plant_scenario))
         print_plant_bench(figures["plant"][-1], stream)

@@ -65,9 +65,11 @@ def _lockstep_clients(base_port: int, vehicles: int, until_ms: int) -> None:
                              .pack(codec), sender)
 
 
-def _run_world(world, until_s: float) -> None:
-    stop = threading.Event()
-    world.run(stop.is_set, until_s=until_s)
+def _run_world(world, until_s: float, clients, limit_s: float = 300.0) -> None:
+    """Run to ``until_s``; give up if the client process dies before the start, or after ``limit_s``."""
+    deadline = time.perf_counter() + limit_s
+    world.run(lambda: time.perf_counter() > deadline or (not world.started and not clients.is_alive()),
+              until_s=until_s)
 
 
 def bench_lockstep(scenario: Scenario, out_dir: Path, base_port: int, simulated_s: float = 60.0) -> dict:
@@ -79,7 +81,7 @@ def bench_lockstep(scenario: Scenario, out_dir: Path, base_port: int, simulated_
                                               start_when_guided=scenario.vehicles))
     wall = time.perf_counter()
     try:
-        _run_world(world, simulated_s)
+        _run_world(world, simulated_s, clients)
     finally:
         wall = time.perf_counter() - wall
         for e in world.endpoints:

@@ -125,8 +125,13 @@ def cmd_bench_bridge(args) -> int:
 def cmd_bench_report(args) -> int:
     from formation.report_bench import bench_report
 
+    from formation.tlog_reader import TlogError
+
     print("formation report on a large tlog:")
-    bench_report(Path(args.tlog), args.megabytes, sys.stdout)
+    try:
+        bench_report(Path(args.tlog), args.megabytes, sys.stdout)
+    except (OSError, TlogError) as exc:
+        raise ScenarioError(f"bench-report {args.tlog}: {exc}") from None
     return 0
 
 
@@ -148,7 +153,7 @@ def cmd_identify_airframe(args) -> int:
     if spec == "kinematic":
         raise ScenarioError("identify-airframe flies a JSBSim aircraft: give jsbsim or jsbsim:AIRCRAFT")
     airframe = get_airframe(spec.partition(":")[2])
-    scenario = load_scenario(args.write) if args.write else None
+    scenario = load_scenario(args.write) if args.write else None  # checked before any flying
     airspeed = args.airspeed if args.airspeed is not None else (
         scenario.reference.speed_m_s if scenario else airframe.reference_airspeed_m_s)
     altitude = args.altitude if args.altitude is not None else (scenario.start.altitude_m if scenario else 3000.0)
@@ -167,7 +172,10 @@ def cmd_identify_airframe(args) -> int:
     plot = write_identification_plot(out, ident)
     print(f"wrote {plot}")
     if args.write:
-        write_time_constants(Path(args.write), ident.roll_fit.tau_s, ident.airspeed_fit.tau_s)
+        try:
+            write_time_constants(Path(args.write), ident.roll_fit.tau_s, ident.airspeed_fit.tau_s)
+        except (OSError, ValueError) as exc:
+            raise ScenarioError(str(exc)) from None
         load_scenario(args.write)  # the file must still load
         print(f"wrote alpha_roll_s = {ident.roll_fit.tau_s:.2f} and alpha_v_s = {ident.airspeed_fit.tau_s:.2f} "
               f"into {args.write}")
@@ -194,6 +202,8 @@ def cmd_agent(args) -> int:
 
     scenario = load_scenario(args.scenario, check_plant_spec=False).with_overrides(
         seed=args.seed, penalty=args.penalty, solver=args.solver, delay_max_steps=args.delay_max)
+    if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
+        raise ScenarioError(f"--speedup must be > 0, got {args.speedup}")
     v = args.vehicle - 1
     if not 0 <= v < scenario.vehicles:
         raise ScenarioError(f"--vehicle must be 1..{scenario.vehicles} for {scenario.name}, got {args.vehicle}")
@@ -219,6 +229,8 @@ def cmd_agent(args) -> int:
     nmpc = FormationNmpc(scenario.nmpc, scenario.mission(v))
     try:
         outcome = run_agent(config, nmpc, link)
+    except OSError as exc:  # a MAVLink URL that cannot be opened (port in use, no such device)
+        raise ScenarioError(f"--mavlink {args.mavlink}: {exc}") from None
     finally:
         link.close()
     return outcome.exit_code
@@ -233,6 +245,8 @@ def cmd_report(args) -> int:
         scenario = load_scenario(args.scenario) if args.scenario else scenario_for(metrics_path)
         first = Path(args.inputs[0])
         out = Path(args.out) if args.out else (first / "report" if first.is_dir() else Path("runs") / f"report_{first.stem}")
+        if any(out.resolve() == p.resolve() or out.resolve() in p.resolve().parents for p in inputs):
+            raise ScenarioError(f"--out {out} holds the tlogs being read: the report would replace them")
         print(f"report of {len(inputs)} tlog(s){f' against {scenario.name}' if scenario else ' (no scenario)'}")
         metrics = report(inputs, scenario, out, stream=sys.stdout)
     except TlogError as exc:
@@ -255,6 +269,8 @@ def cmd_playback(args) -> int:
     except TlogError as exc:
         print(f"formation: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(f"--out {args.out}: {exc}") from None
     print(f"sent {result.frames} frames in {result.passes} pass(es), {result.wall_s:.1f} s")
     return 0
 
@@ -264,6 +280,8 @@ def cmd_identify(args) -> int:
     from formation.identify_log import identify_log
     from formation.tlog_reader import TlogError
 
+    if args.write:
+        load_scenario(args.write)  # a scenario that cannot be written is refused before the fit
     try:
         ident = identify_log(Path(args.tlog), args.system)
     except (TlogError, ValueError) as exc:
@@ -283,7 +301,10 @@ def cmd_identify(args) -> int:
     if args.write:
         if ident.roll.tau_s is None or ident.airspeed.tau_s is None:
             raise ScenarioError("cannot write the scenario: a time constant could not be fitted")
-        write_time_constants(Path(args.write), ident.roll.tau_s, ident.airspeed.tau_s)
+        try:
+            write_time_constants(Path(args.write), ident.roll.tau_s, ident.airspeed.tau_s)
+        except (OSError, ValueError) as exc:
+            raise ScenarioError(str(exc)) from None
         load_scenario(args.write)
         print(f"wrote alpha_roll_s = {ident.roll.tau_s:.2f} and alpha_v_s = {ident.airspeed.tau_s:.2f} into {args.write}")
     return 0
@@ -347,13 +368,18 @@ def cmd_sitl(args) -> int:
         key = scenario.signing_key
     if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
         raise ScenarioError(f"--speedup must be > 0, got {args.speedup}")
-    options = SitlOptions(
-        out_dir=Path(args.out) if args.out else Path("runs") / f"sitl_{scenario.name}",
-        base_port=args.base_port, lockstep=args.speedup is None, speedup=args.speedup or 1.0,
-        deadline_s=args.deadline, start_when_guided=args.wait_guided, guided_timeout_s=args.guided_timeout,
-        signing_key=key, truth_path=Path(args.truth) if args.truth else None,
-    )
-    run_sitl(scenario, options, sys.stdout, until_s=args.duration)
+    try:
+        options = SitlOptions(
+            out_dir=Path(args.out) if args.out else Path("runs") / f"sitl_{scenario.name}",
+            base_port=args.base_port, lockstep=args.speedup is None, speedup=args.speedup or 1.0,
+            deadline_s=args.deadline, start_when_guided=args.wait_guided, guided_timeout_s=args.guided_timeout,
+            signing_key=key, truth_path=Path(args.truth) if args.truth else None,
+        )
+        run_sitl(scenario, options, sys.stdout, until_s=args.duration)
+    except (ValueError, OSError) as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise ScenarioError(f"sitl: {exc}") from None
     return 0
 
 
@@ -462,14 +488,15 @@ def build_parser() -> argparse.ArgumentParser:
                                       "aircraft, else the default jet)")
     clock = sitl.add_mutually_exclusive_group()
     clock.add_argument("--lockstep", action="store_true", help="advance only when every GUIDED vehicle has "
-                                                               "answered the current step (the default)")
+                                                               "answered the current step (the default; "
+                                                               "the flag only states it)")
     clock.add_argument("--speedup", type=float, help="free run at X times real time (1 = real time)")
     sitl.add_argument("--base-port", type=int, default=14550, help="vehicle i sends to 127.0.0.1:BASE+10i (default 14550)")
     sitl.add_argument("--out", help="directory of the per-vehicle tlogs (default runs/sitl_<scenario>)")
     sitl.add_argument("--signing-key", help="file holding a MAVLink 2 signing key (64 hex digits or a passphrase)")
     sitl.add_argument("--guided-timeout", type=float, default=3.0, help="GUID_TIMEOUT, s (default 3)")
     sitl.add_argument("--deadline", type=float, default=2.0, help="lockstep: wall seconds to answer a step (default 2)")
-    sitl.add_argument("--wait-guided", type=int, default=1, help="lockstep: start once this many vehicles are in GUIDED")
+    sitl.add_argument("--wait-guided", type=int, default=1, help="hold t = 0 until this many vehicles are in GUIDED")
     sitl.add_argument("--seed", type=int, help="seed of the initial positions (default: the scenario's)")
     sitl.add_argument("--duration", type=float, help="stop at this simulated time, s (default: run until stopped)")
     sitl.add_argument("--truth", help="write what was flown (separations, incursions, deadlines) here as JSON at the end")

@@ -18,7 +18,6 @@ import json
 import math
 import os
 import random
-import shutil
 import signal
 import socket
 import subprocess
@@ -131,6 +130,8 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     n = scenario.vehicles
     base = free_udp_base(n, 10)
     exchange = free_udp_base(n, 1)
+    while any(base <= exchange + i <= base + 10 * (n - 1) for i in range(n)):  # the two ranges apart
+        exchange = free_udp_base(n, 1)
     common = [str(scenario.path)]
     clock = ["--speedup", f"{options.speedup:g}"] if options.speedup else []
     sitl_argv = [_formation(), "sitl", *common, "--plant", scenario.plant_spec, "--seed", str(scenario.seed),
@@ -141,8 +142,10 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     try:
         sitl = _Process("sitl", sitl_argv, work_dir / "sitl.log")
         processes.append(sitl)
-        if not sitl.ready.wait(options.startup_timeout_s) or sitl.proc.poll() is not None:
-            raise RunFailure(f"the bridge (formation sitl) did not start: {sitl.last_words()}")
+        ready_by = time.monotonic() + options.startup_timeout_s
+        while not sitl.ready.wait(0.2):
+            if sitl.proc.poll() is not None or time.monotonic() > ready_by:
+                raise RunFailure(f"the bridge (formation sitl) did not start: {sitl.last_words()}")
         for v in range(n):
             argv = [_formation(), "agent", *common, "--vehicle", str(v + 1),
                     "--mavlink", f"udpin:127.0.0.1:{base + 10 * v}", "--exchange-port", str(exchange),
@@ -172,7 +175,6 @@ def _wait(processes: list[_Process], scenario: Scenario, options: MavlinkRunOpti
     speed = options.speedup or 1.0
     limit = time.monotonic() + options.startup_timeout_s + scenario.duration_s * (2.0 / speed if options.speedup else 3.0)
     agents = processes[1:]
-    reported = -1
     while True:
         for p in processes:
             code = p.proc.poll()
@@ -183,22 +185,21 @@ def _wait(processes: list[_Process], scenario: Scenario, options: MavlinkRunOpti
         if time.monotonic() > limit:
             hung = [p.name for p in processes if p.proc.poll() is None]
             raise RunFailure(f"the run did not finish in time; still running: {', '.join(hung)}")
-        if stream is not None:
-            done = sum(1 for line in agents[0].lines if "mission time" in line)
-            if done != reported:
-                reported = done
         time.sleep(0.1)
 
 
 def _read_tlog(path: Path, system_id: int) -> list:
     conn = mavutil.mavlink_connection(str(path), robust_parsing=True)
     out = []
-    while True:
-        msg = conn.recv_match()
-        if msg is None:
-            return out
-        if msg.get_srcSystem() == system_id and msg.get_type() != "BAD_DATA":
-            out.append(msg)
+    try:
+        while True:
+            msg = conn.recv_match()
+            if msg is None:
+                return out
+            if msg.get_srcSystem() == system_id and msg.get_type() != "BAD_DATA":
+                out.append(msg)
+    finally:
+        conn.close()
 
 
 def _agent_rows(path: Path) -> dict[int, dict]:

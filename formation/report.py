@@ -138,7 +138,7 @@ def report(inputs: list[Path], scenario: Scenario | None, out_dir: Path, stream:
         raise ScenarioError(f"the logs hold {len(ids)} vehicles (system ids {ids}) but {scenario.name} has "
                             f"{scenario.vehicles}")
     ts = sample_time_s or (scenario.nmpc.sample_time_s if scenario else 0.5)
-    first = min(log.gpi[0][0] for log in logs.values())
+    first = max(log.gpi[0][0] for log in logs.values())  # every vehicle is in the logs from here
     last = min(log.gpi[-1][0] for log in logs.values())
     step_ms = ts * 1000.0
     start_ms = 0.0 if scenario is not None else first
@@ -167,9 +167,13 @@ def report(inputs: list[Path], scenario: Scenario | None, out_dir: Path, stream:
         north, east, _ = ned_from_geodetic(origin, lat, lon, 0.0)
         vn = _series(log.gpi, ms, lambda m: m.vx * 0.01)
         ve = _series(log.gpi, ms, lambda m: m.vy * 0.01)
-        att = log.attitude or [(t, None) for t, _ in log.gpi]
-        yaw = np.unwrap(_series(att, ms, lambda m: m.yaw)) if log.attitude else np.arctan2(ve, vn)
-        roll = _series(att, ms, lambda m: m.roll) if log.attitude else np.zeros(steps)
+        if log.attitude:  # unwrap the samples first: interpolating across +-pi would swing through 0
+            yaw_samples = np.unwrap([m.yaw for _, m in sorted(log.attitude, key=lambda s: s[0])])
+            att_times = sorted(t for t, _ in log.attitude)
+            yaw = np.interp(ms, att_times, yaw_samples)
+            roll = _series(log.attitude, ms, lambda m: m.roll)
+        else:
+            yaw, roll = np.unwrap(np.arctan2(ve, vn)), np.zeros(steps)
         state[:, v] = np.column_stack([north, east, yaw, np.hypot(vn, ve), roll])
         velocity[:, v] = np.column_stack([vn, ve])
         if log.roll_cmd:

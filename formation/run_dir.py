@@ -47,12 +47,12 @@ def write_run_dir(out_dir: Path, scenario: Scenario | None, record: RunRecord, m
         else:  # a log flown without a scenario: no obstacles, no slots (errors are zero), Table 1's lines
             write_plots(staging, record, [], collision_distance_m=40.0, protected_distance_m=400.0,
                         title=f"{metrics.get('scenario', 'tlog')} (no scenario)")
-        if tlog_dir is not None:
-            shutil.move(str(tlog_dir), str(staging / "tlogs"))
         if out_dir.exists():
             shutil.rmtree(out_dir)
         staging.rename(out_dir)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
+    if tlog_dir is not None:  # last: if anything above failed, the tlogs are still where they were
+        shutil.move(str(tlog_dir), str(out_dir / "tlogs"))
     return out_dir

@@ -92,6 +92,8 @@ class Scenario:
 
     def with_overrides(self, *, seed: int | None = None, penalty: str | None = None, solver: str | None = None,
                        delay_max_steps: int | None = None, plant: str | None = None) -> "Scenario":
+        if delay_max_steps is not None and delay_max_steps < 0:
+            raise ScenarioError(f"d_max must be an integer >= 0, got {delay_max_steps}")
         if plant is not None:
             spec = normalise_plant_spec(plant)
             changed = replace(self, plant_spec=spec)
@@ -385,8 +387,6 @@ def _build(file: Path, data: dict, check_plant_spec: bool = True) -> Scenario:
         length_scale_m=length_scale,
         speed_scale_m_s=speed_scale,
     )
-    if not 0 < plant_step:
-        raise ac.fail("plant_step_s", plant_step, "must be > 0")
     scenario = Scenario(file, name, description, duration_s, seed, nmpc, plant_step, reference, tuple(slots),
                         tuple(obstacles), delay_max, start, origin, plant_spec, signing_key)
     if check_plant_spec:

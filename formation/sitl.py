@@ -61,6 +61,9 @@ def vehicle_limits(scenario: Scenario) -> VehicleLimits:
 
 def build_world(scenario: Scenario, options: SitlOptions) -> World:
     """The aircraft of ``scenario`` (its seed's start), each behind a bound UDP endpoint."""
+    settings = WorldSettings(control_period_s=scenario.nmpc.sample_time_s, frame_s=options.frame_s,
+                             lockstep=options.lockstep, speedup=options.speedup, deadline_s=options.deadline_s,
+                             start_when_guided=options.start_when_guided)  # refused before any socket or file
     aircraft = build_aircraft(scenario, initial_states(scenario, scenario.seed))
     hard = vehicle_limits(scenario)
     limits = scenario.nmpc.limits
@@ -81,9 +84,6 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
         for e in endpoints:
             e.close()
         raise
-    settings = WorldSettings(control_period_s=scenario.nmpc.sample_time_s, frame_s=options.frame_s,
-                             lockstep=options.lockstep, speedup=options.speedup, deadline_s=options.deadline_s,
-                             start_when_guided=options.start_when_guided)
     truth = TruthMonitor(len(aircraft), scenario.obstacles, 2 * scenario.nmpc.safety.collision_radius_m)
     return World(aircraft, endpoints, settings, truth=truth)
 

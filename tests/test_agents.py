@@ -42,18 +42,22 @@ def test_a_prediction_arrives_exactly_d_k_steps_late_over_udp():
         for k in range(20):
             a.publish(_prediction(0, k))
         time.sleep(0.2)
-        first_seen = {}
+        first_seen, heard_at_10_s = {}, None
         for m in range(0, 30):
-            for p in b.poll(m * 0.5, 0.5):
+            heard = b.poll(m * 0.5, 0.5)
+            if m == 20:
+                heard_at_10_s = heard
+            for p in heard:
                 first_seen.setdefault(round(p.stamp_s / 0.5), m)
         expected = {k: k + 1 + delay_steps(3, 0, 1, k, 2) for k in range(20)}
         # a newer prediction can overtake an older, more delayed one: the table keeps the newest
         for k, m in first_seen.items():
             assert m == expected[k], (k, m, expected[k])
-        assert len(set(expected.values()) - set(first_seen.values())) == 0 or len(first_seen) >= 10
+        assert len(first_seen) >= 10  # the others were overtaken by a newer, less delayed prediction
         assert sorted(set(b.stats.delays)) == [0, 1, 2]  # every d in [0, d_max] was drawn
-        got = b.table.fresh(30 * 0.5)
-        assert got == [] or got[0].distance_error_m == pytest.approx(12.34)
+        assert len(heard_at_10_s) == 1 and heard_at_10_s[0].vehicle_id == 0
+        assert heard_at_10_s[0].distance_error_m == pytest.approx(12.34)  # the error, as whole cm
+        assert b.poll(15.0, 0.5) == []  # 5.5 s after the last stamp: older than the 3 s timeout, dropped
     finally:
         a.close()
         b.close()

@@ -99,7 +99,8 @@ def test_garbage_never_crashes_the_bridge_and_is_counted(tmp_path):
         raw.sendto(gcs.command_long_encode(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, GUIDED, 0, 0, 0, 0, 0).pack(gcs), target)
         ack = wait_for(conn, lambda m: m.command == mavlink.MAV_CMD_DO_SET_MODE, types="COMMAND_ACK")
         assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED  # still answering
-        # a NaN and an infinite airspeed, and a 90 deg roll: NACKed, counted, never flown
+        # a NaN, an infinite and a negative airspeed: NACKed, counted, never flown (the 90 deg roll is in
+        # tests/test_bridge_vehicle.py)
         for speed in (float("nan"), float("inf"), -40.0):
             raw.sendto(gcs.command_long_encode(1, 1, mavlink.MAV_CMD_GUIDED_CHANGE_SPEED, 0, 0, speed, 0, 0, 0, 0, 0)
                        .pack(gcs), target)
@@ -140,7 +141,9 @@ def test_signed_endpoint_refuses_unsigned_wrong_and_replayed_frames(tmp_path):
         raw.sendto(frame, target)  # the same signed frame again
         time.sleep(0.3)
         assert endpoint.counters.refused["replay"] == 1
-        # what the endpoint sends is signed
+        # what the endpoint sends is signed (sampled with the world stopped: no race on its codec)
+        world.stop_serving()
+        time.sleep(0.2)
         assert all(f[0] == 0xFD and f[2] & mavlink.MAVLINK_IFLAG_SIGNED for f in _frames_sent(endpoint))
         raw.close()
 

@@ -1,7 +1,5 @@
 """The formation's geodetic frame and the unit conversions at the JSBSim boundary."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -17,7 +15,6 @@ def test_units_are_the_international_definitions():
     assert kt_to_m_s(3600.0) == pytest.approx(1852.0, abs=1e-9)
     assert m_s_to_kt(kt_to_m_s(123.4)) == pytest.approx(123.4, abs=1e-12)
     assert fps_to_m_s(m_s_to_fps(150.0)) == pytest.approx(150.0, abs=1e-12)
-    assert math.degrees(math.radians(30.0)) == pytest.approx(30.0)
 
 
 @pytest.mark.parametrize("origin", [CMAC, GeodeticOrigin(47.4, 8.5, 400.0), GeodeticOrigin(0.0, 179.99, 0.0)],

@@ -7,7 +7,7 @@ than one control period arrives, it:
 
 1. builds the state in the formation's common frame: north/east from GLOBAL_POSITION_INT's
    latitude/longitude about the scenario's geodetic origin (``mission.geodetic``, never the
-   vehicle's own local origin), heading and roll from ATTITUDE at the same ``time_boot_ms``,
+   vehicle's own local origin), heading and roll from ATTITUDE within 100 ms of it,
    speed from GLOBAL_POSITION_INT's velocity;
 2. takes in the neighbours' predictions that the delayed exchange releases at that time;
 3. solves, publishes its prediction, and sends MAV_CMD_GUIDED_CHANGE_SPEED (when the

@@ -49,6 +49,8 @@ class StartBox:
     min_obstacle_clearance_m: float
     altitude_m: float
     """Flight altitude above mean sea level (every UAV, held by the inner loop)."""
+    states: tuple[tuple[float, float, float, float], ...] = ()
+    """Given initial states (north_m, east_m, course_rad, speed_m_s), one per UAV, instead of draws."""
 
 
 @dataclass(frozen=True)
@@ -230,6 +232,21 @@ def _paper_km_to_ne_m(pair: tuple[float, float]) -> tuple[float, float]:
     return pair[1] * 1000.0, pair[0] * 1000.0
 
 
+def _given_states(st: "_Table", vehicles: int) -> list[tuple[float, float, float, float]]:
+    """``[start] states = [{ north_m, east_m, course_deg, speed_m_s }, ...]``: one per UAV, or none."""
+    tables = st.tables("states")
+    if tables and len(tables) != vehicles:
+        raise st.fail("states", f"{len(tables)} states", f"needs one per UAV ({vehicles})")
+    states = []
+    for t in tables:
+        north, east = t.number("north_m"), t.number("east_m")
+        course = math.radians(t.number("course_deg"))
+        speed = t.positive("speed_m_s")
+        t.finish()
+        states.append((north, east, course, speed))
+    return states
+
+
 def _build(file: Path, data: dict, check_plant_spec: bool = True) -> Scenario:
     top = _Table(file, data, "")
     name = top.get("name", str)
@@ -349,6 +366,7 @@ def _build(file: Path, data: dict, check_plant_spec: bool = True) -> Scenario:
         min_separation_m=st.number("min_separation_m", check=lambda v: v >= 0, why="must be >= 0"),
         min_obstacle_clearance_m=st.number("min_obstacle_clearance_m", check=lambda v: v >= 0, why="must be >= 0"),
         altitude_m=st.number("altitude_m", check=lambda v: -500 <= v <= 30000, why="must be within [-500, 30000] m"),
+        states=tuple(_given_states(st, len(slots))),
     )
     if start.speed_m_s[0] <= 0:
         raise st.fail("speed_m_s", list(start.speed_m_s), "speeds must be > 0")
@@ -420,13 +438,15 @@ def load_scenario(path: str | Path, *, check_plant_spec: bool = True) -> Scenari
 
 
 def initial_states(scenario: Scenario, seed: int, max_draws: int = 100_000) -> np.ndarray:
-    """Seeded random initial states (vehicles, 5) from the scenario's start box.
+    """Seeded random initial states (vehicles, 5) from the scenario's start box (or its given ``states``).
 
     Each UAV is drawn uniformly in the box (position, course, speed), roll 0, and redrawn
     until it is at least ``min_separation_m`` from the UAVs already placed and at least
     ``min_obstacle_clearance_m`` from every obstacle's circle.
     """
     box = scenario.start
+    if box.states:
+        return np.array([[n, e, c, v, 0.0] for n, e, c, v in box.states])
     rng = np.random.default_rng([seed, 0])
     states = []
     draws = 0

@@ -14,7 +14,7 @@ import pytest
 
 from controller.settings import CommandLimits
 from formation.cli import main
-from formation.scenario import ScenarioError, load_scenario
+from formation.scenario import ScenarioError, initial_states, load_scenario
 from mission.obstacles import Obstacle
 
 SCENARIOS = pathlib.Path(__file__).resolve().parent.parent / "scenarios"
@@ -221,3 +221,10 @@ def test_edited_copy_of_a_good_file_still_loads(tmp_path: pathlib.Path) -> None:
     path = tmp_path / "copy.toml"
     path.write_text(ARROW.read_text(encoding="utf-8"), encoding="utf-8")
     assert load_scenario(path).vehicles == 5
+
+
+def test_given_start_states_replace_the_random_draws():
+    s = load_scenario(pathlib.Path(__file__).parent / "data" / "head_on.toml")
+    x0 = initial_states(s, seed=123)
+    assert x0.shape == (2, 5)
+    assert x0[1, :2].tolist() == [30.0, 7000.0] and x0[1, 2] == pytest.approx(-math.pi / 2) and x0[1, 3] == 150.0

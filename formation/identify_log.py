@@ -17,16 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from formation.first_order_fit import simulate_first_order
-from formation.tlog_reader import read_tlog
+from formation.log_series import FIXED_WING_AUTO_MODES, read_flight
 
-__all__ = ["Segment", "LogFit", "LogIdentification", "identify_log", "FIXED_WING_AUTO_MODES"]
+__all__ = ["Segment", "LogFit", "LogIdentification", "identify_log"]
 
-FIXED_WING_AUTO_MODES = {15: "GUIDED", 10: "AUTO", 11: "RTL", 12: "LOITER", 1: "CIRCLE", 13: "TAKEOFF"}
 _GRID_S = 0.1
 _MIN_SEGMENT_S = 5.0
 _MAX_GAP_S = 1.0
-_TYPES = {"HEARTBEAT", "ATTITUDE", "VFR_HUD", "NAV_CONTROLLER_OUTPUT", "SET_ATTITUDE_TARGET", "COMMAND_INT",
-          "COMMAND_LONG", "GLOBAL_POSITION_INT", "SYSTEM_TIME"}
 
 
 @dataclass(frozen=True)
@@ -131,47 +128,9 @@ def _fit(segments, command: list[tuple[float, float]], response: list[tuple[floa
 
 
 def identify_log(path, system_id: int | None = None) -> LogIdentification:
-    records, stats = read_tlog(path, _TYPES)
-    autopilots = sorted({r.message.get_srcSystem() for r in records
-                         if r.message.get_srcComponent() == 1 and r.message.get_type() == "ATTITUDE"})
-    if not autopilots:
-        raise ValueError(f"{path}: no ATTITUDE from any autopilot: nothing to identify")
-    sysid = system_id if system_id is not None else autopilots[0]
-    # the vehicle's own clock (time_boot_ms) times everything: tlog stamps come in bursts (the
-    # logger's, not the vehicle's); messages without a time field take the last vehicle time seen
-    clock = None
-    modes, roll, airspeed, nav_roll, nav_speed, cmd_roll, cmd_speed, times = [], [], [], [], [], [], [], []
-    last_airspeed = None
-    for r in records:
-        m = r.message
-        kind, src, comp = m.get_type(), m.get_srcSystem(), m.get_srcComponent()
-        if src == sysid and comp == 1 and kind in ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME"):
-            clock = m.time_boot_ms * 1e-3
-        if clock is None:
-            continue
-        t = clock
-        if src == sysid and comp == 1:
-            if kind == "HEARTBEAT" and m.type != 6:  # not a GCS heartbeat
-                modes.append((t, m.custom_mode))
-            elif kind == "ATTITUDE":
-                roll.append((t, m.roll))
-                times.append(t)
-            elif kind == "VFR_HUD":
-                airspeed.append((t, m.airspeed))
-                last_airspeed = m.airspeed
-            elif kind == "NAV_CONTROLLER_OUTPUT":
-                nav_roll.append((t, math.radians(m.nav_roll)))
-                if last_airspeed is not None:
-                    nav_speed.append((t, last_airspeed + 0.01 * m.aspd_error))
-        elif comp != 1 and getattr(m, "target_system", None) == sysid:
-            if kind == "SET_ATTITUDE_TARGET":
-                w, x, y, z = m.q
-                cmd_roll.append((m.time_boot_ms * 1e-3, math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))))
-            elif kind in ("COMMAND_INT", "COMMAND_LONG") and m.command in (43000, 178) and m.param2 > 0:
-                cmd_speed.append((t, float(m.param2)))
-    segments = _segments(modes, np.array(times))
-    roll_cmd, roll_src = (cmd_roll, "SET_ATTITUDE_TARGET") if cmd_roll else (nav_roll, "NAV_CONTROLLER_OUTPUT.nav_roll")
-    speed_cmd, speed_src = ((cmd_speed, "MAV_CMD_GUIDED_CHANGE_SPEED") if cmd_speed
-                            else (nav_speed, "VFR_HUD.airspeed + NAV_CONTROLLER_OUTPUT.aspd_error"))
-    return LogIdentification(sysid, _fit(segments, roll_cmd, roll, roll_src),
-                             _fit(segments, speed_cmd, airspeed, speed_src), stats.summary())
+    flight = read_flight(path, system_id)
+    segments = _segments(flight.modes, np.array([t for t, _ in flight.roll]))
+    roll_cmd, roll_src = flight.roll_command()
+    speed_cmd, speed_src = flight.airspeed_command()
+    return LogIdentification(flight.system_id, _fit(segments, roll_cmd, flight.roll, roll_src),
+                             _fit(segments, speed_cmd, flight.airspeed, speed_src), flight.summary)

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import os
 import random
 import signal
@@ -33,7 +32,8 @@ from typing import TextIO
 import numpy as np
 
 from controller.agent import state_from_telemetry
-from controller.mavlink_codec import mavutil
+from bridge.wire import quaternion_to_euler
+from controller.mavlink_codec import mavlink, mavutil
 from formation.metrics import compute_metrics
 from formation.record import RunRecord
 from formation.scenario import Scenario
@@ -236,11 +236,10 @@ def records_from_tlogs(scenario: Scenario, tlog_dir: Path, log_dir: Path) -> Run
                 gpi.setdefault(m.time_boot_ms, m)
             elif comp == AUTOPILOT and kind == "ATTITUDE" and m.time_boot_ms % step_ms == 0:
                 att.setdefault(m.time_boot_ms, m)
-            elif comp == ONBOARD and kind == "COMMAND_INT" and m.command == 43000:
+            elif comp == ONBOARD and kind == "COMMAND_INT" and m.command == mavlink.MAV_CMD_GUIDED_CHANGE_SPEED:
                 airspeed = float(m.param2)
             elif comp == ONBOARD and kind == "SET_ATTITUDE_TARGET":
-                w, x, y, z = m.q
-                roll_cmd[m.time_boot_ms] = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+                roll_cmd[m.time_boot_ms] = quaternion_to_euler(m.q)[0]
                 speed_at[m.time_boot_ms] = airspeed
         rows = _agent_rows(log_dir / f"agent{v + 1}.csv")
         psi = None

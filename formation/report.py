@@ -29,6 +29,8 @@ from typing import TextIO
 
 import numpy as np
 
+from bridge.wire import mavlink, quaternion_to_euler
+from formation.log_series import SPEED_COMMANDS
 from formation.metrics import compute_metrics
 from formation.record import RunRecord
 from formation.scenario import Scenario, ScenarioError, load_scenario
@@ -40,8 +42,7 @@ __all__ = ["VehicleLog", "collect_logs", "report", "REPORT_TYPES"]
 
 REPORT_TYPES = {"HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "NAV_CONTROLLER_OUTPUT",
                 "SET_ATTITUDE_TARGET", "COMMAND_INT", "COMMAND_LONG", "HOME_POSITION", "COMMAND_ACK"}
-_SPEED_COMMANDS = (43000, 178)
-_AUTOPILOT = 1
+_AUTOPILOT = mavlink.MAV_COMP_ID_AUTOPILOT1
 _FINE_HZ = 100.0
 
 
@@ -84,10 +85,9 @@ def collect_logs(paths: list[Path]) -> tuple[dict[int, VehicleLog], list[TlogSta
                     log.home = m
             elif comp != _AUTOPILOT and kind == "SET_ATTITUDE_TARGET":
                 log = logs.setdefault(m.target_system, VehicleLog(m.target_system))
-                w, x, y, z = m.q
-                log.roll_cmd.append((m.time_boot_ms, math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))))
-            elif comp != _AUTOPILOT and kind in ("COMMAND_INT", "COMMAND_LONG") and m.command in _SPEED_COMMANDS:
-                if math.isfinite(m.param2) and m.param2 > 0:
+                log.roll_cmd.append((m.time_boot_ms, quaternion_to_euler(m.q)[0]))
+            elif comp != _AUTOPILOT and kind in ("COMMAND_INT", "COMMAND_LONG") and m.command in SPEED_COMMANDS:
+                if m.param1 == mavlink.SPEED_TYPE_AIRSPEED and math.isfinite(m.param2) and m.param2 > 0:
                     log = logs.setdefault(m.target_system, VehicleLog(m.target_system))
                     log.speed_cmd.append((last_ms.get(m.target_system, 0), float(m.param2)))
     vehicles = {s: log for s, log in logs.items() if log.gpi}

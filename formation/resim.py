@@ -10,14 +10,12 @@ an open-loop replay drifts.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from formation.identify_log import _TYPES, FIXED_WING_AUTO_MODES
-from formation.tlog_reader import read_tlog
+from formation.log_series import FIXED_WING_AUTO_MODES, read_flight
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 
 __all__ = ["ResimResult", "resim"]
@@ -41,41 +39,6 @@ class ResimResult:
                 "position_max_m": float(np.hypot(d[:, 0], d[:, 1]).max())}
 
 
-def _logged_series(path: Path, system_id: int | None):
-    records, _ = read_tlog(path, _TYPES)
-    clock, sysid = None, system_id
-    rows = {"gpi": [], "att": [], "vfr": [], "nav": [], "cmd_roll": [], "cmd_speed": [], "mode": []}
-    last_airspeed = None
-    for r in records:
-        m = r.message
-        kind, src, comp = m.get_type(), m.get_srcSystem(), m.get_srcComponent()
-        if sysid is None and comp == 1 and kind == "ATTITUDE":
-            sysid = src
-        if src == sysid and comp == 1 and kind in ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME"):
-            clock = m.time_boot_ms * 1e-3
-        if clock is None:
-            continue
-        if src == sysid and comp == 1:
-            if kind == "GLOBAL_POSITION_INT":
-                rows["gpi"].append((clock, m))
-            elif kind == "ATTITUDE":
-                rows["att"].append((clock, m))
-            elif kind == "VFR_HUD":
-                rows["vfr"].append((clock, m.airspeed))
-                last_airspeed = m.airspeed
-            elif kind == "NAV_CONTROLLER_OUTPUT" and last_airspeed is not None:
-                rows["nav"].append((clock, math.radians(m.nav_roll), last_airspeed + 0.01 * m.aspd_error))
-            elif kind == "HEARTBEAT" and m.type != 6:
-                rows["mode"].append((clock, m.custom_mode))
-        elif comp != 1 and getattr(m, "target_system", None) == sysid:
-            if kind == "SET_ATTITUDE_TARGET":
-                w, x, y, z = m.q
-                rows["cmd_roll"].append((m.time_boot_ms * 1e-3, math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))))
-            elif kind in ("COMMAND_INT", "COMMAND_LONG") and m.command in (43000, 178) and m.param2 > 0:
-                rows["cmd_speed"].append((clock, float(m.param2)))
-    return sysid, rows
-
-
 def _held(samples, times):
     t = np.array([s[0] for s in samples])
     v = np.array([s[1] for s in samples])
@@ -86,18 +49,16 @@ def _held(samples, times):
 def resim(path: Path, make_aircraft, plant_name: str, system_id: int | None = None,
           origin: GeodeticOrigin | None = None) -> ResimResult:
     """Replay the log's commands into ``make_aircraft(initial_state, altitude_m)``; compare with the log."""
-    sysid, rows = _logged_series(path, system_id)
+    flight = read_flight(path, system_id)
+    rows = {"gpi": flight.gpi, "att": flight.attitude, "vfr": flight.airspeed}
     if not rows["gpi"] or not rows["att"]:
         raise ValueError(f"{path}: no GLOBAL_POSITION_INT and ATTITUDE from an autopilot: nothing to replay")
-    if rows["cmd_roll"]:
-        roll_cmd = rows["cmd_roll"]
-        speed_cmd = rows["cmd_speed"] or [(t, float(v)) for t, v in rows["vfr"]]
-    elif rows["nav"]:
-        roll_cmd = [(t, r) for t, r, _ in rows["nav"]]
-        speed_cmd = [(t, v) for t, _, v in rows["nav"]]
-    else:
+    roll_cmd, _ = flight.roll_command()
+    speed_cmd, _ = flight.airspeed_command()
+    speed_cmd = speed_cmd or flight.airspeed  # no airspeed command at all: hold the flown one
+    if not roll_cmd or not speed_cmd:
         raise ValueError(f"{path}: no commands (SET_ATTITUDE_TARGET or NAV_CONTROLLER_OUTPUT) to replay")
-    modes = rows["mode"]
+    modes = flight.modes
     auto = [t for t, m in modes if m in FIXED_WING_AUTO_MODES]
     start = max(auto[0] if auto else rows["gpi"][0][0], roll_cmd[0][0], speed_cmd[0][0], rows["att"][0][0])
     end = rows["gpi"][-1][0]

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bridge.tlog import TlogWriter
-from bridge.vehicle import SIM_EPOCH_UNIX_S, SimulatedPlane
+from bridge.telemetry import SIM_EPOCH_UNIX_S
+from bridge.vehicle import SimulatedPlane
 from bridge.wire import mavlink, refusal_reason
 
 __all__ = ["LinkCounters", "UdpEndpoint"]

@@ -26,17 +26,17 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable
 
+from bridge.telemetry import encode_telemetry
 from bridge.wire import mavlink, quaternion_to_euler
-from mission.geodetic import GeodeticOrigin, geodetic_from_ned
+from mission.geodetic import GeodeticOrigin
 from sim.snapshot import AircraftSnapshot
 
-__all__ = ["MODES", "VehicleLimits", "Tunable", "Counters", "SimulatedPlane", "SIM_EPOCH_UNIX_S", "DEFAULT_RATES_HZ"]
+__all__ = ["MODES", "VehicleLimits", "Tunable", "Counters", "SimulatedPlane", "DEFAULT_RATES_HZ"]
 
 MODES = {"MANUAL": 0, "FBWA": 5, "GUIDED": 15}
 _ARDUPLANE_MODES = {0: "MANUAL", 1: "CIRCLE", 2: "STABILIZE", 3: "TRAINING", 4: "ACRO", 5: "FBWA", 6: "FBWB",
                     7: "CRUISE", 8: "AUTOTUNE", 10: "AUTO", 11: "RTL", 12: "LOITER", 13: "TAKEOFF", 15: "GUIDED",
                     16: "INITIALISING"}
-SIM_EPOCH_UNIX_S = 1767225600  # simulated t = 0 is 2026-01-01T00:00:00Z (SYSTEM_TIME, tlog stamps)
 GRAVITY_M_S2 = 9.80665
 _HEADING_HOLD_GAIN_1_S = 0.25  # commanded turn rate per radian of heading error, while holding
 
@@ -471,57 +471,14 @@ class SimulatedPlane:
                                            base, self.mode, status)
 
     def _one_off(self, msg_id: int, now_s: float):
-        s = self.last_snapshot
-        ms = int(round(now_s * 1000.0))
         if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             return self.heartbeat()
-        if msg_id == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            lat, lon, _ = geodetic_from_ned(self.origin, s.north_m, s.east_m)
-            return self.codec.global_position_int_encode(
-                ms, int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7)), int(round(s.altitude_m * 1000)),
-                int(round((s.altitude_m - self.origin.altitude_m) * 1000)), _cm_s(s.velocity_north_m_s),
-                _cm_s(s.velocity_east_m_s), _cm_s(s.velocity_down_m_s), int(round(math.degrees(s.yaw_rad) * 100)) % 36000)
-        if msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            return self.codec.local_position_ned_encode(
-                ms, s.north_m, s.east_m, self.origin.altitude_m - s.altitude_m,
-                s.velocity_north_m_s, s.velocity_east_m_s, s.velocity_down_m_s)
-        if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:
-            yaw = (s.yaw_rad + math.pi) % (2 * math.pi) - math.pi  # ArduPilot reports yaw in [-pi, pi)
-            return self.codec.attitude_encode(ms, s.roll_rad, s.pitch_rad, yaw, s.roll_rate_rad_s,
-                                              s.pitch_rate_rad_s, s.yaw_rate_rad_s)
-        if msg_id == mavlink.MAVLINK_MSG_ID_VFR_HUD:
-            return self.codec.vfr_hud_encode(
-                s.airspeed_m_s, math.hypot(s.velocity_north_m_s, s.velocity_east_m_s),
-                int(round(math.degrees(s.yaw_rad))) % 360, int(round(100 * min(max(s.throttle, 0.0), 1.0))),
-                s.altitude_m, -s.velocity_down_m_s)
-        if msg_id == mavlink.MAVLINK_MSG_ID_SYS_STATUS:
-            sensors = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-                       | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
-                       | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE)
-            healthy = sensors | mavlink.MAV_SYS_STATUS_GEOFENCE  # ArduPilot: fence bit healthy = no breach
-            return self.codec.sys_status_encode(sensors, sensors, healthy, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
-        if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME:
-            return self.codec.system_time_encode(int(SIM_EPOCH_UNIX_S * 1_000_000 + round(now_s * 1e6)), ms)
-        if msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
-            return self._home_position()
-        if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return self._autopilot_version()
-        return None
+        return encode_telemetry(self.codec, msg_id, self.last_snapshot, self.origin, now_s, self.system_id)
 
     def _home_position(self):
-        o = self.origin
-        return self.codec.home_position_encode(int(round(o.latitude_deg * 1e7)), int(round(o.longitude_deg * 1e7)),
-                                               int(round(o.altitude_m * 1000)), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
-                                               0.0, 0.0, 0.0)
+        return encode_telemetry(self.codec, mavlink.MAVLINK_MSG_ID_HOME_POSITION, self.last_snapshot, self.origin,
+                                0.0, self.system_id)
 
     def _autopilot_version(self):
-        caps = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
-        version = (0 << 24) | (1 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV  # formation 0.1.0
-        return self.codec.autopilot_version_encode(caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
-                                                   self.system_id)
-
-
-def _cm_s(v_m_s: float) -> int:
-    return max(-32768, min(32767, int(round(v_m_s * 100))))
-
+        return encode_telemetry(self.codec, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, self.last_snapshot,
+                                self.origin, 0.0, self.system_id)

@@ -1,0 +1,68 @@
+"""Telemetry in wire units: one function from an aircraft snapshot to each streamed MAVLink message.
+
+Positions go out in the formation's frame about the scenario's origin (``mission.geodetic``),
+times as simulated ``time_boot_ms``, speeds in cm/s where MAVLink wants integers, yaw in
+[-pi, pi) in ATTITUDE as ArduPilot sends it.
+"""
+
+from __future__ import annotations
+
+import math
+
+from bridge.wire import mavlink
+from mission.geodetic import GeodeticOrigin, geodetic_from_ned
+from sim.snapshot import AircraftSnapshot
+
+__all__ = ["SIM_EPOCH_UNIX_S", "encode_telemetry"]
+
+SIM_EPOCH_UNIX_S = 1767225600  # simulated t = 0 is 2026-01-01T00:00:00Z (SYSTEM_TIME, tlog stamps)
+
+
+def encode_telemetry(codec: "mavlink.MAVLink", msg_id: int, snapshot: AircraftSnapshot, origin: GeodeticOrigin,
+                     now_s: float, system_id: int):
+    """The message ``msg_id`` describing ``snapshot`` at simulated ``now_s`` (None if not a telemetry message)."""
+    ms = int(round(now_s * 1000.0))
+    s = snapshot
+    if msg_id == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+        lat, lon, _ = geodetic_from_ned(origin, s.north_m, s.east_m)
+        return codec.global_position_int_encode(
+            ms, int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7)), int(round(s.altitude_m * 1000)),
+            int(round((s.altitude_m - origin.altitude_m) * 1000)), _cm_s(s.velocity_north_m_s),
+            _cm_s(s.velocity_east_m_s), _cm_s(s.velocity_down_m_s), int(round(math.degrees(s.yaw_rad) * 100)) % 36000)
+    if msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+        return codec.local_position_ned_encode(
+            ms, s.north_m, s.east_m, origin.altitude_m - s.altitude_m,
+            s.velocity_north_m_s, s.velocity_east_m_s, s.velocity_down_m_s)
+    if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:
+        yaw = (s.yaw_rad + math.pi) % (2 * math.pi) - math.pi  # ArduPilot reports yaw in [-pi, pi)
+        return codec.attitude_encode(ms, s.roll_rad, s.pitch_rad, yaw, s.roll_rate_rad_s,
+                                     s.pitch_rate_rad_s, s.yaw_rate_rad_s)
+    if msg_id == mavlink.MAVLINK_MSG_ID_VFR_HUD:
+        return codec.vfr_hud_encode(
+            s.airspeed_m_s, math.hypot(s.velocity_north_m_s, s.velocity_east_m_s),
+            int(round(math.degrees(s.yaw_rad))) % 360, int(round(100 * min(max(s.throttle, 0.0), 1.0))),
+            s.altitude_m, -s.velocity_down_m_s)
+    if msg_id == mavlink.MAVLINK_MSG_ID_SYS_STATUS:
+        sensors = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                   | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+                   | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE)
+        healthy = sensors | mavlink.MAV_SYS_STATUS_GEOFENCE  # ArduPilot: fence bit healthy = no breach
+        return codec.sys_status_encode(sensors, sensors, healthy, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
+    if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME:
+        return codec.system_time_encode(int(SIM_EPOCH_UNIX_S * 1_000_000 + round(now_s * 1e6)), ms)
+    if msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
+        o = origin
+        return codec.home_position_encode(int(round(o.latitude_deg * 1e7)), int(round(o.longitude_deg * 1e7)),
+                                          int(round(o.altitude_m * 1000)), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
+                                          0.0, 0.0, 0.0)
+    if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+        caps = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+        version = (0 << 24) | (1 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV  # formation 0.1.0
+        return codec.autopilot_version_encode(caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, system_id)
+    return None
+
+
+def _cm_s(v_m_s: float) -> int:
+    return max(-32768, min(32767, int(round(v_m_s * 100))))
+

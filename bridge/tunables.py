@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from types import MappingProxyType
 
 from bridge.vehicle import Tunable
 from sim.jsbsim_plant import JsbsimAircraft
@@ -10,14 +11,14 @@ from sim.kinematic_plant import KinematicAircraft
 
 __all__ = ["JSBSIM_GAIN_PARAMS", "tunables_for"]
 
-JSBSIM_GAIN_PARAMS = {
+JSBSIM_GAIN_PARAMS = MappingProxyType({
     "FML_ROLL_TC": "roll_shaping_s", "FML_ROLL_P": "roll_kp", "FML_ROLL_I": "roll_ki", "FML_ROLL_D": "roll_rate_kd",
     "FML_BETA_P": "beta_kp", "FML_YAW_D": "yaw_rate_kd", "FML_ALT_P": "altitude_kp", "FML_CLMB_P": "climb_rate_kp",
     "FML_CLMB_I": "climb_rate_ki", "FML_PTCH_D": "pitch_rate_kd", "FML_BANK_FF": "bank_lift_ff",
     "FML_ASPD_TC": "airspeed_shaping_s", "FML_ASPD_P": "airspeed_kp", "FML_ASPD_I": "airspeed_ki",
     "FML_SPDBRK_P": "speedbrake_kp",
-}
-_KINEMATIC_PARAMS = {"FML_ALPHA_V": "alpha_v_s", "FML_ALPHA_ROLL": "alpha_roll_s"}
+})
+_KINEMATIC_PARAMS = MappingProxyType({"FML_ALPHA_V": "alpha_v_s", "FML_ALPHA_ROLL": "alpha_roll_s"})
 
 
 def tunables_for(aircraft) -> tuple[Tunable, ...]:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Callable
 
 from bridge.telemetry import encode_telemetry
@@ -33,14 +34,14 @@ from sim.snapshot import AircraftSnapshot
 
 __all__ = ["MODES", "VehicleLimits", "Tunable", "Counters", "SimulatedPlane", "DEFAULT_RATES_HZ"]
 
-MODES = {"MANUAL": 0, "FBWA": 5, "GUIDED": 15}
-_ARDUPLANE_MODES = {0: "MANUAL", 1: "CIRCLE", 2: "STABILIZE", 3: "TRAINING", 4: "ACRO", 5: "FBWA", 6: "FBWB",
+MODES = MappingProxyType({"MANUAL": 0, "FBWA": 5, "GUIDED": 15})
+_ARDUPLANE_MODES = MappingProxyType({0: "MANUAL", 1: "CIRCLE", 2: "STABILIZE", 3: "TRAINING", 4: "ACRO", 5: "FBWA", 6: "FBWB",
                     7: "CRUISE", 8: "AUTOTUNE", 10: "AUTO", 11: "RTL", 12: "LOITER", 13: "TAKEOFF", 15: "GUIDED",
-                    16: "INITIALISING"}
+                    16: "INITIALISING"})
 GRAVITY_M_S2 = 9.80665
 _HEADING_HOLD_GAIN_1_S = 0.25  # commanded turn rate per radian of heading error, while holding
 
-DEFAULT_RATES_HZ = {
+DEFAULT_RATES_HZ = MappingProxyType({
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
     mavlink.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
     mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
@@ -48,7 +49,7 @@ DEFAULT_RATES_HZ = {
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 4.0,
     mavlink.MAVLINK_MSG_ID_ATTITUDE: 4.0,
     mavlink.MAVLINK_MSG_ID_VFR_HUD: 4.0,
-}
+})
 _STREAMABLE = set(DEFAULT_RATES_HZ) | {mavlink.MAVLINK_MSG_ID_HOME_POSITION}
 # REQUEST_DATA_STREAM groups, as ArduPilot maps them
 _DATA_STREAMS = {

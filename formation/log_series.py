@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 
 from bridge.wire import mavlink, quaternion_to_euler
 from formation.tlog_reader import read_tlog
@@ -26,7 +27,8 @@ __all__ = ["LOG_TYPES", "FIXED_WING_AUTO_MODES", "SPEED_COMMANDS", "FlightSeries
 
 LOG_TYPES = {"HEARTBEAT", "ATTITUDE", "VFR_HUD", "NAV_CONTROLLER_OUTPUT", "SET_ATTITUDE_TARGET", "COMMAND_INT",
              "COMMAND_LONG", "GLOBAL_POSITION_INT", "SYSTEM_TIME"}
-FIXED_WING_AUTO_MODES = {15: "GUIDED", 10: "AUTO", 11: "RTL", 12: "LOITER", 1: "CIRCLE", 13: "TAKEOFF"}
+FIXED_WING_AUTO_MODES = MappingProxyType({15: "GUIDED", 10: "AUTO", 11: "RTL", 12: "LOITER", 1: "CIRCLE",
+                                          13: "TAKEOFF"})
 SPEED_COMMANDS = (mavlink.MAV_CMD_GUIDED_CHANGE_SPEED, mavlink.MAV_CMD_DO_CHANGE_SPEED)
 _AUTOPILOT = mavlink.MAV_COMP_ID_AUTOPILOT1
 _TIMED = ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME")

@@ -11,7 +11,9 @@ Measured figures behind these numbers are in the README ("JSBSim airframes").
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
+from types import MappingProxyType
 
 __all__ = ["InnerLoopGains", "Airframe", "AirframeError", "AIRFRAMES", "DEFAULT_AIRFRAME", "get_airframe"]
 
@@ -104,7 +106,7 @@ class Airframe:
             raise refuse("altitude", altitude_m, "maximum altitude", self.altitude_max_m, "m")
 
 
-AIRFRAMES: dict[str, Airframe] = {
+AIRFRAMES: Mapping[str, Airframe] = MappingProxyType({
     a.model: a
     for a in (
         Airframe(
@@ -141,7 +143,7 @@ AIRFRAMES: dict[str, Airframe] = {
             climb_rate_max_m_s=4.0,
         ),
     )
-}
+})
 
 DEFAULT_AIRFRAME = "A4"
 

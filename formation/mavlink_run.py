@@ -33,10 +33,11 @@ import numpy as np
 
 from controller.agent import state_from_telemetry
 from bridge.wire import quaternion_to_euler
-from controller.mavlink_codec import mavlink, mavutil
+from controller.mavlink_codec import mavlink
 from formation.metrics import compute_metrics
 from formation.record import RunRecord
 from formation.scenario import Scenario
+from formation.tlog_reader import read_tlog
 
 __all__ = ["RunFailure", "MavlinkRunOptions", "fly_mavlink", "free_udp_base", "records_from_tlogs"]
 
@@ -188,18 +189,13 @@ def _wait(processes: list[_Process], scenario: Scenario, options: MavlinkRunOpti
         time.sleep(0.1)
 
 
+_RUN_TYPES = {"GLOBAL_POSITION_INT", "ATTITUDE", "COMMAND_INT", "SET_ATTITUDE_TARGET"}
+
+
 def _read_tlog(path: Path, system_id: int) -> list:
-    conn = mavutil.mavlink_connection(str(path), robust_parsing=True)
-    out = []
-    try:
-        while True:
-            msg = conn.recv_match()
-            if msg is None:
-                return out
-            if msg.get_srcSystem() == system_id and msg.get_type() != "BAD_DATA":
-                out.append(msg)
-    finally:
-        conn.close()
+    """The messages of ``system_id`` that a run's record needs, in file order (formation.tlog_reader)."""
+    records, _ = read_tlog(path, _RUN_TYPES)
+    return [r.message for r in records if r.message.get_srcSystem() == system_id]
 
 
 def _agent_rows(path: Path) -> dict[int, dict]:

@@ -7,24 +7,28 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test sweep bench clean
 
-$(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
+PACKAGES := mission mavlink controller agent sim bridge formation
+SOURCES := pyproject.toml $(shell find $(PACKAGES) -name '*.py' -o -name '*.toml' -o -name '*.xml')
+
+# A regular (not editable) install, as users get it; it is redone when a packaged file changes.
+$(STAMP): $(SOURCES)
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet '.[test]'
 	$(BIN)/python -m pip install --quiet --no-deps 'mavproxy==1.8.75'
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/formation run scenarios/paper_arrow.toml --plant jsbsim --transport mavlink --out runs/paper_arrow
+	$(BIN)/formation run paper_arrow --plant jsbsim --transport mavlink --out runs/paper_arrow
 
 test: $(STAMP)
 	$(BIN)/python -m pytest tests
 
 sweep: $(STAMP)
-	$(BIN)/formation sweep scenarios/paper_arrow.toml --seeds 20 --penalty smooth --penalty paper --out runs/paper_arrow_sweep
+	$(BIN)/formation sweep paper_arrow --seeds 20 --penalty smooth --penalty paper --out runs/paper_arrow_sweep
 
 bench: $(STAMP)
-	$(BIN)/formation bench scenarios/paper_arrow.toml --out runs/bench.json
+	$(BIN)/formation bench paper_arrow --out runs/bench.json
 
 clean:
 	rm -rf $(VENV) runs

@@ -1,4 +1,4 @@
-"""The MAVLink endpoints that make each simulated aircraft look like ArduPlane (issue 4).
+"""The MAVLink endpoints that make each simulated aircraft look like ArduPlane, and the lockstep world.
 
-Not built yet. Never imports ``controller``.
+Speaks MAVLink through ``mavlink``; steps the plants of ``sim``. Never imports ``controller``.
 """

@@ -14,10 +14,11 @@ import socket
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bridge.tlog import TlogWriter
+from mavlink.tlog import TlogWriter
 from bridge.telemetry import SIM_EPOCH_UNIX_S
 from bridge.vehicle import SimulatedPlane
-from bridge.wire import mavlink, refusal_reason
+from mavlink.dialect import mavlink
+from mavlink.signing import refusal_reason
 
 __all__ = ["LinkCounters", "UdpEndpoint"]
 

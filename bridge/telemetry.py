@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import math
 
-from bridge.wire import mavlink
+from mavlink.dialect import mavlink
 from mission.geodetic import GeodeticOrigin, geodetic_from_ned
+from mission.physics import wrap_pi
 from sim.snapshot import AircraftSnapshot
 
 __all__ = ["SIM_EPOCH_UNIX_S", "encode_telemetry"]
@@ -34,7 +35,7 @@ def encode_telemetry(codec: "mavlink.MAVLink", msg_id: int, snapshot: AircraftSn
             ms, s.north_m, s.east_m, origin.altitude_m - s.altitude_m,
             s.velocity_north_m_s, s.velocity_east_m_s, s.velocity_down_m_s)
     if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:
-        yaw = (s.yaw_rad + math.pi) % (2 * math.pi) - math.pi  # ArduPilot reports yaw in [-pi, pi)
+        yaw = wrap_pi(s.yaw_rad)  # ArduPilot reports yaw in [-pi, pi)
         return codec.attitude_encode(ms, s.roll_rad, s.pitch_rad, yaw, s.roll_rate_rad_s,
                                      s.pitch_rate_rad_s, s.yaw_rate_rad_s)
     if msg_id == mavlink.MAVLINK_MSG_ID_VFR_HUD:

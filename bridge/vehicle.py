@@ -28,17 +28,17 @@ from types import MappingProxyType
 from typing import Callable
 
 from bridge.telemetry import encode_telemetry
-from bridge.wire import mavlink, quaternion_to_euler
+from mavlink.dialect import mavlink
+from mavlink.modes import FBWA, GUIDED, MANUAL, mode_name
+from mission.physics import GRAVITY_M_S2, wrap_pi
+from mavlink.attitude import quaternion_to_euler
 from mission.geodetic import GeodeticOrigin
 from sim.snapshot import AircraftSnapshot
 
 __all__ = ["MODES", "VehicleLimits", "Tunable", "Counters", "SimulatedPlane", "DEFAULT_RATES_HZ"]
 
-MODES = MappingProxyType({"MANUAL": 0, "FBWA": 5, "GUIDED": 15})
-_ARDUPLANE_MODES = MappingProxyType({0: "MANUAL", 1: "CIRCLE", 2: "STABILIZE", 3: "TRAINING", 4: "ACRO", 5: "FBWA", 6: "FBWB",
-                    7: "CRUISE", 8: "AUTOTUNE", 10: "AUTO", 11: "RTL", 12: "LOITER", 13: "TAKEOFF", 15: "GUIDED",
-                    16: "INITIALISING"})
-GRAVITY_M_S2 = 9.80665
+MODES = MappingProxyType({"MANUAL": MANUAL, "FBWA": FBWA, "GUIDED": GUIDED})
+"""The ArduPlane modes this endpoint simulates."""
 _HEADING_HOLD_GAIN_1_S = 0.25  # commanded turn rate per radian of heading error, while holding
 
 DEFAULT_RATES_HZ = MappingProxyType({
@@ -229,7 +229,7 @@ class SimulatedPlane:
         if mode != self.mode:
             self.mode = mode
             self._start_hold(announce=False)
-            self.statustext(mavlink.MAV_SEVERITY_INFO, f"Mode {_ARDUPLANE_MODES[mode]}")
+            self.statustext(mavlink.MAV_SEVERITY_INFO, f"Mode {mode_name(mode)}")
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _start_hold(self, announce: bool) -> None:
@@ -252,7 +252,7 @@ class SimulatedPlane:
         if self.guided and not self.holding:
             roll = self.target_roll_rad
         else:  # hold the heading: a coordinated turn at a rate proportional to the heading error
-            error = (self.hold_heading_rad - snapshot.yaw_rad + math.pi) % (2 * math.pi) - math.pi
+            error = wrap_pi(self.hold_heading_rad - snapshot.yaw_rad)
             rate = _HEADING_HOLD_GAIN_1_S * error
             roll = math.atan(rate * max(snapshot.airspeed_m_s, 1.0) / GRAVITY_M_S2)
         limit = self.roll_limit_rad

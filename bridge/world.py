@@ -32,7 +32,7 @@ from typing import Callable
 import numpy as np
 
 from bridge.endpoint import UdpEndpoint
-from bridge.wire import mavlink
+from mavlink.dialect import mavlink
 from sim.truth import TruthMonitor
 
 __all__ = ["WorldSettings", "WorldStats", "World"]

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import casadi as ca
 
-__all__ = ["STATE_NAMES", "CONTROL_NAMES", "GRAVITY_M_S2", "model_function", "discrete_model_function"]
+from mission.physics import GRAVITY_M_S2
+
+__all__ = ["STATE_NAMES", "CONTROL_NAMES", "model_function", "discrete_model_function"]
 
 STATE_NAMES = ("north_m", "east_m", "psi_rad", "v_m_s", "roll_rad")
 CONTROL_NAMES = ("v_cmd_m_s", "roll_cmd_rad")
-GRAVITY_M_S2 = 9.80665
 
 
 def _xdot(x, u, alpha_v_s: float, alpha_roll_s: float):

@@ -19,7 +19,8 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from controller.model import GRAVITY_M_S2, discrete_model_function
+from controller.model import discrete_model_function
+from mission.physics import GRAVITY_M_S2
 from controller.neighbours import NeighbourPrediction, aligned_positions
 from controller.penalties import ahead_weight, clearance, course_closest_approach, within_reach
 from controller.priority import PriorityKey, has_priority_over, priority_key

@@ -1,5 +1,6 @@
-"""The bench itself: scenarios, runners, metrics, plots and the ``formation`` command.
+"""The bench itself: scenarios, runs, results, log tools, identification, benchmarks and the CLI.
 
-This package wires ``controller`` and ``sim`` together the way the network would; it is
-the only place that imports both.
+Subpackages: ``scenario``, ``run``, ``results``, ``logs``, ``identify``, ``bench``, ``cli``.
+This package wires the controller, the agent, the bridge and the plants together the way
+the network would; it is the only one that imports all of them.
 """

@@ -24,6 +24,7 @@ import jsbsim
 import numpy as np
 
 from mission.geodetic import GeodeticOrigin, geodetic_from_ned, ned_from_geodetic
+from mission.physics import nearest_angle
 from sim.airframes import Airframe, AirframeError
 from sim.snapshot import AircraftSnapshot
 from sim.units import fps_to_m_s, ft_to_m, m_s_to_fps, m_to_ft
@@ -242,7 +243,7 @@ class JsbsimAircraft:
     def _current_state(self, north_east: np.ndarray) -> np.ndarray:
         _, _, psi, vt, phi = (g() for g in self._state_getters)
         prev = self._psi_unwrapped
-        self._psi_unwrapped = prev + (psi - prev + math.pi) % (2.0 * math.pi) - math.pi
+        self._psi_unwrapped = nearest_angle(psi, prev)
         return np.array([north_east[0], north_east[1], self._psi_unwrapped, fps_to_m_s(vt), phi])
 
     @property

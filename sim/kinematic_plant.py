@@ -12,10 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.snapshot import AircraftSnapshot
+from mission.physics import GRAVITY_M_S2
 
-__all__ = ["KinematicPlantParams", "kinematics", "propagate", "KinematicAircraft", "GRAVITY_M_S2", "CLIMB_RATE_M_S"]
+__all__ = ["KinematicPlantParams", "kinematics", "propagate", "KinematicAircraft", "CLIMB_RATE_M_S"]
 
-GRAVITY_M_S2 = 9.80665
 CLIMB_RATE_M_S = 5.0
 
 

@@ -1,0 +1,271 @@
+"""One NMPC agent: flies one vehicle over MAVLink, as it would fly ArduPlane in GUIDED.
+
+The agent connects with pymavlink (any URL mavutil takes: ``udpin:``, ``udpout:``, ``tcp:``,
+a serial port), waits for its vehicle's heartbeat, asks for GLOBAL_POSITION_INT and ATTITUDE
+at the control rate, switches to GUIDED (and arms if asked). Then, each time a state newer
+than one control period arrives, it:
+
+1. builds the state in the formation's common frame: north/east from GLOBAL_POSITION_INT's
+   latitude/longitude about the scenario's geodetic origin (``mission.geodetic``, never the
+   vehicle's own local origin), heading and roll from ATTITUDE within 100 ms of it,
+   speed from GLOBAL_POSITION_INT's velocity;
+2. takes in the neighbours' predictions that the delayed exchange releases at that time;
+3. solves, publishes its prediction, and sends MAV_CMD_GUIDED_CHANGE_SPEED (when the
+   airspeed command changed) and SET_ATTITUDE_TARGET (roll; type_mask 0b01000111, body rates
+   and throttle ignored) whose ``time_boot_ms`` is that of the state it answers: the
+   lockstep handshake of the project's bridge, harmless to ArduPlane.
+
+If the vehicle stops sending telemetry for ``telemetry_timeout_s``, the agent stops
+commanding, says so, and exits with status 3 (ArduPlane's GUID_TIMEOUT then takes over).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from mavlink.connection import mavutil
+from mavlink.dialect import ONBOARD_COMPONENT, mavlink
+from mavlink.signing import enable_signing
+from agent.neighbour_link import NeighbourLink
+from controller.nmpc import FormationNmpc
+from mission.geodetic import GeodeticOrigin, ned_from_geodetic
+from mavlink.modes import GUIDED
+from mission.physics import nearest_angle
+
+__all__ = ["AgentConfig", "AgentOutcome", "state_from_telemetry", "run_agent", "AGENT_LOG_COLUMNS",
+           "EXIT_NO_VEHICLE", "EXIT_TELEMETRY_LOST"]
+
+MASK_ROLL_ONLY = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                  | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                  | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+                  | mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)
+EXIT_NO_VEHICLE = 4
+EXIT_TELEMETRY_LOST = 3
+AGENT_LOG_COLUMNS = ("time_s", "time_boot_ms", "north_m", "east_m", "psi_rad", "v_m_s", "roll_rad", "v_cmd_m_s",
+                     "roll_cmd_rad", "north_des_m", "east_des_m", "distance_error_m", "not_avoiding_obstacle",
+                     "error_cm", "solve_time_ms", "solver_ok", "avoiding_obstacle", "avoiding_collision",
+                     "neighbours_heard")
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    vehicle_id: int
+    """0-based; the vehicle's MAVLink system id is vehicle_id + 1."""
+    mavlink_url: str
+    origin: GeodeticOrigin
+    duration_s: float
+    arm: bool = False
+    telemetry_timeout_s: float = 3.0
+    heartbeat_timeout_s: float = 30.0
+    mission_start_ms: int = 0
+    """time_boot_ms of mission time 0 (0 for the project's bridge, whose clock is the mission's)."""
+    log_path: Path | None = None
+    signing_key: bytes | None = None
+
+    def __post_init__(self) -> None:
+        if self.vehicle_id < 0:
+            raise ValueError(f"vehicle_id must be >= 0, got {self.vehicle_id}")
+        for name in ("duration_s", "telemetry_timeout_s", "heartbeat_timeout_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"AgentConfig.{name} must be > 0, got {value!r}")
+
+    @property
+    def system_id(self) -> int:
+        return self.vehicle_id + 1
+
+
+@dataclass(frozen=True)
+class AgentOutcome:
+    exit_code: int
+    steps: int
+    reason: str
+
+
+def state_from_telemetry(origin: GeodeticOrigin, gpi, attitude, previous_psi: float | None) -> np.ndarray:
+    """[north, east, psi, v, roll] from GLOBAL_POSITION_INT and ATTITUDE of the same instant.
+
+    psi is ATTITUDE's heading made continuous with ``previous_psi`` (no 2 pi jumps).
+    """
+    north, east, _ = ned_from_geodetic(origin, gpi.lat * 1e-7, gpi.lon * 1e-7, gpi.alt * 1e-3)
+    psi = float(attitude.yaw)
+    if previous_psi is not None:
+        psi = nearest_angle(psi, previous_psi)
+    speed = math.hypot(gpi.vx, gpi.vy) * 0.01
+    return np.array([float(north), float(east), psi, speed, float(attitude.roll)])
+
+
+class _Log:
+    def __init__(self, path: Path | None) -> None:
+        self._file = None
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = open(path, "w", newline="", encoding="utf-8")
+            self._writer = csv.writer(self._file)
+            self._writer.writerow(AGENT_LOG_COLUMNS)
+
+    def row(self, values) -> None:
+        if self._file is not None:
+            self._writer.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in values])
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+
+
+def _say(stream: TextIO, config: AgentConfig, text: str) -> None:
+    print(f"UAV{config.system_id}: {text}", file=stream, flush=True)
+
+
+def run_agent(config: AgentConfig, nmpc: FormationNmpc, link: NeighbourLink, stream: TextIO = sys.stdout) -> AgentOutcome:
+    """Fly ``config.vehicle_id`` until mission time ``duration_s``; returns how it ended."""
+    conn = mavutil.mavlink_connection(config.mavlink_url, source_system=config.system_id,
+                                      source_component=ONBOARD_COMPONENT, autoreconnect=False)
+    if config.signing_key is not None:
+        enable_signing(conn.mav, config.signing_key)
+    log = _Log(config.log_path)
+    try:
+        return _fly(config, nmpc, link, conn, log, stream)
+    finally:
+        log.close()
+        conn.close()
+
+
+PAIR_TOLERANCE_MS = 100
+"""GLOBAL_POSITION_INT and ATTITUDE closer than this in time_boot_ms are one state (the project's
+bridge stamps them alike; ArduPlane sends them a few ms apart)."""
+
+
+def _pair(gpi: dict, att: dict) -> tuple[int, int] | None:
+    """(GLOBAL_POSITION_INT ms, ATTITUDE ms) of the newest position with an attitude close enough."""
+    for g_ms in sorted(gpi, reverse=True):
+        near = [a for a in att if abs(a - g_ms) <= PAIR_TOLERANCE_MS]
+        if near:
+            return g_ms, min(near, key=lambda a: abs(a - g_ms))
+    return None
+
+
+def _vehicle_message(conn, config: AgentConfig, timeout_s: float, types=None):
+    msg = conn.recv_match(type=types, blocking=True, timeout=timeout_s)
+    if msg is None or msg.get_srcSystem() != config.system_id or msg.get_type() == "BAD_DATA":
+        return None
+    return msg
+
+
+def _fly(config: AgentConfig, nmpc: FormationNmpc, link: NeighbourLink, conn, log: _Log, stream: TextIO) -> AgentOutcome:
+    ts = nmpc.settings.sample_time_s
+    target = (config.system_id, mavlink.MAV_COMP_ID_AUTOPILOT1)
+    end = time.monotonic() + config.heartbeat_timeout_s
+    heartbeat = None
+    while heartbeat is None and time.monotonic() < end:
+        heartbeat = _vehicle_message(conn, config, 0.5, "HEARTBEAT")
+    if heartbeat is None:
+        _say(stream, config, f"no heartbeat from system {config.system_id} on {config.mavlink_url} in "
+                             f"{config.heartbeat_timeout_s:g} s")
+        return AgentOutcome(EXIT_NO_VEHICLE, 0, "no heartbeat")
+    _say(stream, config, f"vehicle found on {config.mavlink_url} (type {heartbeat.type}, autopilot {heartbeat.autopilot})")
+    for msg_id in (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE):
+        conn.mav.command_long_send(*target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, ts * 1e6, 0, 0, 0, 0, 0)
+    gpi, att = {}, {}
+
+    def keep_state(msg) -> None:
+        if msg is not None and msg.get_type() == "GLOBAL_POSITION_INT":
+            gpi[msg.time_boot_ms] = msg
+        elif msg is not None and msg.get_type() == "ATTITUDE":
+            att[msg.time_boot_ms] = msg
+
+    mode_end = time.monotonic() + 10.0
+    in_guided = heartbeat.custom_mode == GUIDED
+    while not in_guided:
+        if time.monotonic() > mode_end:
+            _say(stream, config, "the vehicle did not switch to GUIDED in 10 s")
+            return AgentOutcome(EXIT_NO_VEHICLE, 0, "no GUIDED")
+        conn.mav.set_mode_send(config.system_id, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
+        wait = time.monotonic() + 1.0
+        while not in_guided and time.monotonic() < wait:
+            msg = _vehicle_message(conn, config, 0.1)
+            keep_state(msg)  # the first state may come before the confirmation: keep it
+            if msg is None:
+                continue
+            if msg.get_type() == "HEARTBEAT":
+                in_guided = msg.custom_mode == GUIDED
+            elif msg.get_type() == "COMMAND_ACK" and msg.command == mavlink.MAVLINK_MSG_ID_SET_MODE:
+                in_guided = msg.result == mavlink.MAV_RESULT_ACCEPTED
+    if config.arm:
+        conn.mav.command_long_send(*target, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    _say(stream, config, "in GUIDED: flying")
+
+    next_step_ms = None
+    last_state_wall = time.monotonic()
+    last_beat = 0.0
+    last_speed_cmd = None
+    psi = None
+    steps = 0
+    nacks = 0
+    while True:
+        now = time.monotonic()
+        if now - last_beat >= 1.0:
+            conn.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                    mavlink.MAV_STATE_ACTIVE)
+            last_beat = now
+        if now - last_state_wall > config.telemetry_timeout_s:
+            _say(stream, config, f"no telemetry from the vehicle for {config.telemetry_timeout_s:g} s: "
+                                 f"stopped commanding after {steps} steps")
+            return AgentOutcome(EXIT_TELEMETRY_LOST, steps, "telemetry lost")
+        msg = _vehicle_message(conn, config, 0.1)
+        if msg is None:
+            continue
+        kind = msg.get_type()
+        if kind == "COMMAND_ACK" and msg.result != mavlink.MAV_RESULT_ACCEPTED:
+            nacks += 1
+            if nacks <= 5:
+                _say(stream, config, f"command {msg.command} refused with result {msg.result}")
+            continue
+        if kind not in ("GLOBAL_POSITION_INT", "ATTITUDE"):
+            continue
+        keep_state(msg)
+        pair = _pair(gpi, att)
+        if pair is None:
+            continue
+        t_ms, a_ms = pair
+        last_state_wall = time.monotonic()
+        g, a = gpi.pop(t_ms), att.pop(a_ms)
+        for old in [k for k in gpi if k < t_ms]:
+            del gpi[old]
+        for old in [k for k in att if k < a_ms]:
+            del att[old]
+        if next_step_ms is not None and t_ms < next_step_ms - 1:
+            continue
+        t = (t_ms - config.mission_start_ms) * 1e-3
+        if t >= config.duration_s - 1e-9:
+            _say(stream, config, f"mission time {config.duration_s:g} s reached after {steps} steps")
+            return AgentOutcome(0, steps, "done")
+        state = state_from_telemetry(config.origin, g, a, psi)
+        psi = state[2]
+        heard = link.poll(t, ts)
+        result = nmpc.step(t, state, heard)
+        link.publish(nmpc.prediction_message(t, result))
+        v_cmd, roll_cmd = (float(x) for x in result.command)
+        if last_speed_cmd is None or abs(v_cmd - last_speed_cmd) > 1e-6:
+            conn.mav.command_int_send(*target, 0, mavlink.MAV_CMD_GUIDED_CHANGE_SPEED, 0, 0,
+                                      mavlink.SPEED_TYPE_AIRSPEED, v_cmd, 0, 0, 0, 0, 0)
+            last_speed_cmd = v_cmd
+        q = [math.cos(roll_cmd / 2), math.sin(roll_cmd / 2), 0.0, 0.0]
+        conn.mav.set_attitude_target_send(t_ms, *target, MASK_ROLL_ONLY, q, 0, 0, 0, 0)
+        steps += 1
+        next_step_ms = t_ms + int(round(ts * 1000))
+        key = result.priority
+        log.row((t, t_ms, *state.tolist(), v_cmd, roll_cmd, *result.desired_ne.tolist(), result.distance_error_m,
+                 int(key.not_avoiding_obstacle), key.error_cm, result.solve_time_s * 1e3, int(result.ok),
+                 int(result.avoiding_obstacle), int(result.avoiding_collision), len(heard)))
+        if t + ts >= config.duration_s - 1e-9:
+            _say(stream, config, f"mission time {config.duration_s:g} s reached after {steps} steps")
+            return AgentOutcome(0, steps, "done")

@@ -1,0 +1,158 @@
+"""Neighbour predictions over UDP: publish to every neighbour, receive with the paper's delay.
+
+Each agent listens on its own UDP port and sends each prediction (one MAVLink 2 frame,
+``controller/prediction_wire.py``, signed when a key is set) to every neighbour's port.
+The receiving side applies the artificial delay of PAPER_NOTES before the NMPC sees a
+message: d in [0, d_max] control steps from ``mission.delays.delay_steps`` (seeded, keyed by
+sender, receiver and step), so a prediction stamped at step k becomes visible at step
+k + 1 + d:
+- in lockstep, in simulated time: it is released at the first own step whose time is
+  >= stamp + (1 + d) Ts;
+- in free run, in wall time: it is released (1 + d) Ts / speedup after it arrived, minus the
+  one step the network already took.
+For tests the link can also lose and duplicate messages (seeded). Released predictions go
+to a ``NeighbourTable``, which keeps the newest per neighbour and drops those older than the
+timeout.
+"""
+
+from __future__ import annotations
+
+import heapq
+import socket
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mavlink.dialect import ONBOARD_COMPONENT, mavlink, new_codec
+from mavlink.signing import enable_signing
+from controller.neighbours import NeighbourPrediction, NeighbourTable
+from agent.prediction_message import decode_prediction, encode_prediction
+from mission.delays import delay_steps
+
+__all__ = ["LinkFaults", "NeighbourLink", "LinkStats"]
+
+
+@dataclass(frozen=True)
+class LinkFaults:
+    """Faults injected on the receiving side, for tests."""
+
+    loss: float = 0.0
+    duplicate: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("loss", "duplicate"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"LinkFaults.{name} must be within [0, 1], got {getattr(self, name)}")
+
+
+@dataclass
+class LinkStats:
+    sent: int = 0
+    received: int = 0
+    lost: int = 0
+    duplicated: int = 0
+    refused: int = 0
+    bad: int = 0
+    released: int = 0
+    delays: list = field(default_factory=list)
+
+
+class NeighbourLink:
+    """One agent's side of the exchange: ``publish`` after each solve, ``poll`` before each step."""
+
+    def __init__(self, vehicle_id: int, *, listen_port: int, peers: list[tuple[str, int]], seed: int,
+                 max_delay_steps: int, timeout_s: float, lockstep: bool = True, speedup: float = 1.0,
+                 faults: LinkFaults = LinkFaults(), signing_key: bytes | None = None, host: str = "127.0.0.1") -> None:
+        self.vehicle_id = vehicle_id
+        self.peers = peers
+        self.seed = seed
+        self.max_delay_steps = max_delay_steps
+        self.lockstep = lockstep
+        self.speedup = speedup
+        self.faults = faults
+        self.table = NeighbourTable(vehicle_id, timeout_s)
+        self.stats = LinkStats()
+        self._rng = np.random.default_rng([seed, 2, vehicle_id])
+        self._held: list[tuple[float, int, NeighbourPrediction]] = []  # (release time, order, message)
+        self._order = 0
+        self.codec = new_codec(vehicle_id + 1, ONBOARD_COMPONENT)
+        if signing_key is not None:
+            enable_signing(self.codec, signing_key, allow_unsigned=frozenset())
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        try:
+            self.sock.bind((host, listen_port))
+        except OSError as exc:
+            self.sock.close()
+            raise OSError(f"UAV{vehicle_id + 1}: cannot bind the neighbour port udp {host}:{listen_port}: "
+                          f"{exc.strerror}") from None
+        self.sock.setblocking(False)
+
+    def publish(self, prediction: NeighbourPrediction) -> None:
+        frame = encode_prediction(self.codec, prediction).pack(self.codec)
+        for peer in self.peers:
+            try:
+                self.sock.sendto(frame, peer)
+                self.stats.sent += 1
+            except OSError:
+                pass  # a neighbour that is not listening (yet, or any more) is the network's loss
+
+    def poll(self, now_s: float, sample_time_s: float) -> list[NeighbourPrediction]:
+        """Take in what arrived, release what is due at ``now_s``; returns the table's fresh predictions."""
+        while True:
+            try:
+                data, _ = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                break
+            self._take(data, sample_time_s)
+        clock = now_s if self.lockstep else time.monotonic()
+        while self._held and self._held[0][0] <= clock + 1e-9:
+            _, _, prediction = heapq.heappop(self._held)
+            self.stats.released += 1
+            self.table.receive(prediction)
+        return self.table.fresh(now_s)
+
+    def _take(self, data: bytes, sample_time_s: float) -> None:
+        try:
+            messages = self.codec.parse_buffer(data) or []
+        except Exception:
+            self.stats.bad += 1
+            messages = []
+        self.codec.buf = bytearray()
+        self.codec.buf_index = 0
+        self.codec.expected_length = mavlink.HEADER_LEN_V1 + 2
+        for msg in messages:
+            if isinstance(msg, mavlink.MAVLink_bad_data):
+                if msg.reason == "Invalid signature":
+                    self.stats.refused += 1
+                else:
+                    self.stats.bad += 1
+                continue
+            prediction = decode_prediction(msg)
+            if prediction is None or prediction.vehicle_id < 0:  # system id 0 is no vehicle
+                self.stats.bad += 1
+                continue
+            if prediction.vehicle_id == self.vehicle_id:
+                continue
+            self.stats.received += 1
+            if self.faults.loss and self._rng.random() < self.faults.loss:
+                self.stats.lost += 1
+                continue
+            copies = 2 if self.faults.duplicate and self._rng.random() < self.faults.duplicate else 1
+            self.stats.duplicated += copies - 1
+            step = int(round(prediction.stamp_s / sample_time_s))
+            d = delay_steps(self.seed, prediction.vehicle_id, self.vehicle_id, step, self.max_delay_steps)
+            self.stats.delays.append(d)
+            if self.lockstep:
+                release = prediction.stamp_s + (1 + d) * sample_time_s
+            else:
+                release = time.monotonic() + d * sample_time_s / self.speedup
+            for _ in range(copies):
+                heapq.heappush(self._held, (release, self._order, prediction))
+                self._order += 1
+
+    def close(self) -> None:
+        self.sock.close()

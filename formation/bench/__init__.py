@@ -1,0 +1,1 @@
+"""Benchmarks that print measured figures: the NMPC step, the plants, the bridge, the log reader."""

@@ -1,0 +1,197 @@
+"""The ``formation`` command: each subcommand parses its arguments and calls a plain function."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+import sys
+from pathlib import Path
+
+from controller.settings import PENALTY_MODES
+from controller.solvers import SOLVERS
+from formation.cli.logs import add_log_commands
+from formation.cli.mavlink_commands import add_mavlink_commands
+from formation.cli.output import EXIT_BAD_INPUT, summary_table
+from formation.scenario.loader import ScenarioError, load_scenario
+
+__all__ = ["main", "summary_table"]
+
+
+
+def _progress_printer(stream):
+    state = {"last": -1}
+
+    def report(done: int, total: int, info: dict) -> None:
+        percent = int(100 * done / total)
+        if percent // 10 != state["last"] // 10 or done == total:
+            state["last"] = percent
+            print(f"  t = {info['t_s']:6.1f} s  ({percent:3d}%)  largest distance error {info['max_error_m']:8.1f} m",
+                  file=stream, flush=True)
+
+    return report
+
+
+def cmd_run(args) -> int:
+    from formation.results.run_dir import write_run_dir
+
+    scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, penalty=args.penalty, solver=args.solver,
+                                                           plant=args.plant, delay_max_steps=args.delay_max)
+    if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
+        raise ScenarioError(f"--speedup must be > 0, got {args.speedup}")
+    if args.speedup is not None and args.transport != "mavlink":
+        raise ScenarioError("--speedup applies to --transport mavlink only")
+    out = Path(args.out) if args.out else Path("runs") / scenario.name
+    print(f"flying {scenario.name}: {scenario.vehicles} UAVs, {scenario.duration_s:.0f} s, seed {scenario.seed}, "
+          f"{scenario.nmpc.penalty} penalty, solver {scenario.nmpc.solver}, plant {scenario.plant_spec}, "
+          f"transport {args.transport}", flush=True)
+    tlogs = None
+    if args.transport == "mavlink":
+        from formation.run.over_mavlink import MavlinkRunOptions, RunFailure, fly_mavlink, new_work_dir
+
+        work = new_work_dir(out.resolve().parent)
+        try:
+            result = fly_mavlink(scenario, work, MavlinkRunOptions(speedup=args.speedup), stream=sys.stdout)
+            tlogs = work / "tlogs"
+            write_run_dir(out, scenario, result.record, result.metrics, tlog_dir=tlogs)
+        except RunFailure as exc:
+            print(f"formation: run failed: {exc}", file=sys.stderr)
+            print(f"formation: the processes' logs are kept in {work}", file=sys.stderr)
+            return 1
+        shutil.rmtree(work, ignore_errors=True)
+    else:
+        from formation.run.inprocess import fly_inprocess
+
+        result = fly_inprocess(scenario, progress=_progress_printer(sys.stdout))
+        write_run_dir(out, scenario, result.record, result.metrics)
+    print(summary_table(result.metrics))
+    print(f"wrote {out}/ (metrics.json, trajectory.csv, trajectories.png, controls.png, distance_error.png, "
+          f"separation.png{', tlogs/' if tlogs else ''})")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from formation.run.sweep import run_sweep
+
+    scenario = load_scenario(args.scenario)  # validate before starting any process
+    penalties = args.penalty or [scenario.nmpc.penalty]
+    out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_sweep"
+    run_sweep(Path(args.scenario), seeds=range(args.first_seed, args.first_seed + args.seeds), penalties=penalties,
+              solver=args.solver, out_dir=out, jobs=args.jobs, stream=sys.stdout)
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from formation.bench.nmpc_bench import run_bench
+
+    scenario = load_scenario(args.scenario)
+    run_bench(scenario, solvers=args.solver or list(SOLVERS), stream=sys.stdout, out=Path(args.out) if args.out else None)
+    return 0
+
+
+def cmd_identify_airframe(args) -> int:
+    from formation.identify.airframe import identify_airframe, write_time_constants
+    from formation.identify.plot import write_identification_plot
+    from formation.scenario.loader import normalise_plant_spec
+    from sim.airframes import AirframeError, get_airframe
+
+    spec = normalise_plant_spec(args.plant)
+    if spec == "kinematic":
+        raise ScenarioError("identify-airframe flies a JSBSim aircraft: give jsbsim or jsbsim:AIRCRAFT")
+    airframe = get_airframe(spec.partition(":")[2])
+    scenario = load_scenario(args.write) if args.write else None  # checked before any flying
+    airspeed = args.airspeed if args.airspeed is not None else (
+        scenario.reference.speed_m_s if scenario else airframe.reference_airspeed_m_s)
+    altitude = args.altitude if args.altitude is not None else (scenario.start.altitude_m if scenario else 3000.0)
+    step = args.airspeed_step if args.airspeed_step is not None else min(10.0, 0.2 * airspeed)
+    print(f"identifying {spec} at {airspeed:g} m/s, {altitude:g} m: roll steps of {args.roll_step:g} deg, "
+          f"airspeed steps of {step:g} m/s", flush=True)
+    try:
+        ident = identify_airframe(airframe, airspeed_m_s=airspeed, altitude_m=altitude, roll_step_deg=args.roll_step,
+                                  airspeed_step_m_s=step)
+    except AirframeError as exc:
+        raise ScenarioError(str(exc)) from None
+    print(ident.table())
+    print(f"  during the steps: altitude within {ident.max_altitude_error_m:.1f} m, "
+          f"sideslip below {math.degrees(ident.max_sideslip_rad):.2f} deg")
+    out = Path(args.out) if args.out else Path("runs") / f"identify_{airframe.model}"
+    plot = write_identification_plot(out, ident)
+    print(f"wrote {plot}")
+    if args.write:
+        try:
+            write_time_constants(Path(args.write), ident.roll_fit.tau_s, ident.airspeed_fit.tau_s)
+        except (OSError, ValueError) as exc:
+            raise ScenarioError(str(exc)) from None
+        load_scenario(args.write)  # the file must still load
+        print(f"wrote alpha_roll_s = {ident.roll_fit.tau_s:.2f} and alpha_v_s = {ident.airspeed_fit.tau_s:.2f} "
+              f"into {args.write}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="formation", description="SITL bench for distributed NMPC formation flight")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="fly a scenario and write its run directory")
+    run.add_argument("scenario", help="scenario TOML file")
+    run.add_argument("--out", help="run directory (default runs/<scenario name>)")
+    run.add_argument("--seed", type=int, help="seed of initial positions and delays (default: the scenario's)")
+    run.add_argument("--penalty", choices=PENALTY_MODES, help="penalty mode (default: the scenario's)")
+    run.add_argument("--solver", choices=SOLVERS, help="NLP solver (default: the scenario's)")
+    run.add_argument("--plant", help="kinematic, jsbsim (the default jet) or jsbsim:AIRCRAFT (default: the scenario's)")
+    run.add_argument("--transport", choices=("inprocess", "mavlink"), default="inprocess",
+                     help="inprocess: one process; mavlink: the bridge and one agent process per vehicle")
+    run.add_argument("--speedup", type=float, help="mavlink: free run at X times real time (default: lockstep)")
+    run.add_argument("--delay-max", type=int, help="d_max, control steps (default: the scenario's)")
+    run.set_defaults(func=cmd_run)
+
+    sweep = sub.add_parser("sweep", help="fly many seeds in parallel processes and summarise")
+    sweep.add_argument("scenario")
+    sweep.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
+    sweep.add_argument("--first-seed", type=int, default=1)
+    sweep.add_argument("--penalty", choices=PENALTY_MODES, action="append",
+                       help="penalty mode; repeat to compare modes (default: the scenario's)")
+    sweep.add_argument("--solver", choices=SOLVERS)
+    sweep.add_argument("--jobs", type=int, default=None, help="parallel processes (default: CPU count)")
+    sweep.add_argument("--out", help="output directory (default runs/<scenario>_sweep)")
+    sweep.set_defaults(func=cmd_sweep)
+
+    bench = sub.add_parser("bench", help="measure NMPC step times with obstacles and four neighbours active")
+    bench.add_argument("scenario")
+    bench.add_argument("--solver", choices=SOLVERS, action="append", help="solver(s) to measure (default: all)")
+    bench.add_argument("--out", help="write the figures as JSON here")
+    bench.set_defaults(func=cmd_bench)
+
+    ident = sub.add_parser("identify-airframe",
+                           help="fly roll and airspeed steps on a JSBSim aircraft and fit the NMPC's time constants")
+    ident.add_argument("plant", help="jsbsim (the default jet) or jsbsim:AIRCRAFT")
+    ident.add_argument("--airspeed", type=float, help="trim airspeed, m/s (default: the scenario's reference speed, "
+                                                     "else the aircraft's reference airspeed)")
+    ident.add_argument("--altitude", type=float, help="altitude AMSL, m (default: the scenario's, else 3000)")
+    ident.add_argument("--roll-step", type=float, default=20.0, help="roll step, deg (default 20)")
+    ident.add_argument("--airspeed-step", type=float, help="airspeed step, m/s (default: 10, at most 20%% of the airspeed)")
+    ident.add_argument("--write", metavar="SCENARIO", help="write the fitted alpha_roll_s and alpha_v_s into this scenario")
+    ident.add_argument("--out", help="directory of the response plot (default runs/identify_<aircraft>)")
+    ident.set_defaults(func=cmd_identify_airframe)
+    add_mavlink_commands(sub)
+    add_log_commands(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if getattr(args, "seed", None) is not None and args.seed < 0:
+        print(f"formation: error: --seed must be >= 0, got {args.seed}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        return args.func(args)
+    except ScenarioError as exc:
+        print(f"formation: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("formation: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

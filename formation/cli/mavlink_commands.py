@@ -1,0 +1,168 @@
+"""The MAVLink commands of ``formation``: sitl, agent, bench-bridge."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import json
+
+from controller.settings import PENALTY_MODES
+from controller.solvers import SOLVERS
+from formation.scenario.loader import ScenarioError, load_scenario
+
+__all__ = ["add_mavlink_commands"]
+
+
+def _peers(text: str) -> list[tuple[str, int]]:
+    peers = []
+    for item in text.split(","):
+        host, _, port = item.strip().rpartition(":")
+        try:
+            peers.append((host or "127.0.0.1", int(port)))
+        except ValueError:
+            raise ScenarioError(f"--neighbours: {item!r} is not HOST:PORT") from None
+    return peers
+
+
+def cmd_agent(args) -> int:
+    """One NMPC client (imports controller/ and mission/ only: never sim/ or bridge/)."""
+    from agent.client import AgentConfig, run_agent
+    from agent.neighbour_link import LinkFaults, NeighbourLink
+    from controller.nmpc import FormationNmpc
+    from mavlink.signing import parse_signing_key
+
+    scenario = load_scenario(args.scenario, check_plant_spec=False).with_overrides(
+        seed=args.seed, penalty=args.penalty, solver=args.solver, delay_max_steps=args.delay_max)
+    if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
+        raise ScenarioError(f"--speedup must be > 0, got {args.speedup}")
+    v = args.vehicle - 1
+    if not 0 <= v < scenario.vehicles:
+        raise ScenarioError(f"--vehicle must be 1..{scenario.vehicles} for {scenario.name}, got {args.vehicle}")
+    key = scenario.signing_key
+    if args.signing_key:
+        try:
+            key = parse_signing_key(Path(args.signing_key).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ScenarioError(f"--signing-key {args.signing_key}: {exc}") from None
+    peers = _peers(args.neighbours) if args.neighbours else [
+        ("127.0.0.1", args.exchange_port + j) for j in range(scenario.vehicles) if j != v]
+    try:
+        faults = LinkFaults(loss=args.loss, duplicate=args.duplicate)
+        link = NeighbourLink(v, listen_port=args.exchange_port + v, peers=peers, seed=scenario.seed,
+                             max_delay_steps=scenario.delay_max_steps, timeout_s=scenario.nmpc.neighbour_timeout_s,
+                             lockstep=args.speedup is None, speedup=args.speedup or 1.0, faults=faults, signing_key=key)
+        config = AgentConfig(vehicle_id=v, mavlink_url=args.mavlink, origin=scenario.origin,
+                             duration_s=args.duration or scenario.duration_s, arm=args.arm,
+                             telemetry_timeout_s=args.telemetry_timeout, log_path=Path(args.log) if args.log else None,
+                             signing_key=key)
+    except (ValueError, OSError) as exc:
+        raise ScenarioError(str(exc)) from None
+    nmpc = FormationNmpc(scenario.nmpc, scenario.mission(v))
+    try:
+        outcome = run_agent(config, nmpc, link)
+    except OSError as exc:  # a MAVLink URL that cannot be opened (port in use, no such device)
+        raise ScenarioError(f"--mavlink {args.mavlink}: {exc}") from None
+    finally:
+        link.close()
+    return outcome.exit_code
+
+
+def cmd_sitl(args) -> int:
+    from formation.run.sitl import SitlOptions, run_sitl
+    from mavlink.signing import parse_signing_key
+
+    scenario = load_scenario(args.scenario)
+    plant = args.plant or (scenario.plant_spec if scenario.plant_spec != "kinematic" else "jsbsim")
+    scenario = scenario.with_overrides(plant=plant, seed=args.seed)
+    key = None
+    if args.signing_key:
+        try:
+            key = parse_signing_key(Path(args.signing_key).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ScenarioError(f"--signing-key {args.signing_key}: {exc}") from None
+    elif scenario.signing_key is not None:
+        key = scenario.signing_key
+    if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
+        raise ScenarioError(f"--speedup must be > 0, got {args.speedup}")
+    try:
+        options = SitlOptions(
+            out_dir=Path(args.out) if args.out else Path("runs") / f"sitl_{scenario.name}",
+            base_port=args.base_port, lockstep=args.speedup is None, speedup=args.speedup or 1.0,
+            deadline_s=args.deadline, start_when_guided=args.wait_guided, guided_timeout_s=args.guided_timeout,
+            signing_key=key, truth_path=Path(args.truth) if args.truth else None,
+        )
+        run_sitl(scenario, options, sys.stdout, until_s=args.duration)
+    except (ValueError, OSError) as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise ScenarioError(f"sitl: {exc}") from None
+    return 0
+
+
+def cmd_bench_bridge(args) -> int:
+    from formation.bench.bridge_bench import run_bridge_bench
+
+    scenario = load_scenario(args.scenario)
+    scenario = scenario.with_overrides(plant=args.plant or (scenario.plant_spec if scenario.plant_spec != "kinematic"
+                                                            else "jsbsim"))
+    figures = run_bridge_bench(scenario, Path(args.out_dir), args.base_port, sys.stdout)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(figures, indent=2) + "\n", encoding="utf-8")
+    return 0
+
+
+def add_mavlink_commands(sub) -> None:
+    agent = sub.add_parser("agent", help="one NMPC client flying one vehicle over MAVLink")
+    agent.add_argument("scenario")
+    agent.add_argument("--vehicle", type=int, required=True, help="vehicle number, 1..N (its system id)")
+    agent.add_argument("--mavlink", required=True, help="pymavlink URL of the vehicle, e.g. udpin:127.0.0.1:14550")
+    agent.add_argument("--neighbours", help="HOST:PORT,... where the neighbours listen (default: 127.0.0.1, "
+                                            "exchange port + vehicle index)")
+    agent.add_argument("--exchange-port", type=int, default=14700,
+                       help="vehicle i (0-based) listens for predictions on this + i (default 14700)")
+    agent.add_argument("--speedup", type=float, help="free run: delays in wall time scaled by X (default: lockstep, "
+                                                     "delays in simulated steps)")
+    agent.add_argument("--arm", action="store_true", help="arm the vehicle after switching to GUIDED")
+    agent.add_argument("--seed", type=int)
+    agent.add_argument("--penalty", choices=PENALTY_MODES)
+    agent.add_argument("--solver", choices=SOLVERS)
+    agent.add_argument("--delay-max", type=int, help="d_max, control steps (default: the scenario's)")
+    agent.add_argument("--loss", type=float, default=0.0, help="test: probability a prediction is lost")
+    agent.add_argument("--duplicate", type=float, default=0.0, help="test: probability a prediction comes twice")
+    agent.add_argument("--telemetry-timeout", type=float, default=3.0, help="stop commanding after this many "
+                                                                            "seconds without telemetry (default 3)")
+    agent.add_argument("--duration", type=float, help="mission time to fly, s (default: the scenario's)")
+    agent.add_argument("--signing-key", help="file holding the MAVLink 2 signing key")
+    agent.add_argument("--log", help="CSV of every step (state, command, desired slot, priority, solve)")
+    agent.set_defaults(func=cmd_agent)
+
+    bb = sub.add_parser("bench-bridge", help="measure the MAVLink bridge: lockstep cost per vehicle, incoming rate")
+    bb.add_argument("scenario")
+    bb.add_argument("--plant", help="default: the scenario's JSBSim aircraft, else the default jet")
+    bb.add_argument("--base-port", type=int, default=14650)
+    bb.add_argument("--out-dir", default="runs/bench_bridge", help="where the benchmark's tlogs go")
+    bb.add_argument("--out", help="write the figures as JSON here")
+    bb.set_defaults(func=cmd_bench_bridge)
+
+    sitl = sub.add_parser("sitl", help="serve every aircraft of a scenario as an ArduPlane-like MAVLink vehicle")
+    sitl.add_argument("scenario")
+    sitl.add_argument("--plant", help="kinematic, jsbsim or jsbsim:AIRCRAFT (default: the scenario's JSBSim "
+                                      "aircraft, else the default jet)")
+    clock = sitl.add_mutually_exclusive_group()
+    clock.add_argument("--lockstep", action="store_true", help="advance only when every GUIDED vehicle has "
+                                                               "answered the current step (the default; "
+                                                               "the flag only states it)")
+    clock.add_argument("--speedup", type=float, help="free run at X times real time (1 = real time)")
+    sitl.add_argument("--base-port", type=int, default=14550, help="vehicle i sends to 127.0.0.1:BASE+10i (default 14550)")
+    sitl.add_argument("--out", help="directory of the per-vehicle tlogs (default runs/sitl_<scenario>)")
+    sitl.add_argument("--signing-key", help="file holding a MAVLink 2 signing key (64 hex digits or a passphrase)")
+    sitl.add_argument("--guided-timeout", type=float, default=3.0, help="GUID_TIMEOUT, s (default 3)")
+    sitl.add_argument("--deadline", type=float, default=2.0, help="lockstep: wall seconds to answer a step (default 2)")
+    sitl.add_argument("--wait-guided", type=int, default=1, help="hold t = 0 until this many vehicles are in GUIDED")
+    sitl.add_argument("--seed", type=int, help="seed of the initial positions (default: the scenario's)")
+    sitl.add_argument("--duration", type=float, help="stop at this simulated time, s (default: run until stopped)")
+    sitl.add_argument("--truth", help="write what was flown (separations, incursions, deadlines) here as JSON at the end")
+    sitl.set_defaults(func=cmd_sitl)

@@ -1,0 +1,1 @@
+"""Tools on flight logs: report, playback, re-simulation, and the flight series they read."""

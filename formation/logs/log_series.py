@@ -1,0 +1,105 @@
+"""One vehicle's flight in a tlog, as time series on the vehicle's own clock.
+
+``identify`` and ``resim`` both read a log this way. Everything is timed by the vehicle's
+``time_boot_ms``, not by the tlog stamps, which a logger writes in bursts. Messages without
+a time field take the last vehicle time seen.
+
+The series:
+- the modes (HEARTBEAT custom_mode);
+- the flown roll (ATTITUDE) and airspeed (VFR_HUD);
+- GLOBAL_POSITION_INT and ATTITUDE themselves, for states;
+- the commands. Those sent to the vehicle are SET_ATTITUDE_TARGET roll, and
+  MAV_CMD_GUIDED_CHANGE_SPEED / DO_CHANGE_SPEED airspeed. ArduPilot's own navigation is
+  NAV_CONTROLLER_OUTPUT: nav_roll, and airspeed + aspd_error, which ArduPlane sends in cm/s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mavlink.dialect import mavlink
+
+from mavlink.attitude import quaternion_to_euler
+from mavlink.tlog import read_tlog
+from mavlink.modes import FIXED_WING_AUTO_MODES
+
+__all__ = ["LOG_TYPES", "FIXED_WING_AUTO_MODES", "SPEED_COMMANDS", "FlightSeries", "read_flight"]
+
+LOG_TYPES = {"HEARTBEAT", "ATTITUDE", "VFR_HUD", "NAV_CONTROLLER_OUTPUT", "SET_ATTITUDE_TARGET", "COMMAND_INT",
+             "COMMAND_LONG", "GLOBAL_POSITION_INT", "SYSTEM_TIME"}
+SPEED_COMMANDS = (mavlink.MAV_CMD_GUIDED_CHANGE_SPEED, mavlink.MAV_CMD_DO_CHANGE_SPEED)
+_AUTOPILOT = mavlink.MAV_COMP_ID_AUTOPILOT1
+_TIMED = ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME")
+
+
+@dataclass
+class FlightSeries:
+    """(time_s, value) lists of one vehicle; time_s is its time_boot_ms in seconds."""
+
+    system_id: int
+    summary: str
+    modes: list = field(default_factory=list)
+    roll: list = field(default_factory=list)
+    airspeed: list = field(default_factory=list)
+    gpi: list = field(default_factory=list)
+    attitude: list = field(default_factory=list)
+    nav_roll: list = field(default_factory=list)
+    nav_airspeed: list = field(default_factory=list)
+    cmd_roll: list = field(default_factory=list)
+    cmd_airspeed: list = field(default_factory=list)
+
+    def roll_command(self) -> tuple[list, str]:
+        """The commanded roll and where it came from: what was sent to the vehicle, else its own navigation."""
+        if self.cmd_roll:
+            return self.cmd_roll, "SET_ATTITUDE_TARGET"
+        return self.nav_roll, "NAV_CONTROLLER_OUTPUT.nav_roll"
+
+    def airspeed_command(self) -> tuple[list, str]:
+        if self.cmd_airspeed:
+            return self.cmd_airspeed, "MAV_CMD_GUIDED_CHANGE_SPEED"
+        return self.nav_airspeed, "VFR_HUD.airspeed + NAV_CONTROLLER_OUTPUT.aspd_error"
+
+
+def read_flight(path: Path, system_id: int | None = None) -> FlightSeries:
+    """The series of ``system_id`` (default: the first autopilot that sends ATTITUDE)."""
+    records, stats = read_tlog(path, LOG_TYPES)
+    if system_id is None:
+        system_id = next((r.message.get_srcSystem() for r in records if r.message.get_srcComponent() == _AUTOPILOT
+                          and r.message.get_type() == "ATTITUDE"), None)
+        if system_id is None:
+            raise ValueError(f"{path}: no ATTITUDE from any autopilot: no flight in this log")
+    out = FlightSeries(system_id, stats.summary())
+    clock = None
+    last_airspeed = None
+    for r in records:
+        m = r.message
+        kind, src, comp = m.get_type(), m.get_srcSystem(), m.get_srcComponent()
+        own = src == system_id and comp == _AUTOPILOT
+        if own and kind in _TIMED:
+            clock = m.time_boot_ms * 1e-3
+        if clock is None:
+            continue
+        if own:
+            if kind == "HEARTBEAT" and m.type != mavlink.MAV_TYPE_GCS:
+                out.modes.append((clock, m.custom_mode))
+            elif kind == "ATTITUDE":
+                out.roll.append((clock, m.roll))
+                out.attitude.append((clock, m))
+            elif kind == "GLOBAL_POSITION_INT":
+                out.gpi.append((clock, m))
+            elif kind == "VFR_HUD":
+                out.airspeed.append((clock, m.airspeed))
+                last_airspeed = m.airspeed
+            elif kind == "NAV_CONTROLLER_OUTPUT":
+                out.nav_roll.append((clock, math.radians(m.nav_roll)))
+                if last_airspeed is not None:
+                    out.nav_airspeed.append((clock, last_airspeed + 0.01 * m.aspd_error))
+        elif comp != _AUTOPILOT and getattr(m, "target_system", None) == system_id:
+            if kind == "SET_ATTITUDE_TARGET":
+                out.cmd_roll.append((m.time_boot_ms * 1e-3, quaternion_to_euler(m.q)[0]))
+            elif kind in ("COMMAND_INT", "COMMAND_LONG") and m.command in SPEED_COMMANDS:
+                if m.param1 == mavlink.SPEED_TYPE_AIRSPEED and math.isfinite(m.param2) and m.param2 > 0:
+                    out.cmd_airspeed.append((clock, float(m.param2)))
+    return out

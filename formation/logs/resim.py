@@ -1,0 +1,131 @@
+"""``formation resim``: a log's commands replayed open loop into a simulated aircraft.
+
+The commanded roll and airspeed of the log (as ``formation identify`` reads them) drive the
+chosen plant from the logged state at the start of the first usable segment. The simulated
+roll, airspeed and path are compared with the logged ones over time, and plotted. A plant that
+matches the aircraft shows small errors in roll and airspeed; the path error grows anyway, as
+an open-loop replay drifts.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from formation.logs.log_series import read_flight
+from mavlink.modes import FIXED_WING_AUTO_MODES
+from mission.geodetic import GeodeticOrigin, ned_from_geodetic
+
+__all__ = ["ResimResult", "resim"]
+
+_STEP_S = 0.1
+
+
+@dataclass(frozen=True)
+class ResimResult:
+    time_s: np.ndarray
+    logged: np.ndarray      # (K, 5) north, east, psi, v, roll
+    simulated: np.ndarray   # (K, 5)
+    command: np.ndarray     # (K, 2) airspeed, roll
+    plant: str
+
+    def errors(self) -> dict:
+        d = self.simulated - self.logged
+        return {"roll_rms_deg": float(np.degrees(np.sqrt(np.mean(d[:, 4] ** 2)))),
+                "airspeed_rms_m_s": float(np.sqrt(np.mean(d[:, 3] ** 2))),
+                "position_final_m": float(np.hypot(*d[-1, :2])),
+                "position_max_m": float(np.hypot(d[:, 0], d[:, 1]).max())}
+
+
+def _held(samples, times):
+    t = np.array([s[0] for s in samples])
+    v = np.array([s[1] for s in samples])
+    idx = np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 1)
+    return v[idx]
+
+
+def resim(path: Path, make_aircraft, plant_name: str, system_id: int | None = None,
+          origin: GeodeticOrigin | None = None) -> ResimResult:
+    """Replay the log's commands into ``make_aircraft(initial_state, altitude_m)``; compare with the log."""
+    flight = read_flight(path, system_id)
+    rows = {"gpi": flight.gpi, "att": flight.attitude, "vfr": flight.airspeed}
+    if not rows["gpi"] or not rows["att"]:
+        raise ValueError(f"{path}: no GLOBAL_POSITION_INT and ATTITUDE from an autopilot: nothing to replay")
+    roll_cmd, _ = flight.roll_command()
+    speed_cmd, _ = flight.airspeed_command()
+    speed_cmd = speed_cmd or flight.airspeed  # no airspeed command at all: hold the flown one
+    if not roll_cmd or not speed_cmd:
+        raise ValueError(f"{path}: no commands (SET_ATTITUDE_TARGET or NAV_CONTROLLER_OUTPUT) to replay")
+    modes = flight.modes
+    auto = [t for t, m in modes if m in FIXED_WING_AUTO_MODES]
+    start = max(auto[0] if auto else rows["gpi"][0][0], roll_cmd[0][0], speed_cmd[0][0], rows["att"][0][0])
+    end = rows["gpi"][-1][0]
+    if auto:  # until the first switch out of the automatic fixed-wing modes
+        later = [t for t, m in modes if t > start and m not in FIXED_WING_AUTO_MODES]
+        end = min(end, later[0]) if later else end
+    times = np.arange(start, end, _STEP_S)
+    if len(times) < 10:
+        raise ValueError(f"{path}: less than 1 s of flight with commands to replay")
+    g0 = rows["gpi"][0][1]
+    origin = origin or GeodeticOrigin(g0.lat * 1e-7, g0.lon * 1e-7, (g0.alt - g0.relative_alt) * 1e-3)
+    gt = np.array([t for t, _ in rows["gpi"]])
+    lat = np.interp(times, gt, [m.lat * 1e-7 for _, m in rows["gpi"]])
+    lon = np.interp(times, gt, [m.lon * 1e-7 for _, m in rows["gpi"]])
+    north, east, _ = ned_from_geodetic(origin, lat, lon, 0.0)
+    vn = np.interp(times, gt, [m.vx * 0.01 for _, m in rows["gpi"]])
+    ve = np.interp(times, gt, [m.vy * 0.01 for _, m in rows["gpi"]])
+    at = np.array([t for t, _ in rows["att"]])
+    psi = np.interp(times, at, np.unwrap([m.yaw for _, m in rows["att"]]))
+    roll = np.interp(times, at, [m.roll for _, m in rows["att"]])
+    speed = (np.interp(times, [t for t, _ in rows["vfr"]], [v for _, v in rows["vfr"]]) if rows["vfr"]
+             else np.hypot(vn, ve))
+    logged = np.column_stack([north, east, psi, speed, roll])
+    command = np.column_stack([_held(speed_cmd, times), _held(roll_cmd, times)])
+    altitude = float(np.interp(start, gt, [m.alt * 1e-3 for _, m in rows["gpi"]]))
+    aircraft = make_aircraft(logged[0].copy(), altitude)
+    sim = np.empty_like(logged)
+    sim[0] = aircraft.state
+    for k in range(1, len(times)):
+        aircraft.advance(command[k - 1], _STEP_S)
+        sim[k] = aircraft.state
+    sim[:, 2] = logged[0, 2] + np.unwrap(sim[:, 2] - logged[0, 2])
+    return ResimResult(times - times[0], logged, sim, command, plant_name)
+
+
+def write_resim(out_dir: Path, result: ResimResult, title: str) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t = result.time_s
+    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    axes[0].plot(t, np.degrees(result.command[:, 1]), "k--", lw=0.8, label="commanded")
+    axes[0].plot(t, np.degrees(result.logged[:, 4]), lw=1.2, label="logged")
+    axes[0].plot(t, np.degrees(result.simulated[:, 4]), lw=1.0, label=f"simulated ({result.plant})")
+    axes[0].set_ylabel("roll (deg)")
+    axes[1].plot(t, result.command[:, 0], "k--", lw=0.8, label="commanded")
+    axes[1].plot(t, result.logged[:, 3], lw=1.2, label="logged")
+    axes[1].plot(t, result.simulated[:, 3], lw=1.0, label="simulated")
+    axes[1].set_ylabel("airspeed (m/s)")
+    axes[2].plot(t, np.degrees(result.simulated[:, 4] - result.logged[:, 4]), lw=1.0, label="roll error (deg)")
+    axes[2].plot(t, result.simulated[:, 3] - result.logged[:, 3], lw=1.0, label="airspeed error (m/s)")
+    axes[2].set_ylabel("simulated - logged")
+    axes[3].plot(t, np.hypot(*(result.simulated[:, :2] - result.logged[:, :2]).T), lw=1.0, label="position (open loop)")
+    axes[3].set_ylabel("position error (m)")
+    axes[3].set_xlabel("time (s)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[0].set_title(title)
+    fig.tight_layout()
+    path = out_dir / "resim.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    (out_dir / "resim.json").write_text(json.dumps(result.errors() | {"plant": result.plant,
+                                                                      "duration_s": float(t[-1])}, indent=2) + "\n")
+    return path

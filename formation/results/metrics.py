@@ -1,0 +1,104 @@
+"""metrics.json of RESULTS.md, computed from what was flown (a RunRecord and the truth)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller.settings import CommandLimits
+from formation.results.record import RunRecord
+
+__all__ = ["RENDEZVOUS_ERROR_M", "RENDEZVOUS_HOLD_S", "rendezvous_index", "command_violations", "compute_metrics"]
+
+RENDEZVOUS_ERROR_M = 50.0
+RENDEZVOUS_HOLD_S = 10.0
+_TOL = 1e-6
+_FLOAT32_EPS = 2.0**-23  # MAVLink carries commands as float32
+
+
+def rendezvous_index(within: np.ndarray, hold_steps: int) -> int | None:
+    """First step from which ``within`` stays true for at least ``hold_steps`` steps (None if never)."""
+    n = len(within)
+    runs = np.zeros(n + 1, dtype=int)
+    for k in range(n - 1, -1, -1):
+        runs[k] = runs[k + 1] + 1 if within[k] else 0
+    for k in range(n):
+        if runs[k] >= hold_steps:
+            return k
+    return None
+
+
+def command_violations(record: RunRecord, limits: CommandLimits, sample_time_s: float) -> int:
+    """Commands outside Table 1's bounds or rate limits (the first against the command in force).
+
+    The tolerance is 1e-6 plus float32 rounding (2^-23 of the values compared): over MAVLink a
+    command is a float32, and a step of exactly the rate limit can read back 2e-5 m/s above it.
+    """
+    cmd = record.command
+    prev = np.concatenate([record.initial_command[None], cmd[:-1]], axis=0)
+    v, roll = cmd[..., 0], cmd[..., 1]
+    tol = _TOL + _FLOAT32_EPS * np.abs(cmd)
+    bad = (v < limits.speed_min_m_s - tol[..., 0]) | (v > limits.speed_max_m_s + tol[..., 0])
+    bad |= np.abs(roll) > limits.roll_max_rad + tol[..., 1]
+    rate_tol = tol + _FLOAT32_EPS * np.abs(prev)
+    bad |= np.abs(cmd[..., 0] - prev[..., 0]) > limits.speed_rate_max_m_s2 * sample_time_s + rate_tol[..., 0]
+    bad |= np.abs(cmd[..., 1] - prev[..., 1]) > limits.roll_rate_max_rad_s * sample_time_s + rate_tol[..., 1]
+    bad |= ~np.isfinite(cmd).all(axis=-1)
+    return int(bad.sum())
+
+
+def _none_if_nan(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def compute_metrics(record: RunRecord, truth, *, scenario: str, plant: str, transport: str, seed: int,
+                    limits: CommandLimits, solver_name: str, wall_time_s: float) -> dict:
+    ts = record.sample_time_s
+    hold = int(round(RENDEZVOUS_HOLD_S / ts))
+    err = record.distance_error_m
+    k_r = rendezvous_index((err < RENDEZVOUS_ERROR_M).all(axis=1), hold)
+    after = err[k_r:] if k_r is not None else np.empty((0, err.shape[1]))
+    solve = record.solve_time_ms[np.isfinite(record.solve_time_ms)]
+    per_vehicle = []
+    for v, vid in enumerate(record.vehicle_ids):
+        kv = rendezvous_index(err[:, v] < RENDEZVOUS_ERROR_M, hold)
+        ev = err[kv:, v] if kv is not None else np.empty(0)
+        per_vehicle.append({
+            "id": vid,
+            "rendezvous_time_s": None if kv is None else float(record.time_s[kv]),
+            "error_rms_m": float(np.sqrt(np.mean(ev**2))) if ev.size else None,
+            "error_max_m": float(ev.max()) if ev.size else None,
+            "min_obstacle_clearance_m": _none_if_nan(float(truth.per_vehicle_min_clearance_m[v])),
+        })
+    return {
+        "scenario": scenario,
+        "plant": plant,
+        "transport": transport,
+        "seed": seed,
+        "vehicles": len(record.vehicle_ids),
+        "sim_time_s": float(len(record.time_s) * ts),
+        "wall_time_s": float(wall_time_s),
+        "rendezvous_time_s": None if k_r is None else float(record.time_s[k_r]),
+        "formation_error_rms_m": float(np.sqrt(np.mean(after**2))) if after.size else None,
+        "formation_error_max_m": float(after.max()) if after.size else None,
+        # the same after the hold window: without the arrival tail (just under 50 m) at rendezvous
+        "formation_error_max_settled_m": float(after[hold:].max()) if after[hold:].size else None,
+        "min_separation_m": _none_if_nan(truth.min_separation_m),
+        "min_obstacle_clearance_m": _none_if_nan(truth.min_obstacle_clearance_m),
+        "collisions": int(truth.collisions),
+        "obstacle_incursions": int(truth.obstacle_incursions),
+        "command_violations": command_violations(record, limits, ts),
+        "obstacle_avoidance_steps": int(record.obstacle_avoidance.sum()),
+        "collision_avoidance_steps": int(record.collision_avoidance.sum()),
+        "solver": {
+            "name": solver_name,
+            "solves": int(record.solver_ok.size),
+            "failures": int((~record.solver_ok).sum()),
+            "median_ms": float(np.median(solve)) if solve.size else None,
+            "p99_ms": float(np.percentile(solve, 99)) if solve.size else None,
+            "max_ms": float(solve.max()) if solve.size else None,
+        },
+        "missed_deadlines": 0,
+        "per_vehicle": per_vehicle,
+    }

@@ -1,0 +1,194 @@
+"""The four figures of a run directory (RESULTS.md), drawn from one RunRecord.
+
+trajectories.png (paper Fig. 4/8), controls.png (Fig. 5/9), distance_error.png
+(Fig. 6/10) and separation.png (Fig. 7/11). The record is NED: state[..., 0] is north
+and state[..., 1] is east, so maps put east on the horizontal axis and north on the
+vertical one. Matplotlib is imported inside ``write_plots`` with the Agg backend, so
+importing this module touches no plotting state.
+"""
+
+from __future__ import annotations
+
+import itertools
+import pathlib
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from formation.results.record import RunRecord
+
+__all__ = ["write_plots", "PLOT_NAMES"]
+
+PLOT_NAMES = ("trajectories.png", "controls.png", "distance_error.png", "separation.png")
+
+TABLE1_LIMITS = (100.0, 200.0, 30.0)  # Table 1: airspeed bounds (m/s) and roll bound (deg)
+RENDEZVOUS_M = 50.0                   # distance-error threshold of rendezvous_time_s
+ARROW_PERIOD_S = 25.0
+DPI = 110
+
+
+def _label(record: RunRecord, v: int) -> str:
+    return f"UAV{record.vehicle_ids[v] + 1}"
+
+
+def _title(name: str, title: str) -> str:
+    return f"{title}: {name}" if title else name
+
+
+def _default_focus(record: RunRecord) -> int:
+    counts = np.asarray(record.obstacle_avoidance, dtype=bool).sum(axis=0)
+    return int(np.argmax(counts)) if counts.size else 0   # argmax: ties -> lowest index
+
+
+def _arrow_steps(time_s: np.ndarray) -> np.ndarray:
+    """Step indices nearest to t0, t0 + 25 s, t0 + 50 s, ... within the run."""
+    if time_s.size == 0:
+        return np.zeros(0, dtype=int)
+    targets = np.arange(time_s[0], time_s[-1] + 1e-9, ARROW_PERIOD_S)
+    idx = np.clip(np.searchsorted(time_s, targets), 0, time_s.size - 1)
+    return np.unique(idx)
+
+
+def _trajectories(ax: Any, record: RunRecord, obstacles: Sequence[tuple[float, float, float]]) -> None:
+    from matplotlib.patches import Circle
+
+    north, east = record.state[:, :, 0] / 1e3, record.state[:, :, 1] / 1e3
+    for n_m, e_m, r_m in obstacles:
+        ax.add_patch(Circle((e_m / 1e3, n_m / 1e3), r_m / 1e3, color="tab:red", alpha=0.25, lw=0))
+        ax.add_patch(Circle((e_m / 1e3, n_m / 1e3), r_m / 1e3, fill=False, color="tab:red", lw=0.8))
+    # Arrow length: a fixed fraction of the drawing's extent, in km.
+    pts_e = [east.ravel()] + [np.array([e - r, e + r]) / 1e3 for _, e, r in obstacles]
+    pts_n = [north.ravel()] + [np.array([n - r, n + r]) / 1e3 for n, _, r in obstacles]
+    span = max(np.ptp(np.concatenate(pts_e)), np.ptp(np.concatenate(pts_n)), 1e-3)
+    arrow_km = 0.04 * span
+    steps = _arrow_steps(np.asarray(record.time_s, dtype=float))
+    for v in range(len(record.vehicle_ids)):
+        color = f"C{v % 10}"
+        ax.plot(east[:, v], north[:, v], color=color, lw=1.4, label=_label(record, v))
+        ax.plot(record.desired_ne[:, v, 1] / 1e3, record.desired_ne[:, v, 0] / 1e3,
+                color=color, lw=0.7, ls="--", alpha=0.8)
+        ax.plot(east[0, v], north[0, v], "o", color=color, ms=6, mec="k", mew=0.6)
+        ax.annotate(_label(record, v), (east[0, v], north[0, v]), xytext=(4, 4),
+                    textcoords="offset points", fontsize=8, color=color)
+        psi = record.state[steps, v, 2]
+        ax.quiver(east[steps, v], north[steps, v], np.sin(psi) * arrow_km, np.cos(psi) * arrow_km,
+                  color=color, angles="xy", scale_units="xy", scale=1.0, width=0.004, zorder=3)
+    ax.plot([], [], "k--", lw=0.7, label="desired slot")
+    ax.plot([], [], "ko", ms=5, label="start")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("east (km)")
+    ax.set_ylabel("north (km)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+
+
+def _controls(axes: Any, record: RunRecord, v: int, limits: tuple[float, float, float]) -> None:
+    t = record.time_s
+    ax_v, ax_r, ax_e = axes
+    ax_v.plot(t, record.command[:, v, 0], lw=1.0, label="airspeed command")
+    ax_v.plot(t, record.state[:, v, 3], lw=1.0, label="airspeed")
+    v_min, v_max, roll_max_deg = limits
+    for b in (v_min, v_max):
+        ax_v.axhline(b, color="k", ls=":", lw=1.0)
+    ax_v.set_ylabel("airspeed (m/s)")
+    ax_r.plot(t, np.degrees(record.command[:, v, 1]), lw=1.0, label="roll command")
+    ax_r.plot(t, np.degrees(record.state[:, v, 4]), lw=1.0, label="roll")
+    for b in (-roll_max_deg, roll_max_deg):
+        ax_r.axhline(b, color="k", ls=":", lw=1.0)
+    ax_r.set_ylabel("roll (deg)")
+    ax_e.plot(t, record.distance_error_m[:, v], lw=1.0, color="C2", label="distance error")
+    ax_e.set_ylabel("distance error (m)")
+    ax_e.set_xlabel("time (s)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+
+
+def write_plots(
+    out_dir: pathlib.Path,
+    record: RunRecord,
+    obstacles: Sequence[tuple[float, float, float]],
+    *,
+    collision_distance_m: float,
+    protected_distance_m: float,
+    focus_vehicle: int | None = None,
+    title: str = "",
+    command_limits: tuple[float, float, float] = TABLE1_LIMITS,
+) -> list[pathlib.Path]:
+    """Write the four PNGs of RESULTS.md into ``out_dir`` and return their paths.
+
+    ``obstacles`` are (north_m, east_m, radius_m). ``focus_vehicle`` is an index into
+    the record's vehicle axis (not a vehicle id) choosing the vehicle of controls.png;
+    by default the one with the most obstacle-avoidance steps (ties: lowest index).
+    ``collision_distance_m`` (2 d_M) and ``protected_distance_m`` (2 d_D) are drawn on
+    separation.png. ``command_limits`` (airspeed min, max in m/s, roll max in deg) are drawn
+    on controls.png.
+    """
+    n_vehicles = len(record.vehicle_ids)
+    if n_vehicles == 0:
+        raise ValueError("record has no vehicles to plot")
+    if focus_vehicle is None:
+        focus = _default_focus(record)
+    elif not 0 <= focus_vehicle < n_vehicles:
+        raise ValueError(
+            f"focus_vehicle={focus_vehicle} out of range: the record has {n_vehicles} "
+            f"vehicles, so it must be an index in 0..{n_vehicles - 1}"
+        )
+    else:
+        focus = int(focus_vehicle)
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [out_dir / name for name in PLOT_NAMES]
+    t = record.time_s
+
+    def save(fig: Any, path: pathlib.Path) -> None:
+        fig.tight_layout()
+        fig.savefig(path, dpi=DPI)
+        plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(8, 7))
+    _trajectories(ax, record, obstacles)
+    ax.set_title(_title("trajectories (arrows every 25 s)", title))
+    save(fig, paths[0])
+
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
+    _controls(axes, record, focus, command_limits)
+    axes[0].set_title(_title(f"commands and tracking of {_label(record, focus)}", title))
+    save(fig, paths[1])
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    err = record.distance_error_m
+    for v in range(n_vehicles):
+        ax.plot(t, err[:, v], lw=1.0, label=_label(record, v))
+    ax.axhline(RENDEZVOUS_M, color="k", ls="--", lw=1.0, label=f"{RENDEZVOUS_M:g} m")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("distance error (m)")
+    ax.set_title(_title("distance error", title))
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    save(fig, paths[2])
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ne = record.state[:, :, :2]
+    for i, j in itertools.combinations(range(n_vehicles), 2):
+        dist = np.linalg.norm(ne[:, i] - ne[:, j], axis=1)
+        ax.plot(t, dist, lw=1.0, label=f"{_label(record, i)}-{_label(record, j)}")
+    ax.axhline(collision_distance_m, color="k", ls="--", lw=1.2,
+               label=f"2 d_M = {collision_distance_m:g} m (collision)")
+    ax.axhline(protected_distance_m, color="0.45", ls="-.", lw=1.2,
+               label=f"2 d_D = {protected_distance_m:g} m (protected)")
+    ax.set_ylim(bottom=0.0)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("separation (m)")
+    ax.set_title(_title("pairwise separation", title))
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    save(fig, paths[3])
+    return paths

@@ -1,0 +1,103 @@
+"""Fly a scenario in one process: one NMPC per vehicle, the plants, the delayed exchange.
+
+Each controller sees only its own state and the predictions its neighbours sent it
+through ``DelayedExchange``; the loop reads like the physics:
+
+    command = nmpc.step(t, own_state, heard_predictions)
+    exchange.publish(prediction)
+    plant.advance(command, Ts)
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from controller.neighbours import NeighbourTable
+from controller.nmpc import FormationNmpc
+from formation.run.exchange import DelayedExchange
+from formation.results.metrics import compute_metrics
+from formation.run.plants import build_aircraft
+from formation.results.record import RunRecord
+from formation.scenario.loader import Scenario, initial_states
+from sim.truth import TruthMonitor
+
+__all__ = ["RunResult", "fly_inprocess"]
+
+
+@dataclass
+class RunResult:
+    record: RunRecord
+    metrics: dict
+    truth: TruthMonitor
+
+
+def _ranks(keys: list) -> np.ndarray:
+    """Rank 1 = highest priority, from every vehicle's own broadcast key."""
+    order = sorted(range(len(keys)), key=lambda v: keys[v])
+    ranks = np.empty(len(keys), dtype=int)
+    for rank, v in enumerate(order, start=1):
+        ranks[v] = rank
+    return ranks
+
+
+def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None] | None = None) -> RunResult:
+    """Fly ``scenario`` (its seed, penalty, solver and plant) in this process."""
+    wall_start = time.perf_counter()
+    ts = scenario.nmpc.sample_time_s
+    ids = tuple(range(scenario.vehicles))
+    x0 = initial_states(scenario, scenario.seed)
+    aircraft = build_aircraft(scenario, x0)
+    controllers = [FormationNmpc(scenario.nmpc, scenario.mission(v)) for v in ids]
+    tables = [NeighbourTable(v, scenario.nmpc.neighbour_timeout_s) for v in ids]
+    exchange = DelayedExchange(ids, scenario.delay_max_steps, scenario.seed)
+    truth = TruthMonitor(len(ids), scenario.obstacles, 2 * scenario.nmpc.safety.collision_radius_m)
+
+    steps, nv = scenario.steps, len(ids)
+    rec = RunRecord(
+        sample_time_s=ts,
+        vehicle_ids=ids,
+        time_s=np.arange(steps) * ts,
+        state=np.zeros((steps, nv, 5)),
+        command=np.zeros((steps, nv, 2)),
+        initial_command=np.array([c.initial_command(a.state) for c, a in zip(controllers, aircraft)]),
+        desired_ne=np.zeros((steps, nv, 2)),
+        priority=np.zeros((steps, nv), dtype=int),
+        solve_time_ms=np.zeros((steps, nv)),
+        solver_ok=np.zeros((steps, nv), dtype=bool),
+        obstacle_avoidance=np.zeros((steps, nv), dtype=bool),
+        collision_avoidance=np.zeros((steps, nv), dtype=bool),
+    )
+    for k in range(steps):
+        t = k * ts
+        results = []
+        for v in ids:
+            for message in exchange.deliver(k, v):
+                tables[v].receive(message)
+            state = aircraft[v].state.copy()
+            result = controllers[v].step(t, state, tables[v].fresh(t))
+            results.append(result)
+            rec.state[k, v] = state
+            rec.command[k, v] = result.command
+            rec.desired_ne[k, v] = result.desired_ne
+            rec.solve_time_ms[k, v] = result.solve_time_s * 1e3
+            rec.solver_ok[k, v] = result.ok
+            rec.obstacle_avoidance[k, v] = result.avoiding_obstacle
+            rec.collision_avoidance[k, v] = result.avoiding_collision
+        rec.priority[k] = _ranks([r.priority for r in results])
+        for v in ids:
+            exchange.publish(k, v, controllers[v].prediction_message(t, results[v]))
+        paths = np.stack([aircraft[v].advance_positions(results[v].command, ts) for v in ids], axis=1)
+        truth.observe_step(paths)
+        if progress is not None:
+            errors = np.linalg.norm(rec.state[k, :, :2] - rec.desired_ne[k], axis=1)
+            progress(k + 1, steps, {"t_s": t + ts, "max_error_m": float(errors.max())})
+
+    metrics = compute_metrics(
+        rec, truth, scenario=scenario.name, plant=scenario.plant_spec, transport="inprocess", seed=scenario.seed,
+        limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start,
+    )
+    return RunResult(rec, metrics, truth)

@@ -1,0 +1,282 @@
+"""``formation run --transport mavlink``: the bridge and one agent process per vehicle, as one run.
+
+The run starts ``formation sitl`` (lockstep, or ``--speedup X``) and ``formation agent`` for every
+vehicle, each a process of its own talking MAVLink to its endpoint and UDP to its neighbours.
+It waits for all of them, and stops every process it started on success, on failure and on
+Ctrl-C. When any part dies, it exits non-zero naming which part and why.
+
+The metrics come from what was flown. The states and the commands are read from the vehicles'
+tlogs at every control boundary: the state as the vehicle sent it, the command as it received
+it. Separations and incursions come from the bridge's truth monitor, at the plant's fine steps.
+The desired slots, priorities and solve times come from each agent's step log.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+from typing import TextIO
+
+import numpy as np
+
+from agent.client import state_from_telemetry
+from mavlink.attitude import quaternion_to_euler
+from mavlink.dialect import mavlink
+from formation.results.metrics import compute_metrics
+from formation.results.record import RunRecord
+from formation.scenario.loader import Scenario
+from mavlink.tlog import read_tlog
+
+__all__ = ["RunFailure", "MavlinkRunOptions", "fly_mavlink", "free_udp_base", "records_from_tlogs"]
+
+AUTOPILOT, ONBOARD = 1, 191
+
+
+class RunFailure(RuntimeError):
+    """A part of the run died or hung; the message names which one and why."""
+
+
+@dataclass(frozen=True)
+class MavlinkRunOptions:
+    speedup: float | None = None
+    """None: lockstep."""
+    deadline_s: float = 2.0
+    startup_timeout_s: float = 120.0
+
+
+def free_udp_base(count: int, spacing: int) -> int:
+    """A base port such that base + spacing * i, i < count, are all free on loopback now.
+
+    Drawn below Linux's ephemeral range (32768 and up), so that no socket bound to port 0
+    (the bridge's own senders) can take one of them between this check and its use.
+    """
+    rng = random.Random()
+    for _ in range(200):
+        base = rng.randrange(20000, 32000 - spacing * count)
+        held = []
+        try:
+            for i in range(count):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                held.append(s)
+                s.bind(("127.0.0.1", base + spacing * i))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in held:
+                s.close()
+    raise RunFailure("no free UDP ports on 127.0.0.1")
+
+
+class _Process:
+    def __init__(self, name: str, argv: list[str], log_path: Path) -> None:
+        self.name = name
+        self.log_path = log_path
+        self._log = open(log_path, "w", encoding="utf-8")
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True)
+        self.lines: list[str] = []
+        self.ready = threading.Event()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self._log.write(line)
+            self._log.flush()
+            self.lines.append(line.rstrip("\n"))
+            if line.strip() == "ready":
+                self.ready.set()
+
+    def last_words(self) -> str:
+        useful = [line for line in self.lines if line.strip() and "qpOASES" not in line]
+        return useful[-1] if useful else "(no output)"
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGTERM)
+                self.proc.wait(timeout=5)
+            except (ProcessLookupError, subprocess.TimeoutExpired):
+                try:
+                    os.killpg(self.proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                self.proc.wait()
+        self._reader.join(timeout=5)
+        self._log.close()
+
+
+def _formation() -> str:
+    return str(Path(sys.executable).parent / "formation")
+
+
+def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions = MavlinkRunOptions(),
+                stream: TextIO | None = None):
+    """Fly ``scenario`` with the bridge and N agent processes; tlogs and logs go to ``work_dir``."""
+    wall_start = time.perf_counter()
+    work_dir.mkdir(parents=True, exist_ok=True)
+    n = scenario.vehicles
+    base = free_udp_base(n, 10)
+    exchange = free_udp_base(n, 1)
+    while any(base <= exchange + i <= base + 10 * (n - 1) for i in range(n)):  # the two ranges apart
+        exchange = free_udp_base(n, 1)
+    common = [str(scenario.path)]
+    clock = ["--speedup", f"{options.speedup:g}"] if options.speedup else []
+    sitl_argv = [_formation(), "sitl", *common, "--plant", scenario.plant_spec, "--seed", str(scenario.seed),
+                 "--base-port", str(base), "--out", str(work_dir / "tlogs"), "--wait-guided", str(n),
+                 "--duration", f"{scenario.duration_s:g}", "--deadline", f"{options.deadline_s:g}",
+                 "--truth", str(work_dir / "truth.json"), *clock]
+    processes: list[_Process] = []
+    try:
+        sitl = _Process("sitl", sitl_argv, work_dir / "sitl.log")
+        processes.append(sitl)
+        ready_by = time.monotonic() + options.startup_timeout_s
+        while not sitl.ready.wait(0.2):
+            if sitl.proc.poll() is not None or time.monotonic() > ready_by:
+                raise RunFailure(f"the bridge (formation sitl) did not start: {sitl.last_words()}")
+        for v in range(n):
+            argv = [_formation(), "agent", *common, "--vehicle", str(v + 1),
+                    "--mavlink", f"udpin:127.0.0.1:{base + 10 * v}", "--exchange-port", str(exchange),
+                    "--seed", str(scenario.seed), "--penalty", scenario.nmpc.penalty, "--solver", scenario.nmpc.solver,
+                    "--delay-max", str(scenario.delay_max_steps), "--log", str(work_dir / f"agent{v + 1}.csv"), *clock]
+            processes.append(_Process(f"agent {v + 1}", argv, work_dir / f"agent{v + 1}.log"))
+        if stream is not None:
+            print(f"  bridge and {n} agents started (vehicle ports {base}..{base + 10 * (n - 1)}, "
+                  f"neighbour ports {exchange}..{exchange + n - 1})", file=stream, flush=True)
+        _wait(processes, scenario, options, stream)
+    finally:
+        for p in processes:
+            p.stop()
+    truth = SimpleNamespace(**json.loads((work_dir / "truth.json").read_text(encoding="utf-8")))
+    truth.per_vehicle_min_clearance_m = np.array([np.inf if x is None else x for x in truth.per_vehicle_min_clearance_m])
+    truth.min_separation_m = np.inf if truth.min_separation_m is None else truth.min_separation_m
+    truth.min_obstacle_clearance_m = np.inf if truth.min_obstacle_clearance_m is None else truth.min_obstacle_clearance_m
+    record = records_from_tlogs(scenario, work_dir / "tlogs", work_dir)
+    metrics = compute_metrics(
+        record, truth, scenario=scenario.name, plant=scenario.plant_spec, transport="mavlink", seed=scenario.seed,
+        limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start)
+    metrics["missed_deadlines"] = int(sum(truth.missed_deadlines))
+    return SimpleNamespace(record=record, metrics=metrics, truth=truth)
+
+
+def _wait(processes: list[_Process], scenario: Scenario, options: MavlinkRunOptions, stream) -> None:
+    speed = options.speedup or 1.0
+    limit = time.monotonic() + options.startup_timeout_s + scenario.duration_s * (2.0 / speed if options.speedup else 3.0)
+    agents = processes[1:]
+    while True:
+        for p in processes:
+            code = p.proc.poll()
+            if code not in (None, 0):
+                raise RunFailure(f"{p.name} exited with status {code}: {p.last_words()} (log: {p.log_path})")
+        if all(a.proc.poll() == 0 for a in agents) and processes[0].proc.poll() is not None:
+            return
+        if time.monotonic() > limit:
+            hung = [p.name for p in processes if p.proc.poll() is None]
+            raise RunFailure(f"the run did not finish in time; still running: {', '.join(hung)}")
+        time.sleep(0.1)
+
+
+_RUN_TYPES = {"GLOBAL_POSITION_INT", "ATTITUDE", "COMMAND_INT", "SET_ATTITUDE_TARGET"}
+
+
+def _read_tlog(path: Path, system_id: int) -> list:
+    """The messages of ``system_id`` that a run's record needs, in file order (formation.tlog_reader)."""
+    records, _ = read_tlog(path, _RUN_TYPES)
+    return [r.message for r in records if r.message.get_srcSystem() == system_id]
+
+
+def _agent_rows(path: Path) -> dict[int, dict]:
+    rows = {}
+    with open(path, newline="", encoding="utf-8") as fh:
+        for row in csv.DictReader(fh):
+            rows[int(row["time_boot_ms"])] = row
+    return rows
+
+
+def records_from_tlogs(scenario: Scenario, tlog_dir: Path, log_dir: Path) -> RunRecord:
+    """The RunRecord of a MAVLink run: states and commands from the tlogs, the rest from the agents' logs."""
+    ts = scenario.nmpc.sample_time_s
+    steps, nv = scenario.steps, scenario.vehicles
+    step_ms = int(round(ts * 1000))
+    rec = RunRecord(
+        sample_time_s=ts, vehicle_ids=tuple(range(nv)), time_s=np.arange(steps) * ts,
+        state=np.full((steps, nv, 5), np.nan), command=np.full((steps, nv, 2), np.nan),
+        initial_command=np.zeros((nv, 2)), desired_ne=np.full((steps, nv, 2), np.nan),
+        priority=np.zeros((steps, nv), dtype=int), solve_time_ms=np.full((steps, nv), np.nan),
+        solver_ok=np.zeros((steps, nv), dtype=bool), obstacle_avoidance=np.zeros((steps, nv), dtype=bool),
+        collision_avoidance=np.zeros((steps, nv), dtype=bool),
+    )
+    keys = np.zeros((steps, nv, 3), dtype=np.int64)
+    lim = scenario.nmpc.limits
+    for v in range(nv):
+        msgs = _read_tlog(tlog_dir / f"vehicle{v + 1}.tlog", v + 1)
+        gpi, att, roll_cmd = {}, {}, {}
+        speed_at = {}
+        airspeed = None
+        for m in msgs:
+            kind, comp = m.get_type(), m.get_srcComponent()
+            if comp == AUTOPILOT and kind == "GLOBAL_POSITION_INT" and m.time_boot_ms % step_ms == 0:
+                gpi.setdefault(m.time_boot_ms, m)
+            elif comp == AUTOPILOT and kind == "ATTITUDE" and m.time_boot_ms % step_ms == 0:
+                att.setdefault(m.time_boot_ms, m)
+            elif comp == ONBOARD and kind == "COMMAND_INT" and m.command == mavlink.MAV_CMD_GUIDED_CHANGE_SPEED:
+                airspeed = float(m.param2)
+            elif comp == ONBOARD and kind == "SET_ATTITUDE_TARGET":
+                roll_cmd[m.time_boot_ms] = quaternion_to_euler(m.q)[0]
+                speed_at[m.time_boot_ms] = airspeed
+        rows = _agent_rows(log_dir / f"agent{v + 1}.csv")
+        psi = None
+        last_cmd = None
+        for k in range(steps):
+            ms = k * step_ms
+            if ms in gpi and ms in att:
+                rec.state[k, v] = state_from_telemetry(scenario.origin, gpi[ms], att[ms], psi)
+                psi = rec.state[k, v, 2]
+            elif k > 0:
+                rec.state[k, v] = rec.state[k - 1, v]
+            if ms in roll_cmd and speed_at.get(ms) is not None:
+                last_cmd = (speed_at[ms], roll_cmd[ms])
+            if last_cmd is not None:
+                rec.command[k, v] = last_cmd
+            row = rows.get(ms)
+            if row is not None:
+                rec.desired_ne[k, v] = (float(row["north_des_m"]), float(row["east_des_m"]))
+                rec.solve_time_ms[k, v] = float(row["solve_time_ms"])
+                rec.solver_ok[k, v] = row["solver_ok"] == "1"
+                rec.obstacle_avoidance[k, v] = row["avoiding_obstacle"] == "1"
+                rec.collision_avoidance[k, v] = row["avoiding_collision"] == "1"
+                keys[k, v] = (int(row["not_avoiding_obstacle"]), int(row["error_cm"]), v)
+            elif k > 0:
+                rec.desired_ne[k, v] = rec.desired_ne[k - 1, v]
+                keys[k, v] = keys[k - 1, v]
+        s0 = rec.state[0, v]
+        rec.initial_command[v] = (np.clip(s0[3], lim.speed_min_m_s, lim.speed_max_m_s),
+                                  np.clip(s0[4], -lim.roll_max_rad, lim.roll_max_rad))
+    for k in range(steps):
+        order = sorted(range(nv), key=lambda v: tuple(keys[k, v]))
+        for rank, v in enumerate(order, start=1):
+            rec.priority[k, v] = rank
+    missing = np.isnan(rec.state).any(axis=2) | np.isnan(rec.command).any(axis=2) | np.isnan(rec.desired_ne).any(axis=2)
+    if missing.any():
+        k, v = np.argwhere(missing)[0]
+        raise RunFailure(f"the logs of vehicle {v + 1} have no state, command or step at t = {k * ts:g} s "
+                         f"({int(missing.sum())} (step, vehicle) pairs missing)")
+    return rec
+
+
+def new_work_dir(parent: Path) -> Path:
+    parent.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(prefix=".mavlink-run.", dir=parent))

@@ -1,0 +1,135 @@
+"""``formation sitl``: every aircraft of a scenario behind its own MAVLink endpoint.
+
+Vehicle i (system id i + 1) sends to udp:127.0.0.1:(base_port + 10 i), ArduPilot's
+multi-vehicle output scheme, from an ephemeral port of its own; a client listens there
+and answers to where the frames came from. Each vehicle's traffic, both ways, goes to
+``<out>/vehicle<i+1>.tlog``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from bridge.endpoint import UdpEndpoint
+from bridge.tunables import tunables_for
+from bridge.vehicle import SimulatedPlane, VehicleLimits
+from mavlink.signing import enable_signing
+from mavlink.dialect import AUTOPILOT_COMPONENT, new_codec
+from bridge.world import World, WorldSettings
+from formation.run.plants import build_aircraft
+from formation.scenario.loader import KINEMATIC, Scenario, initial_states
+from sim.airframes import get_airframe
+from sim.truth import TruthMonitor
+
+__all__ = ["SitlOptions", "build_world", "run_sitl", "vehicle_limits", "truth_summary"]
+
+DEFAULT_BASE_PORT = 14550
+
+
+@dataclass(frozen=True)
+class SitlOptions:
+    out_dir: Path
+    base_port: int = DEFAULT_BASE_PORT
+    lockstep: bool = True
+    speedup: float = 1.0
+    deadline_s: float = 2.0
+    start_when_guided: int = 1
+    guided_timeout_s: float = 3.0
+    signing_key: bytes | None = None
+    frame_s: float = 0.05
+    truth_path: Path | None = None
+    """Where to write what was flown (separations, incursions, deadlines) when the world stops."""
+
+    def __post_init__(self) -> None:
+        if not 1024 <= self.base_port <= 65535 - 100:
+            raise ValueError(f"base port must be in 1024..65435, got {self.base_port}")
+
+
+def vehicle_limits(scenario: Scenario) -> VehicleLimits:
+    """The hard limits of a vehicle: its airframe's envelope (JSBSim) or the scenario's command bounds."""
+    limits = scenario.nmpc.limits
+    if scenario.plant_spec == KINEMATIC:
+        return VehicleLimits(limits.speed_min_m_s, limits.speed_max_m_s, math.degrees(limits.roll_max_rad),
+                             -500.0, 30000.0)
+    a = get_airframe(scenario.plant_spec.partition(":")[2])
+    return VehicleLimits(a.airspeed_min_m_s, a.airspeed_max_m_s, a.roll_max_deg, a.altitude_min_m, a.altitude_max_m)
+
+
+def build_world(scenario: Scenario, options: SitlOptions) -> World:
+    """The aircraft of ``scenario`` (its seed's start), each behind a bound UDP endpoint."""
+    settings = WorldSettings(control_period_s=scenario.nmpc.sample_time_s, frame_s=options.frame_s,
+                             lockstep=options.lockstep, speedup=options.speedup, deadline_s=options.deadline_s,
+                             start_when_guided=options.start_when_guided)  # refused before any socket or file
+    aircraft = build_aircraft(scenario, initial_states(scenario, scenario.seed))
+    hard = vehicle_limits(scenario)
+    limits = scenario.nmpc.limits
+    endpoints = []
+    try:
+        for i, a in enumerate(aircraft):
+            codec = new_codec(i + 1, AUTOPILOT_COMPONENT)
+            if options.signing_key is not None:
+                enable_signing(codec, options.signing_key)
+            plane = SimulatedPlane(i + 1, codec, scenario.origin, hard, a.snapshot(),
+                                   guided_timeout_s=options.guided_timeout_s, tunables=tunables_for(a),
+                                   airspeed_range_m_s=(max(hard.airspeed_min_m_s, limits.speed_min_m_s),
+                                                       min(hard.airspeed_max_m_s, limits.speed_max_m_s)))
+            endpoints.append(UdpEndpoint(plane, client_port=options.base_port + 10 * i,
+                                         tlog_path=options.out_dir / f"vehicle{i + 1}.tlog",
+                                         signing_key=options.signing_key))
+    except BaseException:
+        for e in endpoints:
+            e.close()
+        raise
+    truth = TruthMonitor(len(aircraft), scenario.obstacles, 2 * scenario.nmpc.safety.collision_radius_m)
+    return World(aircraft, endpoints, settings, truth=truth)
+
+
+def truth_summary(world: World) -> dict:
+    t = world.truth
+    finite = lambda x: float(x) if math.isfinite(x) else None  # noqa: E731
+    return {
+        "sim_time_s": world.time_s, "control_steps": world.stats.control_steps,
+        "min_separation_m": finite(t.min_separation_m), "min_obstacle_clearance_m": finite(t.min_obstacle_clearance_m),
+        "per_vehicle_min_clearance_m": [finite(x) for x in t.per_vehicle_min_clearance_m],
+        "collisions": int(t.collisions), "obstacle_incursions": int(t.obstacle_incursions),
+        "missed_deadlines": list(world.stats.missed_deadlines),
+        "links": [{"system_id": e.plane.system_id, "frames_in": e.counters.frames_in, "frames_out": e.counters.frames_out,
+                   "bad_data": e.counters.bad_data, "refused": dict(e.counters.refused),
+                   "nacked_commands": e.plane.counters.nacked_commands} for e in world.endpoints],
+    }
+
+
+def run_sitl(scenario: Scenario, options: SitlOptions, stream: TextIO, until_s: float | None = None) -> World:
+    """Serve ``scenario`` until SIGINT/SIGTERM (or simulated ``until_s``); returns the stopped world."""
+    world = build_world(scenario, options)
+    stop = {"now": False}
+
+    def request_stop(signum, _frame) -> None:
+        stop["now"] = True
+
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        mode = "lockstep" if options.lockstep else f"free run x{options.speedup:g}"
+        print(f"sitl {scenario.name}: {len(world.aircraft)} vehicles, plant {scenario.plant_spec}, {mode}, "
+              f"signing {'on' if options.signing_key else 'off'}", file=stream, flush=True)
+        for e in world.endpoints:
+            print(f"vehicle {e.plane.system_id}: {e.address} sysid {e.plane.system_id} "
+                  f"(sent from udp:127.0.0.1:{e.local_port}), tlog {e.tlog.path}", file=stream, flush=True)
+        print("ready", file=stream, flush=True)
+        world.run(lambda: stop["now"], until_s)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        for e in world.endpoints:
+            e.close()
+        if options.truth_path is not None:
+            options.truth_path.parent.mkdir(parents=True, exist_ok=True)
+            options.truth_path.write_text(json.dumps(truth_summary(world), indent=2) + "\n", encoding="utf-8")
+    print(f"stopped at t = {world.time_s:.2f} s after {world.stats.control_steps} control steps; "
+          f"missed deadlines {world.stats.missed_deadlines}", file=stream, flush=True)
+    return world

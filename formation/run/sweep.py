@@ -1,0 +1,112 @@
+"""Many seeded runs of one scenario in parallel processes, and their summary table."""
+
+from __future__ import annotations
+
+import json
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Iterable, TextIO
+
+__all__ = ["SUCCESS_RENDEZVOUS_S", "fly_seed", "run_sweep", "summarise", "markdown_table"]
+
+SUCCESS_RENDEZVOUS_S = 150.0
+
+
+def fly_seed(scenario_path: str, seed: int, penalty: str, solver: str | None) -> dict:
+    """One run (in a worker process); returns its metrics.json dict."""
+    from formation.run.inprocess import fly_inprocess
+    from formation.scenario.loader import load_scenario
+
+    scenario = load_scenario(scenario_path).with_overrides(seed=seed, penalty=penalty, solver=solver)
+    metrics = fly_inprocess(scenario).metrics
+    metrics["penalty"] = penalty
+    return metrics
+
+
+def _success(m: dict) -> bool:
+    r = m["rendezvous_time_s"]
+    return m["collisions"] == 0 and m["obstacle_incursions"] == 0 and r is not None and r <= SUCCESS_RENDEZVOUS_S
+
+
+def summarise(runs: list[dict]) -> dict:
+    """Per seed rows and, per penalty mode, the overall figures."""
+    rows = []
+    for m in sorted(runs, key=lambda m: (m["penalty"], m["seed"])):
+        rows.append({
+            "penalty": m["penalty"], "seed": m["seed"], "collisions": m["collisions"],
+            "obstacle_incursions": m["obstacle_incursions"], "rendezvous_time_s": m["rendezvous_time_s"],
+            "formation_error_max_m": m["formation_error_max_m"], "formation_error_rms_m": m["formation_error_rms_m"],
+            "min_separation_m": m["min_separation_m"], "min_obstacle_clearance_m": m["min_obstacle_clearance_m"],
+            "solver_failures": m["solver"]["failures"], "success": _success(m),
+        })
+    overall = {}
+    for penalty in sorted({r["penalty"] for r in rows}):
+        mine = [r for r in rows if r["penalty"] == penalty]
+        times = sorted(r["rendezvous_time_s"] for r in mine if r["rendezvous_time_s"] is not None)
+        overall[penalty] = {
+            "seeds": len(mine),
+            "successes": sum(r["success"] for r in mine),
+            "runs_with_collision": sum(r["collisions"] > 0 for r in mine),
+            "runs_with_incursion": sum(r["obstacle_incursions"] > 0 for r in mine),
+            "runs_without_rendezvous": sum(r["rendezvous_time_s"] is None for r in mine),
+            "median_rendezvous_time_s": times[len(times) // 2] if times else None,
+            "worst_min_separation_m": min(r["min_separation_m"] for r in mine),
+            "worst_min_obstacle_clearance_m": min(r["min_obstacle_clearance_m"] for r in mine),
+            "median_formation_error_max_m": _median([r["formation_error_max_m"] for r in mine]),
+        }
+    return {"success_rule": f"no collision, no incursion, rendezvous within {SUCCESS_RENDEZVOUS_S:.0f} s",
+            "overall": overall, "runs": rows}
+
+
+def _median(values):
+    vals = sorted(v for v in values if v is not None)
+    return vals[len(vals) // 2] if vals else None
+
+
+def _f(v, d=1):
+    return "-" if v is None else (f"{v:.{d}f}" if isinstance(v, float) else str(v))
+
+
+def markdown_table(summary: dict) -> str:
+    lines = ["| penalty | seeds | successes | with collision | with incursion | no rendezvous | median rendezvous (s) "
+             "| median error max (m) | worst min separation (m) | worst min clearance (m) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for penalty, o in summary["overall"].items():
+        lines.append(f"| {penalty} | {o['seeds']} | {o['successes']} | {o['runs_with_collision']} | "
+                     f"{o['runs_with_incursion']} | {o['runs_without_rendezvous']} | {_f(o['median_rendezvous_time_s'])} | "
+                     f"{_f(o['median_formation_error_max_m'])} | {_f(o['worst_min_separation_m'])} | "
+                     f"{_f(o['worst_min_obstacle_clearance_m'])} |")
+    lines += ["", "| penalty | seed | collisions | incursions | rendezvous (s) | error max (m) | min separation (m) "
+              "| min clearance (m) | solver failures | success |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in summary["runs"]:
+        lines.append(f"| {r['penalty']} | {r['seed']} | {r['collisions']} | {r['obstacle_incursions']} | "
+                     f"{_f(r['rendezvous_time_s'])} | {_f(r['formation_error_max_m'])} | {_f(r['min_separation_m'])} | "
+                     f"{_f(r['min_obstacle_clearance_m'])} | {r['solver_failures']} | {'yes' if r['success'] else 'no'} |")
+    return "\n".join(lines) + "\n"
+
+
+def run_sweep(scenario_path: Path, *, seeds: Iterable[int], penalties: list[str], solver: str | None,
+              out_dir: Path, jobs: int | None, stream: TextIO) -> dict:
+    seeds = list(seeds)
+    jobs = jobs or os.cpu_count() or 1
+    tasks = [(str(scenario_path), s, p, solver) for p in penalties for s in seeds]
+    print(f"sweeping {len(tasks)} runs ({len(seeds)} seeds x {', '.join(penalties)}) on {jobs} processes", file=stream, flush=True)
+    runs = []
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(fly_seed, *t): t for t in tasks}
+        for done, fut in enumerate(as_completed(futures), start=1):
+            _, seed, penalty, _ = futures[fut]
+            m = fut.result()
+            runs.append(m)
+            print(f"  [{done:3d}/{len(tasks)}] {penalty:6s} seed {seed:3d}: rendezvous {_f(m['rendezvous_time_s'])} s, "
+                  f"collisions {m['collisions']}, incursions {m['obstacle_incursions']}, "
+                  f"min separation {_f(m['min_separation_m'])} m", file=stream, flush=True)
+    summary = summarise(runs)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    table = markdown_table(summary)
+    (out_dir / "summary.md").write_text(table, encoding="utf-8")
+    print(table, file=stream)
+    print(f"wrote {out_dir}/summary.json and summary.md", file=stream)
+    return summary

@@ -1,0 +1,11 @@
+"""The project's one MAVLink layer, used by the bridge, the agent and the log tools.
+
+- ``mavlink.dialect``: the MAVLink 2 ardupilotmega dialect and codec objects;
+- ``mavlink.connection``: pymavlink's ``mavutil`` (connections), set to MAVLink 2 before import;
+- ``mavlink.modes``: ArduPlane's flight-mode numbers and names;
+- ``mavlink.attitude``: quaternions and Euler angles as the messages carry them;
+- ``mavlink.signing``: MAVLink 2 signing keys, set-up and refusal reasons;
+- ``mavlink.tlog``: .tlog writing and reading.
+
+Imports no other package of the project: what is said over MAVLink is defined here.
+"""

@@ -1,0 +1,1 @@
+"""JSBSim ``<system>`` files of the project (package data): the inner loop the plant appends."""

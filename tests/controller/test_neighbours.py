@@ -1,0 +1,66 @@
+"""Delayed neighbour information: the delay line, alignment by time stamp, eq. (3.8)."""
+
+import numpy as np
+import pytest
+
+from controller.neighbours import NeighbourPrediction, NeighbourTable, aligned_positions
+from formation.run.exchange import DelayedExchange
+
+
+def message(stamp_s, positions, vid=1):
+    return NeighbourPrediction(vid, stamp_s, 0.5, np.array(positions, dtype=float), 10.0, False)
+
+
+def test_alignment_reads_the_covered_part_and_extends_linearly():
+    # predicted at t = 1.0 for t = 1.0 .. 3.5 (N = 5): positions on a parabola
+    pts = [(s * s, 10.0 * s) for s in range(6)]
+    msg = message(1.0, pts)
+    now = aligned_positions(msg, 1.0, 5)
+    np.testing.assert_allclose(now, pts)
+    late = aligned_positions(msg, 2.0, 5)  # two steps late: d_k = 2
+    expected = [pts[2], pts[3], pts[4], pts[5]]
+    # (3.8): p(n) = 2 p(n-1) - p(n-2) for the two missing steps
+    p6 = (2 * 25 - 16, 2 * 50 - 40)
+    p7 = (2 * p6[0] - 25, 2 * p6[1] - 50)
+    np.testing.assert_allclose(late, expected + [p6, p7])
+
+
+def test_prediction_from_the_future_is_refused():
+    with pytest.raises(ValueError, match="future"):
+        aligned_positions(message(3.0, [(0, 0)] * 6), 2.0, 5)
+
+
+def test_table_keeps_newest_and_drops_stale():
+    table = NeighbourTable(own_id=0, timeout_s=1.5)
+    assert table.receive(message(1.0, [(0, 0)] * 6))
+    assert not table.receive(message(0.5, [(0, 0)] * 6))  # older than what we hold
+    assert not table.receive(message(2.0, [(0, 0)] * 6, vid=0))  # our own
+    assert [m.stamp_s for m in table.fresh(2.0)] == [1.0]
+    assert table.fresh(3.0) == []  # 2 s old > 1.5 s timeout
+
+
+def test_exchange_delays_by_one_step_plus_seeded_d_k():
+    ids = (0, 1, 2)
+    ex = DelayedExchange(ids, max_delay_steps=2, seed=4)
+    arrivals = {}
+    for k in range(50):
+        ex.publish(k, 0, ("from0", k))
+        for receiver in (1, 2):
+            for _, sent in ex.deliver(k, receiver):
+                arrivals.setdefault(receiver, []).append(k - sent)
+    delays = arrivals[1] + arrivals[2]
+    assert min(delays) == 1 and max(delays) == 3  # one step minimum, plus d_k in [0, 2]
+    assert set(delays) == {1, 2, 3}
+    # same seed, same delays; another seed, other delays
+    again = DelayedExchange(ids, 2, seed=4)
+    other = DelayedExchange(ids, 2, seed=5)
+    for k in range(50):
+        again.publish(k, 0, k)
+        other.publish(k, 0, k)
+    assert again.delays == ex.delays and other.delays != ex.delays
+
+
+def test_zero_max_delay_means_next_step():
+    ex = DelayedExchange((0, 1), max_delay_steps=0, seed=1)
+    ex.publish(3, 0, "m")
+    assert ex.deliver(3, 1) == [] and ex.deliver(4, 1) == ["m"]

@@ -1,0 +1,230 @@
+"""Scenario files: the shipped ones load with the paper's numbers; bad ones fail with one clear line.
+
+Every bad file is made by editing the text of ``scenarios/paper_arrow.toml``, so each case
+differs from a valid scenario by exactly the one mistake it is about.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+import re
+
+import pytest
+
+from controller.settings import CommandLimits
+from formation.cli.main import main
+from formation.scenario.loader import ScenarioError, initial_states, load_scenario
+from mission.obstacles import Obstacle
+from tests.paths import SCENARIOS, TEST_DATA
+
+ARROW = SCENARIOS / "paper_arrow.toml"
+SHARP = SCENARIOS / "paper_sharp_turn.toml"
+
+
+# --------------------------------------------------------------------------- shipped scenarios
+
+
+@pytest.mark.parametrize("path", [ARROW, SHARP], ids=["arrow", "sharp_turn"])
+def test_shipped_scenario_loads_with_paper_values(path: pathlib.Path) -> None:
+    s = load_scenario(path)
+    assert s.path == path
+    assert s.name == path.stem
+    assert s.duration_s == 200.0
+    assert s.seed == 1
+    assert s.steps == 400
+
+    # reference start: paper (x, y) = (3, 4) km = (east, north) -> north 4000 m, east 3000 m
+    ref = s.reference
+    assert ref.north0_m == pytest.approx(4000.0)
+    assert ref.east0_m == pytest.approx(3000.0)
+    assert ref.psi0_rad == pytest.approx(math.radians(90.0))
+    assert ref.speed_m_s == 150.0
+    assert ref.max_turn_rate_rad_s == 0.035
+    assert len(ref.turns) == 1 and ref.turns[0].start_s == 100.0
+
+    # obstacles: paper (5, 6) r 1 km, (3, 2) r 0.5 km, (6.5, 3) r 0.4 km
+    assert len(s.obstacles) == 3
+    expected = [(6000.0, 5000.0, 1000.0), (2000.0, 3000.0, 500.0), (3000.0, 6500.0, 400.0)]
+    for ob, (n, e, r) in zip(s.obstacles, expected):
+        assert isinstance(ob, Obstacle)
+        assert (ob.north_m, ob.east_m, ob.radius_m) == pytest.approx((n, e, r))
+
+    # five arrow slots, lead at 0.577 km forward; the wings mirror each other
+    assert s.vehicles == 5
+    assert (s.slots[0].right_m, s.slots[0].forward_m) == pytest.approx((0.0, 577.0))
+    assert (s.slots[1].right_m, s.slots[1].forward_m) == pytest.approx((-250.0, 144.0))
+    assert (s.slots[4].right_m, s.slots[4].forward_m) == pytest.approx((500.0, -288.0))
+
+    n = s.nmpc
+    assert n.horizon_steps == 5                 # N
+    assert n.sample_time_s == 0.5               # Ts
+    assert s.delay_max_steps == 2               # d_max
+    assert n.max_neighbours == 4
+    assert n.neighbour_timeout_s == 3.0
+    assert n.safety.obstacle_weight == 1000.0   # a
+    assert n.safety.collision_weight == 1000.0  # b
+    assert n.safety.collision_radius_m == 20.0  # d_M
+    assert n.safety.protected_radius_m == 200.0  # d_D
+    assert n.safety.obstacle_check_distance_m == 2000.0  # l_D
+    assert n.safety.obstacle_clearance_m == 100.0        # l_M
+    assert n.alpha_v_s == 3.2 and n.alpha_roll_s == 0.6
+    assert s.plant.step_s == 0.01
+    # Table 1
+    assert n.limits == CommandLimits()
+    assert n.limits.roll_max_rad == pytest.approx(math.radians(30.0))
+    assert n.limits.roll_rate_max_rad_s == pytest.approx(math.radians(20.0))
+
+
+def test_shipped_scenarios_differ_in_their_turn() -> None:
+    arrow, sharp = load_scenario(ARROW).reference.turns, load_scenario(SHARP).reference.turns
+    assert [(t.start_s, t.end_s, t.rate_rad_s) for t in arrow] == [(100.0, 175.0, 0.02)]
+    assert [(t.start_s, t.end_s, t.rate_rad_s) for t in sharp] == [(100.0, 150.0, -0.03)]
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def _sub(pattern: str, repl: str):
+    """An edit replacing the one line matching ``pattern`` (a regex anchored on a line)."""
+
+    def edit(text: str) -> str:
+        new, count = re.subn(pattern, repl, text, count=0, flags=re.MULTILINE)
+        assert count == 1, f"{pattern!r} matched {count} times in {ARROW.name}"
+        return new
+
+    return edit
+
+
+def _after(line_pattern: str, added: str):
+    """An edit inserting ``added`` as a new line after the one line matching ``line_pattern``."""
+    return _sub(rf"^({line_pattern}.*)$", rf"\1\n{added}")
+
+
+# (id, edit of the text, dotted key expected in the message, bad value as printed, or None)
+BAD_CASES = [
+    ("missing_duration", _sub(r"^duration_s = .*\n", ""), "duration_s", None),
+    ("unknown_top_level", _after(r"seed = ", "speling = 1"), "speling", None),
+    ("unknown_in_safety", _after(r"\[safety\]", "speling = 1"), "safety.speling", None),
+    ("duration_string", _sub(r"^duration_s = \S+", 'duration_s = "long"'), "duration_s", "'long'"),
+    ("horizon_float", _sub(r"^horizon_steps = \S+", "horizon_steps = 2.5"), "controller.horizon_steps", "2.5"),
+    ("seed_bool", _sub(r"^seed = \S+", "seed = true"), "seed", "True"),
+    ("negative_radius", _sub(r"^radius_km = 1\.0", "radius_km = -1.0"), "obstacles[0].radius_km", "-1.0"),
+    ("speed_min_above_max", _sub(r"^speed_min_m_s = \S+", "speed_min_m_s = 250.0"),
+     "aircraft.speed_min_m_s", "250.0"),
+    ("horizon_zero", _sub(r"^horizon_steps = \S+", "horizon_steps = 0"), "controller.horizon_steps", "0"),
+    ("roll_max_95", _sub(r"^roll_max_deg = \S+", "roll_max_deg = 95"), "aircraft.roll_max_deg", "95"),
+    ("negative_delay", _sub(r"^max_steps = \S+", "max_steps = -1"), "delay.max_steps", "-1"),
+    ("turn_rate_above_max", _sub(r"rate_rad_s = 0\.02", "rate_rad_s = 0.05"),
+     "reference.turns[0].rate_rad_s", "0.05"),
+    ("turn_ends_before_start", _sub(r"end_s = 175\.0", "end_s = 50.0"), "reference.turns[0].end_s", "50.0"),
+    ("reference_speed_outside", _sub(r"^speed_m_s = 150\.0", "speed_m_s = 250.0"), "reference.speed_m_s", "250.0"),
+    ("unknown_plant_kind", _sub(r'^plant = "kinematic"', 'plant = "warp"'), "aircraft.plant", "'warp'"),
+    ("unknown_aircraft", _sub(r'^plant = "kinematic"', 'plant = "jsbsim:B52"'), "aircraft.plant", "'jsbsim:B52'"),
+    ("origin_latitude_95", _sub(r"^latitude_deg = \S+", "latitude_deg = 95.0"), "origin.latitude_deg", "95.0"),
+    ("origin_missing", _sub(r"^\[origin\].*\n", "[origin_typo]\n"), "origin", None),
+    ("altitude_string", _sub(r"^altitude_m = 3000\.0", 'altitude_m = "high"'), "start.altitude_m", "'high'"),
+]
+
+
+def _value_follows_key(message: str, key: str, value: str) -> bool:
+    """``value`` occurs as a whole token somewhere after ``key`` in ``message``."""
+    rest = message[message.index(key) + len(key):]
+    return re.search(rf"(?<![\w.]){re.escape(value)}(?![\w.])", rest) is not None
+
+
+def _check_cli(path: pathlib.Path, out: pathlib.Path, capsys) -> str:
+    """``formation run`` refuses the file: exit 2, one stderr line, nothing written; returns the line."""
+    capsys.readouterr()
+    code = main(["run", str(path), "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 2
+    lines = captured.err.splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("formation: error: ")
+    assert captured.err == lines[0] + "\n"
+    assert "Traceback" not in captured.err and "Traceback" not in captured.out
+    assert "flying" not in captured.out
+    assert not out.exists()
+    return lines[0]
+
+
+@pytest.mark.parametrize("edit, key, value", [c[1:] for c in BAD_CASES], ids=[c[0] for c in BAD_CASES])
+def test_bad_scenario_is_refused(tmp_path: pathlib.Path, capsys, edit, key: str, value: str | None) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(edit(ARROW.read_text(encoding="utf-8")), encoding="utf-8")
+
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(f"{path}: ")
+    rest = message[len(f"{path}: "):]           # the path itself must not satisfy the checks below
+    assert re.search(rf"(?<![\w.\[]){re.escape(key)}(?![\w\[])", rest), (key, message)
+    if value is not None:
+        assert _value_follows_key(rest, key, value), (value, message)
+
+    line = _check_cli(path, tmp_path / "out", capsys)
+    assert line == f"formation: error: {message}"
+
+
+@pytest.mark.parametrize("case, edit", [
+    ("horizon_float", _sub(r"^horizon_steps = \S+", "horizon_steps = 2.5")),
+    ("seed_bool", _sub(r"^seed = \S+", "seed = true")),
+])
+def test_integer_keys_ask_for_an_integer(tmp_path: pathlib.Path, case: str, edit) -> None:
+    """2.5 and true are refused because they are not integers, and the reason says so."""
+    path = tmp_path / "bad.toml"
+    path.write_text(edit(ARROW.read_text(encoding="utf-8")), encoding="utf-8")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    rest = str(info.value)[len(f"{path}: "):]   # the test's own tmp_path may contain the word
+    assert "integer" in rest, rest
+
+
+def _refusal_reason(path: pathlib.Path) -> tuple[str, str]:
+    """load_scenario's one-line message for ``path`` and its part after the path."""
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(f"{path}: ")
+    return message, message[len(f"{path}: "):]
+
+
+def test_invalid_toml_is_refused(tmp_path: pathlib.Path, capsys) -> None:
+    path = tmp_path / "broken.toml"
+    path.write_text(_sub(r"^seed = \S+", "seed = = 1")(ARROW.read_text(encoding="utf-8")), encoding="utf-8")
+    message, reason = _refusal_reason(path)
+    assert "TOML" in reason
+    assert "line 6" in reason                  # where the mistake is
+    assert _check_cli(path, tmp_path / "out", capsys) == f"formation: error: {message}"
+
+
+def test_file_that_is_not_utf8_is_refused(tmp_path: pathlib.Path, capsys) -> None:
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(ARROW.read_bytes().replace(b'name = "paper_arrow"', b'name = "caf\xe9"'))
+    message, reason = _refusal_reason(path)
+    assert "UTF-8" in reason
+    assert _check_cli(path, tmp_path / "out", capsys) == f"formation: error: {message}"
+
+
+def test_missing_file_is_refused(tmp_path: pathlib.Path, capsys) -> None:
+    path = tmp_path / "does_not_exist.toml"
+    message, reason = _refusal_reason(path)
+    assert "No such file" in reason
+    assert _check_cli(path, tmp_path / "out", capsys) == f"formation: error: {message}"
+
+
+def test_edited_copy_of_a_good_file_still_loads(tmp_path: pathlib.Path) -> None:
+    """The edits above are the only mistakes: an untouched copy in tmp_path loads."""
+    path = tmp_path / "copy.toml"
+    path.write_text(ARROW.read_text(encoding="utf-8"), encoding="utf-8")
+    assert load_scenario(path).vehicles == 5
+
+
+def test_given_start_states_replace_the_random_draws():
+    s = load_scenario(TEST_DATA / "head_on.toml")
+    x0 = initial_states(s, seed=123)
+    assert x0.shape == (2, 5)
+    assert x0[1, :2].tolist() == [30.0, 7000.0] and x0[1, 2] == pytest.approx(-math.pi / 2) and x0[1, 3] == 150.0

@@ -31,13 +31,13 @@ from typing import TextIO
 
 import numpy as np
 
-from mavlink.connection import mavutil
-from mavlink.dialect import ONBOARD_COMPONENT, mavlink
-from mavlink.signing import enable_signing
 from agent.neighbour_link import NeighbourLink
 from controller.nmpc import FormationNmpc
-from mission.geodetic import GeodeticOrigin, ned_from_geodetic
+from mavlink.connection import mavutil
+from mavlink.dialect import ONBOARD_COMPONENT, mavlink
 from mavlink.modes import GUIDED
+from mavlink.signing import enable_signing
+from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 from mission.physics import nearest_angle
 
 __all__ = ["AgentConfig", "AgentOutcome", "state_from_telemetry", "run_agent", "AGENT_LOG_COLUMNS",

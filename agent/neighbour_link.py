@@ -24,10 +24,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agent.prediction_message import decode_prediction, encode_prediction
+from controller.neighbours import NeighbourPrediction, NeighbourTable
 from mavlink.dialect import ONBOARD_COMPONENT, mavlink, new_codec
 from mavlink.signing import enable_signing
-from controller.neighbours import NeighbourPrediction, NeighbourTable
-from agent.prediction_message import decode_prediction, encode_prediction
 from mission.delays import delay_steps
 
 __all__ = ["LinkFaults", "NeighbourLink", "LinkStats"]

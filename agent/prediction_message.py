@@ -23,9 +23,9 @@ import math
 
 import numpy as np
 
-from mavlink.dialect import mavlink
 from controller.neighbours import NeighbourPrediction
 from controller.priority import ERROR_RESOLUTION_M
+from mavlink.dialect import mavlink
 
 __all__ = ["PREDICTION_NAME", "FORMAT_VERSION", "MAX_POINTS", "encode_prediction", "decode_prediction"]
 

@@ -14,11 +14,11 @@ import socket
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mavlink.tlog import TlogWriter
 from bridge.telemetry import SIM_EPOCH_UNIX_S
 from bridge.vehicle import SimulatedPlane
 from mavlink.dialect import mavlink
 from mavlink.signing import refusal_reason
+from mavlink.tlog import TlogWriter
 
 __all__ = ["LinkCounters", "UdpEndpoint"]
 

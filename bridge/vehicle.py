@@ -28,11 +28,11 @@ from types import MappingProxyType
 from typing import Callable
 
 from bridge.telemetry import encode_telemetry
+from mavlink.attitude import quaternion_to_euler
 from mavlink.dialect import mavlink
 from mavlink.modes import FBWA, GUIDED, MANUAL, mode_name
-from mission.physics import GRAVITY_M_S2, wrap_pi
-from mavlink.attitude import quaternion_to_euler
 from mission.geodetic import GeodeticOrigin
+from mission.physics import GRAVITY_M_S2, wrap_pi
 from sim.snapshot import AircraftSnapshot
 
 __all__ = ["MODES", "VehicleLimits", "Tunable", "Counters", "SimulatedPlane", "DEFAULT_RATES_HZ"]

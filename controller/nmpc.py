@@ -20,7 +20,6 @@ import casadi as ca
 import numpy as np
 
 from controller.model import discrete_model_function
-from mission.physics import GRAVITY_M_S2
 from controller.neighbours import NeighbourPrediction, aligned_positions
 from controller.penalties import ahead_weight, clearance, course_closest_approach, within_reach
 from controller.priority import PriorityKey, has_priority_over, priority_key
@@ -28,6 +27,7 @@ from controller.settings import NmpcSettings
 from controller.solvers import make_solver
 from mission.geometry import SlotOffset, slot_position
 from mission.obstacles import Obstacle
+from mission.physics import GRAVITY_M_S2
 from mission.reference import ReferenceTrajectory
 
 __all__ = ["VehicleMission", "NmpcStep", "FormationNmpc"]

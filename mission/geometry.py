@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-
 __all__ = ["SlotOffset", "slot_position"]
 
 

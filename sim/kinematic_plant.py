@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.snapshot import AircraftSnapshot
 from mission.physics import GRAVITY_M_S2
+from sim.snapshot import AircraftSnapshot
 
 __all__ = ["KinematicPlantParams", "kinematics", "propagate", "KinematicAircraft", "CLIMB_RATE_M_S"]
 

@@ -19,11 +19,10 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from mavlink.attitude import euler_to_quaternion
-
-from mavlink.dialect import mavlink, new_codec
-from formation.scenario.loader import Scenario
 from formation.run.sitl import SitlOptions, build_world
+from formation.scenario.loader import Scenario
+from mavlink.attitude import euler_to_quaternion
+from mavlink.dialect import mavlink, new_codec
 
 __all__ = ["bench_lockstep", "bench_incoming", "run_bridge_bench"]
 

@@ -129,7 +129,6 @@ def cmd_resim(args) -> int:
 
 def cmd_bench_report(args) -> int:
     from formation.bench.report_bench import bench_report
-
     from mavlink.tlog import TlogError
 
     print("formation report on a large tlog:")

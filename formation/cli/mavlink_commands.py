@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from pathlib import Path
-
-import json
 
 from controller.settings import PENALTY_MODES
 from controller.solvers import SOLVERS

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from formation.identify.first_order_fit import simulate_first_order
 from formation.identify.airframe import PAPER_ALPHA_ROLL_S, PAPER_ALPHA_V_S, AirframeIdentification
+from formation.identify.first_order_fit import simulate_first_order
 
 __all__ = ["write_identification_plot"]
 

@@ -19,11 +19,10 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mavlink.dialect import mavlink
-
 from mavlink.attitude import quaternion_to_euler
-from mavlink.tlog import read_tlog
+from mavlink.dialect import mavlink
 from mavlink.modes import FIXED_WING_AUTO_MODES
+from mavlink.tlog import read_tlog
 
 __all__ = ["LOG_TYPES", "FIXED_WING_AUTO_MODES", "SPEED_COMMANDS", "FlightSeries", "read_flight"]
 

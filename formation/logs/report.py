@@ -29,13 +29,12 @@ from typing import TextIO
 
 import numpy as np
 
-from mavlink.dialect import mavlink
-
-from mavlink.attitude import quaternion_to_euler
 from formation.logs.log_series import SPEED_COMMANDS
 from formation.results.metrics import compute_metrics
 from formation.results.record import RunRecord
 from formation.scenario.loader import Scenario, ScenarioError, load_scenario, scenario_path
+from mavlink.attitude import quaternion_to_euler
+from mavlink.dialect import mavlink
 from mavlink.tlog import TlogError, TlogStats, read_tlog
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 from sim.truth import TruthMonitor

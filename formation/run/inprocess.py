@@ -18,10 +18,10 @@ import numpy as np
 
 from controller.neighbours import NeighbourTable
 from controller.nmpc import FormationNmpc
-from formation.run.exchange import DelayedExchange
 from formation.results.metrics import compute_metrics
-from formation.run.plants import build_aircraft
 from formation.results.record import RunRecord
+from formation.run.exchange import DelayedExchange
+from formation.run.plants import build_aircraft
 from formation.scenario.loader import Scenario, initial_states
 from sim.truth import TruthMonitor
 

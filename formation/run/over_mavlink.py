@@ -32,11 +32,11 @@ from typing import TextIO
 import numpy as np
 
 from agent.client import state_from_telemetry
-from mavlink.attitude import quaternion_to_euler
-from mavlink.dialect import mavlink
 from formation.results.metrics import compute_metrics
 from formation.results.record import RunRecord
 from formation.scenario.loader import Scenario
+from mavlink.attitude import quaternion_to_euler
+from mavlink.dialect import mavlink
 from mavlink.tlog import read_tlog
 
 __all__ = ["RunFailure", "MavlinkRunOptions", "fly_mavlink", "free_udp_base", "records_from_tlogs"]

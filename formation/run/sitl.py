@@ -18,11 +18,11 @@ from typing import TextIO
 from bridge.endpoint import UdpEndpoint
 from bridge.tunables import tunables_for
 from bridge.vehicle import SimulatedPlane, VehicleLimits
-from mavlink.signing import enable_signing
-from mavlink.dialect import AUTOPILOT_COMPONENT, new_codec
 from bridge.world import World, WorldSettings
 from formation.run.plants import build_aircraft
 from formation.scenario.loader import KINEMATIC, Scenario, initial_states
+from mavlink.dialect import AUTOPILOT_COMPONENT, new_codec
+from mavlink.signing import enable_signing
 from sim.airframes import get_airframe
 from sim.truth import TruthMonitor
 

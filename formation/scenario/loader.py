@@ -19,10 +19,10 @@ import numpy as np
 from controller.nmpc import VehicleMission
 from controller.settings import PENALTY_MODES, CommandLimits, CostWeights, NmpcSettings, SafetySettings
 from controller.solvers import SOLVERS
+from mavlink.signing import parse_signing_key
 from mission.geodetic import GeodeticOrigin
 from mission.geometry import SlotOffset
 from mission.obstacles import Obstacle, clearances
-from mavlink.signing import parse_signing_key
 from mission.reference import ReferenceTrajectory, TurnSegment
 
 __all__ = ["ScenarioError", "StartBox", "Scenario", "load_scenario", "initial_states", "KINEMATIC", "check_plant"]

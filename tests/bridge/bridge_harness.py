@@ -7,14 +7,11 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-
-from mavlink.connection import mavutil
-
 from formation.run.over_mavlink import free_udp_base  # noqa: E402
-from formation.scenario.loader import load_scenario  # noqa: E402
 from formation.run.sitl import SitlOptions, build_world  # noqa: E402
+from formation.scenario.loader import load_scenario  # noqa: E402
+from mavlink.connection import mavutil
 from tests.paths import SCENARIOS
-
 
 
 def free_base_port() -> int:

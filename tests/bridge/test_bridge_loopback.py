@@ -7,14 +7,12 @@ import time
 
 import pytest
 
-from mavlink.signing import enable_signing
-
 from mavlink.attitude import euler_to_quaternion
-
 from mavlink.dialect import mavlink, new_codec
+from mavlink.modes import GUIDED
+from mavlink.signing import enable_signing
 from tests.bridge.bridge_harness import client, served, wait_for
 
-from mavlink.modes import GUIDED
 MASK_ROLL_ONLY = 0b01000111  # ignore body rates and throttle: attitude (roll) only
 
 
@@ -121,7 +119,7 @@ def test_garbage_never_crashes_the_bridge_and_is_counted(tmp_path):
 def test_signed_endpoint_refuses_unsigned_wrong_and_replayed_frames(tmp_path):
     key = bytes(range(32))
     with served(tmp_path, plant="kinematic", signing_key=key) as (world, base):
-        conn = client(base)  # heartbeats are readable without the key
+        conn = client(base)  # noqa: F841  (held open: heartbeats are readable without the key)
         endpoint = world.endpoints[0]
         target = ("127.0.0.1", endpoint.local_port)
         raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

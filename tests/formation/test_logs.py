@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mavlink.dialect import mavlink as mavlink2
-from mavlink.dialect import new_codec
 from formation.cli.main import main
-from formation.run.over_mavlink import fly_mavlink
 from formation.logs.report import report
 from formation.results.run_dir import write_run_dir
+from formation.run.over_mavlink import fly_mavlink
 from formation.scenario.loader import load_scenario
+from mavlink.dialect import mavlink as mavlink2
+from mavlink.dialect import new_codec
 from mavlink.tlog import TlogError, read_tlog
 from tests.bridge.bridge_harness import SCENARIOS, free_base_port, mavutil
 from tests.paths import SHARED_DATA

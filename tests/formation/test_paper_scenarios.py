@@ -10,7 +10,6 @@ from formation.scenario.loader import load_scenario
 from tests.paths import SCENARIOS
 
 
-
 @pytest.fixture(scope="module")
 def arrow():
     return fly_inprocess(load_scenario(SCENARIOS / "paper_arrow.toml"))

@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from formation.identify.first_order_fit import fit_first_order, simulate_first_order
 from formation.identify.airframe import identify_airframe
+from formation.identify.first_order_fit import fit_first_order, simulate_first_order
 from mission.geodetic import GeodeticOrigin
+from mission.physics import GRAVITY_M_S2
 from sim.airframes import AIRFRAMES, DEFAULT_AIRFRAME, AirframeError, get_airframe
 from sim.jsbsim_plant import JsbsimAircraft, JsbsimPlantParams, load_with_inner_loop
-from mission.physics import GRAVITY_M_S2
 
 ORIGIN = GeodeticOrigin(-35.363261, 149.165230, 584.0)
 ALTITUDE_M = {"A4": 3000.0, "f16": 3000.0, "c172x": 1000.0}

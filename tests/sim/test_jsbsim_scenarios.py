@@ -9,7 +9,6 @@ from formation.scenario.loader import ScenarioError, load_scenario
 from tests.paths import SCENARIOS
 
 
-
 def _fly(name: str, plant: str | None = None):
     scenario = load_scenario(SCENARIOS / f"{name}.toml")
     return fly_inprocess(scenario if plant is None else scenario.with_overrides(plant=plant)).metrics

@@ -32,6 +32,7 @@ import numpy as np
 from formation.logs.log_series import SPEED_COMMANDS
 from formation.results.metrics import compute_metrics
 from formation.results.record import RunRecord
+from formation.results.truth import TruthSummary
 from formation.scenario.loader import Scenario, ScenarioError, load_scenario, scenario_path
 from mavlink.attitude import quaternion_to_euler
 from mavlink.dialect import mavlink
@@ -214,13 +215,14 @@ def report(inputs: list[Path], scenario: Scenario | None, out_dir: Path, stream:
         paths = np.stack([_hermite(state[k, v, :2], velocity[k, v], state[k + 1, v, :2], velocity[k + 1, v], ts, n_fine)
                           for v in range(nv)], axis=1)
         truth.observe_step(paths)
+    summary = TruthSummary.from_monitor(truth)
     if scenario is not None:
-        metrics = compute_metrics(record, truth, scenario=scenario.name, plant=scenario.plant_spec, transport="replay",
+        metrics = compute_metrics(record, summary, scenario=scenario.name, plant=scenario.plant_spec, transport="replay",
                                   seed=scenario.seed, limits=scenario.nmpc.limits, solver_name="none", wall_time_s=0.0)
     else:
         from controller.settings import CommandLimits
 
-        metrics = compute_metrics(record, truth, scenario="tlog", plant="unknown", transport="replay", seed=0,
+        metrics = compute_metrics(record, summary, scenario="tlog", plant="unknown", transport="replay", seed=0,
                                   limits=CommandLimits(), solver_name="none", wall_time_s=0.0)
         for key in ("rendezvous_time_s", "formation_error_rms_m", "formation_error_max_m",
                     "formation_error_max_settled_m", "command_violations"):

@@ -8,6 +8,7 @@ import numpy as np
 
 from controller.settings import CommandLimits
 from formation.results.record import RunRecord
+from formation.results.truth import TruthSummary
 
 __all__ = ["RENDEZVOUS_ERROR_M", "RENDEZVOUS_HOLD_S", "rendezvous_index", "command_violations", "compute_metrics"]
 
@@ -52,7 +53,7 @@ def _none_if_nan(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def compute_metrics(record: RunRecord, truth, *, scenario: str, plant: str, transport: str, seed: int,
+def compute_metrics(record: RunRecord, truth: TruthSummary, *, scenario: str, plant: str, transport: str, seed: int,
                     limits: CommandLimits, solver_name: str, wall_time_s: float) -> dict:
     ts = record.sample_time_s
     hold = int(round(RENDEZVOUS_HOLD_S / ts))
@@ -99,6 +100,6 @@ def compute_metrics(record: RunRecord, truth, *, scenario: str, plant: str, tran
             "p99_ms": float(np.percentile(solve, 99)) if solve.size else None,
             "max_ms": float(solve.max()) if solve.size else None,
         },
-        "missed_deadlines": 0,
+        "missed_deadlines": int(sum(truth.missed_deadlines)),
         "per_vehicle": per_vehicle,
     }

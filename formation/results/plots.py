@@ -26,6 +26,8 @@ TABLE1_LIMITS = (100.0, 200.0, 30.0)  # Table 1: airspeed bounds (m/s) and roll 
 RENDEZVOUS_M = 50.0                   # distance-error threshold of rendezvous_time_s
 ARROW_PERIOD_S = 25.0
 DPI = 110
+LEGEND_INSIDE_MAX = 11  # legend entries drawn inside the axes; more go beside them
+CLOSEST_PAIRS = 8      # pairs named on separation.png when there are too many to name all
 
 
 def _label(record: RunRecord, v: int) -> str:
@@ -80,7 +82,7 @@ def _trajectories(ax: Any, record: RunRecord, obstacles: Sequence[tuple[float, f
     ax.set_xlabel("east (km)")
     ax.set_ylabel("north (km)")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    _legend(ax, len(record.vehicle_ids) + 2, inside="best")
 
 
 def _controls(axes: Any, record: RunRecord, v: int, limits: tuple[float, float, float]) -> None:
@@ -105,6 +107,64 @@ def _controls(axes: Any, record: RunRecord, v: int, limits: tuple[float, float, 
         ax.legend(loc="upper right", fontsize=8)
 
 
+def _legend(ax: Any, entries: int, inside: str = "upper right") -> None:
+    """A legend that stays readable: inside (at ``inside``) for a few entries, in columns beside the axes for many."""
+    if entries <= LEGEND_INSIDE_MAX:
+        ax.legend(loc=inside, fontsize=8)
+    else:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, ncol=1 + entries // 25, borderaxespad=0.0)
+
+
+def _distance_errors(ax: Any, record: RunRecord) -> None:
+    t, err = record.time_s, record.distance_error_m
+    for v in range(len(record.vehicle_ids)):
+        ax.plot(t, err[:, v], lw=1.0, label=_label(record, v))
+    ax.axhline(RENDEZVOUS_M, color="k", ls="--", lw=1.0, label=f"{RENDEZVOUS_M:g} m")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("distance error (m)")
+    ax.grid(True, alpha=0.3)
+    _legend(ax, len(record.vehicle_ids) + 1)
+
+
+def _separations(ax: Any, record: RunRecord, collision_distance_m: float, protected_distance_m: float) -> None:
+    """Every pair's separation; with many pairs, the closest ``CLOSEST_PAIRS`` in colour and the rest in grey."""
+    t, ne = record.time_s, record.state[:, :, :2]
+    pairs = list(itertools.combinations(range(len(record.vehicle_ids)), 2))
+    distances = [np.linalg.norm(ne[:, i] - ne[:, j], axis=1) for i, j in pairs]
+    labelled = set(range(len(pairs)))
+    if len(pairs) > LEGEND_INSIDE_MAX:
+        labelled = set(np.argsort([d.min() if d.size else np.inf for d in distances], kind="stable")[:CLOSEST_PAIRS])
+        ax.plot([], [], color="0.75", lw=0.6, label=f"the other {len(pairs) - len(labelled)} pairs")
+    for n, ((i, j), dist) in enumerate(zip(pairs, distances)):
+        if n in labelled:
+            ax.plot(t, dist, lw=1.0, label=f"{_label(record, i)}-{_label(record, j)}", zorder=2)
+        else:
+            ax.plot(t, dist, lw=0.6, color="0.75", zorder=1)
+    ax.axhline(collision_distance_m, color="k", ls="--", lw=1.2,
+               label=f"2 d_M = {collision_distance_m:g} m (collision)")
+    ax.axhline(protected_distance_m, color="0.45", ls="-.", lw=1.2,
+               label=f"2 d_D = {protected_distance_m:g} m (protected)")
+    ax.set_ylim(bottom=0.0)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("separation (m)")
+    ax.grid(True, alpha=0.3)
+    _legend(ax, min(len(pairs), LEGEND_INSIDE_MAX + 1) + 2)
+
+
+def _focus_index(record: RunRecord, focus_vehicle: int | None) -> int:
+    n_vehicles = len(record.vehicle_ids)
+    if n_vehicles == 0:
+        raise ValueError("record has no vehicles to plot")
+    if focus_vehicle is None:
+        return _default_focus(record)
+    if not 0 <= focus_vehicle < n_vehicles:
+        raise ValueError(
+            f"focus_vehicle={focus_vehicle} out of range: the record has {n_vehicles} "
+            f"vehicles, so it must be an index in 0..{n_vehicles - 1}"
+        )
+    return int(focus_vehicle)
+
+
 def write_plots(
     out_dir: pathlib.Path,
     record: RunRecord,
@@ -123,20 +183,10 @@ def write_plots(
     by default the one with the most obstacle-avoidance steps (ties: lowest index).
     ``collision_distance_m`` (2 d_M) and ``protected_distance_m`` (2 d_D) are drawn on
     separation.png. ``command_limits`` (airspeed min, max in m/s, roll max in deg) are drawn
-    on controls.png.
+    on controls.png. Figures use matplotlib's constrained layout, so legends of many
+    aircraft go beside the axes instead of over them.
     """
-    n_vehicles = len(record.vehicle_ids)
-    if n_vehicles == 0:
-        raise ValueError("record has no vehicles to plot")
-    if focus_vehicle is None:
-        focus = _default_focus(record)
-    elif not 0 <= focus_vehicle < n_vehicles:
-        raise ValueError(
-            f"focus_vehicle={focus_vehicle} out of range: the record has {n_vehicles} "
-            f"vehicles, so it must be an index in 0..{n_vehicles - 1}"
-        )
-    else:
-        focus = int(focus_vehicle)
+    focus = _focus_index(record, focus_vehicle)
 
     import matplotlib
 
@@ -146,49 +196,19 @@ def write_plots(
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / name for name in PLOT_NAMES]
-    t = record.time_s
+    wide = 2.5 if len(record.vehicle_ids) + 1 > LEGEND_INSIDE_MAX else 0.0  # room for a legend beside the axes
 
-    def save(fig: Any, path: pathlib.Path) -> None:
-        fig.tight_layout()
+    def draw(path: pathlib.Path, size: tuple[float, float], name: str, plot, rows: int = 1) -> None:
+        fig, axes = plt.subplots(rows, 1, sharex=rows > 1, figsize=(size[0] + wide, size[1]), layout="constrained")
+        plot(axes)
+        (axes[0] if rows > 1 else axes).set_title(_title(name, title))
         fig.savefig(path, dpi=DPI)
         plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(8, 7))
-    _trajectories(ax, record, obstacles)
-    ax.set_title(_title("trajectories (arrows every 25 s)", title))
-    save(fig, paths[0])
-
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
-    _controls(axes, record, focus, command_limits)
-    axes[0].set_title(_title(f"commands and tracking of {_label(record, focus)}", title))
-    save(fig, paths[1])
-
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    err = record.distance_error_m
-    for v in range(n_vehicles):
-        ax.plot(t, err[:, v], lw=1.0, label=_label(record, v))
-    ax.axhline(RENDEZVOUS_M, color="k", ls="--", lw=1.0, label=f"{RENDEZVOUS_M:g} m")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("distance error (m)")
-    ax.set_title(_title("distance error", title))
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
-    save(fig, paths[2])
-
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    ne = record.state[:, :, :2]
-    for i, j in itertools.combinations(range(n_vehicles), 2):
-        dist = np.linalg.norm(ne[:, i] - ne[:, j], axis=1)
-        ax.plot(t, dist, lw=1.0, label=f"{_label(record, i)}-{_label(record, j)}")
-    ax.axhline(collision_distance_m, color="k", ls="--", lw=1.2,
-               label=f"2 d_M = {collision_distance_m:g} m (collision)")
-    ax.axhline(protected_distance_m, color="0.45", ls="-.", lw=1.2,
-               label=f"2 d_D = {protected_distance_m:g} m (protected)")
-    ax.set_ylim(bottom=0.0)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("separation (m)")
-    ax.set_title(_title("pairwise separation", title))
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
-    save(fig, paths[3])
+    draw(paths[0], (8, 7), "trajectories (arrows every 25 s)", lambda ax: _trajectories(ax, record, obstacles))
+    draw(paths[1], (8, 8), f"commands and tracking of {_label(record, focus)}",
+         lambda axes: _controls(axes, record, focus, command_limits), rows=3)
+    draw(paths[2], (8, 4.5), "distance error", lambda ax: _distance_errors(ax, record))
+    draw(paths[3], (8, 4.5), "pairwise separation",
+         lambda ax: _separations(ax, record, collision_distance_m, protected_distance_m))
     return paths

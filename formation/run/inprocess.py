@@ -11,7 +11,6 @@ through ``DelayedExchange``; the loop reads like the physics:
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -20,19 +19,14 @@ from controller.neighbours import NeighbourTable
 from controller.nmpc import FormationNmpc
 from formation.results.metrics import compute_metrics
 from formation.results.record import RunRecord
+from formation.results.truth import TruthSummary
 from formation.run.exchange import DelayedExchange
 from formation.run.plants import build_aircraft
+from formation.run.result import RunResult
 from formation.scenario.loader import Scenario, initial_states
 from sim.truth import TruthMonitor
 
 __all__ = ["RunResult", "fly_inprocess"]
-
-
-@dataclass
-class RunResult:
-    record: RunRecord
-    metrics: dict
-    truth: TruthMonitor
 
 
 def _ranks(keys: list) -> np.ndarray:
@@ -96,8 +90,9 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
             errors = np.linalg.norm(rec.state[k, :, :2] - rec.desired_ne[k], axis=1)
             progress(k + 1, steps, {"t_s": t + ts, "max_error_m": float(errors.max())})
 
+    summary = TruthSummary.from_monitor(truth)
     metrics = compute_metrics(
-        rec, truth, scenario=scenario.name, plant=scenario.plant_spec, transport="inprocess", seed=scenario.seed,
+        rec, summary, scenario=scenario.name, plant=scenario.plant_spec, transport="inprocess", seed=scenario.seed,
         limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start,
     )
-    return RunResult(rec, metrics, truth)
+    return RunResult(rec, metrics, summary)

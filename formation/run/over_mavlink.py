@@ -26,7 +26,6 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from types import SimpleNamespace
 from typing import TextIO
 
 import numpy as np
@@ -34,6 +33,8 @@ import numpy as np
 from agent.client import state_from_telemetry
 from formation.results.metrics import compute_metrics
 from formation.results.record import RunRecord
+from formation.results.truth import TruthSummary
+from formation.run.result import RunResult
 from formation.scenario.loader import Scenario
 from mavlink.attitude import quaternion_to_euler
 from mavlink.dialect import mavlink
@@ -160,16 +161,12 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     finally:
         for p in processes:
             p.stop()
-    truth = SimpleNamespace(**json.loads((work_dir / "truth.json").read_text(encoding="utf-8")))
-    truth.per_vehicle_min_clearance_m = np.array([np.inf if x is None else x for x in truth.per_vehicle_min_clearance_m])
-    truth.min_separation_m = np.inf if truth.min_separation_m is None else truth.min_separation_m
-    truth.min_obstacle_clearance_m = np.inf if truth.min_obstacle_clearance_m is None else truth.min_obstacle_clearance_m
+    truth = TruthSummary.from_json(json.loads((work_dir / "truth.json").read_text(encoding="utf-8")))
     record = records_from_tlogs(scenario, work_dir / "tlogs", work_dir)
     metrics = compute_metrics(
         record, truth, scenario=scenario.name, plant=scenario.plant_spec, transport="mavlink", seed=scenario.seed,
         limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start)
-    metrics["missed_deadlines"] = int(sum(truth.missed_deadlines))
-    return SimpleNamespace(record=record, metrics=metrics, truth=truth)
+    return RunResult(record, metrics, truth, work_dir)
 
 
 def _wait(processes: list[_Process], scenario: Scenario, options: MavlinkRunOptions, stream) -> None:

@@ -78,7 +78,8 @@ def markdown_table(summary: dict) -> str:
                      f"{_f(o['median_formation_error_max_m'])} | {_f(o['worst_min_separation_m'])} | "
                      f"{_f(o['worst_min_obstacle_clearance_m'])} |")
     lines += ["", "| penalty | seed | collisions | incursions | rendezvous (s) | error max (m) | min separation (m) "
-              "| min clearance (m) | solver failures | success |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "| min clearance (m) | solver failures | success |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in summary["runs"]:
         lines.append(f"| {r['penalty']} | {r['seed']} | {r['collisions']} | {r['obstacle_incursions']} | "
                      f"{_f(r['rendezvous_time_s'])} | {_f(r['formation_error_max_m'])} | {_f(r['min_separation_m'])} | "
@@ -91,7 +92,8 @@ def run_sweep(scenario_path: Path, *, seeds: Iterable[int], penalties: list[str]
     seeds = list(seeds)
     jobs = jobs or os.cpu_count() or 1
     tasks = [(str(scenario_path), s, p, solver) for p in penalties for s in seeds]
-    print(f"sweeping {len(tasks)} runs ({len(seeds)} seeds x {', '.join(penalties)}) on {jobs} processes", file=stream, flush=True)
+    print(f"sweeping {len(tasks)} runs ({len(seeds)} seeds x {', '.join(penalties)}) on {jobs} processes",
+          file=stream, flush=True)
     runs = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {pool.submit(fly_seed, *t): t for t in tasks}

@@ -1,0 +1,25 @@
+"""The result of flying a scenario, whatever the transport."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from formation.results.record import RunRecord
+from formation.results.truth import TruthSummary
+
+__all__ = ["RunResult"]
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What was flown (the record), its metrics.json, and what the world's truth saw."""
+
+    record: RunRecord
+    """Per control step and vehicle: states, commands, desired positions, solver status."""
+    metrics: dict
+    """metrics.json of ../shared/RESULTS.md."""
+    truth: TruthSummary
+    """Separations and conflicts at the plant's fine steps."""
+    work_dir: Path | None = None
+    """Over MAVLink: where the tlogs, truth.json and the processes' logs were written."""

@@ -23,6 +23,7 @@ class PriorityKey(NamedTuple):
 
 
 def priority_key(vehicle_id: int, distance_error_m: float, avoiding_obstacle: bool) -> PriorityKey:
+    """The key that orders ``vehicle_id`` among its neighbours (smaller: higher priority)."""
     return PriorityKey(not avoiding_obstacle, round(distance_error_m / ERROR_RESOLUTION_M), vehicle_id)
 
 

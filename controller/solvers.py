@@ -1,12 +1,31 @@
-"""The NLP solvers the NMPC can use, with options for small, warm-started problems."""
+"""The NLP solvers the NMPC can use, with options for small, warm-started problems.
+
+Building a solver prints nothing on stdout. qpOASES (the QP solver of ``sqpmethod``) prints
+its licence each time casadi creates one of its QP objects, in the object's constructor,
+before casadi can hand it ``printLevel: "none"``; no option reaches that print. casadi routes
+the text through Python's ``sys.stdout``, so :func:`make_solver` captures stdout while it
+builds, drops that banner and passes anything else on.
+"""
 
 from __future__ import annotations
+
+import contextlib
+import io
+import re
+import sys
+from typing import Iterator
 
 import casadi as ca
 
 __all__ = ["SOLVERS", "make_solver"]
 
 SOLVERS = ("sqpmethod", "ipopt", "uno")
+
+_QPOASES_BANNER = re.compile(
+    r"\n?qpOASES -- An Implementation of the Online Active Set Strategy\.\n.*?"
+    r"See the GNU Lesser General Public License for more details\.\n\n?",
+    re.DOTALL,
+)
 
 
 def _options(name: str) -> tuple[str, dict]:
@@ -52,4 +71,22 @@ def make_solver(name: str, nlp: dict, gauss_newton_hessian: ca.Function | None =
     plugin, options = _options(name)
     if gauss_newton_hessian is not None and name == "sqpmethod":
         options = {**options, "hess_lag": gauss_newton_hessian}
-    return ca.nlpsol(f"nmpc_{name}", plugin, nlp, options)
+    with _without_qpoases_banner():
+        return ca.nlpsol(f"nmpc_{name}", plugin, nlp, options)
+
+
+@contextlib.contextmanager
+def _without_qpoases_banner() -> Iterator[None]:
+    """Capture stdout meanwhile; afterwards write out what was printed, minus qpOASES' licence.
+
+    ``sys.stdout`` is process-wide: text another thread prints meanwhile is delayed to the end
+    of the block, not lost, and controllers should not be built from several threads at once.
+    """
+    captured = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(captured):
+            yield
+    finally:
+        rest = _QPOASES_BANNER.sub("", captured.getvalue())
+        if rest:
+            sys.stdout.write(rest)

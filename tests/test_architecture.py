@@ -1,54 +1,111 @@
-"""The import direction is the architecture: controller/ flies real aircraft."""
+"""The import rules are the architecture: each package may import only what its rule allows.
+
+- mission/: the plan every part agrees on; numpy only.
+- mavlink/: the one MAVLink layer; pymavlink, and no other package of the project.
+- controller/: the pure algorithm; numpy, casadi and mission. No sockets, no clocks, no pymavlink.
+- agent/: the controller flying over MAVLink; controller, mission, mavlink (pymavlink only through mavlink/).
+- sim/: the plants; numpy, jsbsim, mission.
+- bridge/: the simulated autopilots; sim, mission, mavlink (never controller, nor the agent).
+- formation/: the bench; everything of the project, pymavlink only through mavlink/, JSBSim only through sim/.
+"""
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-FORBIDDEN = {"controller": {"sim", "bridge", "formation"}, "sim": {"controller", "formation"},
-             "bridge": {"controller", "formation"}, "mission": {"controller", "sim", "bridge", "formation"}}
+from tests.paths import ROOT
+
+STDLIB = set(sys.stdlib_module_names)
+PROJECT = {"mission", "mavlink", "controller", "agent", "sim", "bridge", "formation"}
+ALLOWED = {
+    "mission": {"numpy"},
+    "mavlink": {"pymavlink"},
+    "controller": {"numpy", "casadi", "mission"},
+    "agent": {"numpy", "controller", "mission", "mavlink"},
+    "sim": {"numpy", "jsbsim", "mission"},
+    "bridge": {"numpy", "sim", "mission", "mavlink"},
+    "formation": {"numpy", "matplotlib", "mission", "mavlink", "controller", "agent", "sim", "bridge"},
+}
+FORBIDDEN_STDLIB = {
+    # the pure controller reads no clock, opens no socket or process, starts no thread: its step is a function
+    "controller": {"socket", "select", "selectors", "subprocess", "threading", "multiprocessing", "time", "asyncio"},
+}
 
 
-def imported_packages(path: Path) -> set[str]:
+def imported_modules(path: Path) -> set[str]:
+    """Top-level names of every absolute import in ``path`` (relative imports are refused below)."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     found = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             found |= {alias.name.split(".")[0] for alias in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            found.add(node.module.split(".")[0])
-    return found
+        elif isinstance(node, ast.ImportFrom):
+            found.add("." if node.level else node.module.split(".")[0])
+    return found - {"__future__"}
 
 
-@pytest.mark.parametrize("package", sorted(FORBIDDEN))
-def test_import_direction(package):
-    files = sorted((ROOT / package).rglob("*.py"))
-    assert files, f"{package}/ has no modules"
-    bad = {str(f.relative_to(ROOT)): sorted(imported_packages(f) & FORBIDDEN[package]) for f in files}
-    assert {f: b for f, b in bad.items() if b} == {}
+def violations(package: str) -> dict[str, list[str]]:
+    """Per module of ``package``, the imports its rule does not allow."""
+    allowed = (ALLOWED[package] | STDLIB | {package}) - FORBIDDEN_STDLIB.get(package, set())
+    out = {}
+    for path in sorted((ROOT / package).rglob("*.py")):
+        bad = sorted(imported_modules(path) - allowed)
+        if bad:
+            out[str(path.relative_to(ROOT))] = bad
+    return out
 
 
-def test_checker_sees_a_forbidden_import(tmp_path):
-    probe = tmp_path / "probe.py"
-    probe.write_text("import os\nfrom sim.truth import TruthMonitor\n")
-    assert "sim" in imported_packages(probe)
+def test_every_package_has_a_rule():
+    packages = {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file()} - {"tests"}
+    assert packages == set(ALLOWED) == PROJECT
 
 
+@pytest.mark.parametrize("package", sorted(ALLOWED))
+def test_import_rule(package):
+    assert violations(package) == {}
+
+
+def test_the_rules_keep_the_direction_of_the_mission():
+    """controller/ must fly a real aircraft: it reaches neither the simulator nor the bridge, even indirectly."""
+    def reach(package, seen=()):
+        deps = ALLOWED[package] & PROJECT
+        return deps | {d2 for d in deps if d not in seen for d2 in reach(d, seen + (package,))}
+    assert not reach("controller") & {"sim", "bridge", "agent", "formation", "mavlink"}
+    assert not reach("agent") & {"sim", "bridge", "formation"}
+    assert not (reach("sim") | reach("bridge")) & {"controller", "agent", "formation"}
+
+
+def test_the_checker_sees_forbidden_imports(tmp_path, monkeypatch):
+    probe = tmp_path / "controller" / "probe.py"
+    probe.parent.mkdir()
+    (probe.parent / "__init__.py").write_text("")
+    probe.write_text("import os\nimport time\nfrom sim.truth import TruthMonitor\nfrom pymavlink import mavutil\nfrom . import x\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    assert violations("controller") == {"controller/probe.py": [".", "pymavlink", "sim", "time"]}
+
+
+@pytest.mark.slow  # a fresh interpreter importing the CLI, casadi and an NMPC build
 def test_an_agent_process_loads_no_simulator_and_no_bridge():
-    """What `formation agent` imports to fly: controller/ and mission/, never sim/ or bridge/ (nor JSBSim)."""
-    import subprocess
-    import sys
-
+    """What `formation agent` imports to fly: controller/, agent/, mission/ and mavlink/, never sim/ or bridge/ (nor JSBSim)."""
     code = (
         "import sys\n"
         "from formation.cli import build_parser\n"
         "from formation.scenario import load_scenario\n"
-        "import agent.client, agent.neighbour_link, controller.nmpc\n"
+        "import agent.client, agent.neighbour_link, controller\n"
         "s = load_scenario('light_arrow', check_plant_spec=False)\n"
-        "controller.nmpc.FormationNmpc(s.nmpc, s.mission(0))\n"
+        "controller.FormationNmpc(s.nmpc, s.mission(0))\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('sim', 'bridge', 'jsbsim'))\n"
         "print(bad)\n"
     )
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
+
+
+def test_the_pure_controller_loads_no_mavlink_and_no_sockets():
+    code = ("import sys\nimport controller\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('pymavlink', 'mavlink', 'socket', 'agent', 'sim')))\n")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from controller.neighbours import NeighbourPrediction
-from controller.nmpc import FormationNmpc, VehicleMission
+from controller.nmpc import FormationNmpc
 from controller.settings import NmpcSettings
+from controller.vehicle_mission import VehicleMission
 from mission.geometry import SlotOffset
 from mission.obstacles import Obstacle
 from mission.reference import ReferenceTrajectory, TurnSegment

@@ -1,0 +1,229 @@
+"""The NLP of one vehicle's NMPC, eqs. (3.1), (3.2), (3.9), (3.10), built once as casadi Functions.
+
+Single shooting over the N commands, scaled to [-1, 1]. The cost is a sum of squared
+residuals (tracking, smooth penalties) plus, in "paper" mode, the linear penalty terms of
+(3.3) and (3.6). The solver gets the Gauss-Newton Hessian 2 J^T J of the squares: positive
+semi-definite by construction, so the SQP needs no convexification (the linear terms have
+no curvature). What changes from step to step enters as the parameter vector p, laid out
+by :func:`parameter_layout`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from controller.model import discrete_model_function
+from controller.penalties import ahead_weight, clearance, course_closest_approach, within_reach
+from controller.settings import NmpcSettings
+from controller.solvers import make_solver
+
+__all__ = ["TRACK_COLUMNS", "OBSTACLE_COLUMNS", "NmpcProblem", "parameter_layout", "build_problem"]
+
+TRACK_COLUMNS = 6  # north, east, cos psi_d, sin psi_d, v_d, roll_d
+OBSTACLE_COLUMNS = 4  # north, east, radius, switch
+_HESSIAN_RIDGE = 1e-3  # Levenberg-Marquardt term: keeps the QP strictly convex
+
+
+@dataclass(frozen=True)
+class NmpcProblem:
+    """The built NLP and what a step needs to fill its parameters and read its solution."""
+
+    solver: ca.Function = field(repr=False)
+    """``nlpsol`` over the scaled commands z (2 N), parameters p."""
+    rollout: ca.Function = field(repr=False)
+    """``rollout(z, p) -> X``: the states (5, N + 1) under the plan z from p's x0."""
+    obstacle_penalties: ca.Function = field(repr=False)
+    """Smooth-mode penalty per obstacle (un-switched) at a plan: what "avoiding" means."""
+    param_offsets: dict[str, tuple[int, int]]
+    """Slice [start, stop) of each named block of p."""
+    n_param: int
+    """Length of p."""
+    lbg: np.ndarray = field(repr=False)
+    """Lower bounds of the scaled rate constraints."""
+    ubg: np.ndarray = field(repr=False)
+    """Upper bounds of the scaled rate constraints."""
+
+
+def parameter_layout(horizon_steps: int, n_obstacles: int, n_neighbours: int) -> list[tuple[str, int]]:
+    """Named blocks of p, in order, with their sizes."""
+    n = horizon_steps
+    return [
+        ("x0", 5),
+        ("u_prev", 2),
+        ("track", TRACK_COLUMNS * (n + 1)),
+        ("obstacles", OBSTACLE_COLUMNS * n_obstacles),
+        ("neighbours", (2 * n + 1) * n_neighbours),
+    ]
+
+
+class _CostTerms:
+    """The cost as it is built: squared residuals (with their weights folded in) and linear terms."""
+
+    def __init__(self) -> None:
+        self.residuals: list = []
+        self.linear: list = []
+
+    def add(self, weight: float, *terms) -> None:
+        """Add ``weight * term**2`` for each term, as the residual ``sqrt(weight) * term``."""
+        root = math.sqrt(weight)
+        self.residuals.extend(root * t for t in terms)
+
+
+def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u_half: np.ndarray,
+                  step_max: np.ndarray) -> NmpcProblem:
+    """Build the NLP for ``n_obstacles`` obstacles and ``settings.max_neighbours`` neighbours.
+
+    ``u_mid`` and ``u_half`` scale the commands (u = u_mid + u_half z, |z| <= 1 is Table 1's
+    bounds); ``step_max`` bounds |u(k) - u(k-1)| per sample.
+    """
+    s = settings
+    n = s.horizon_steps
+    z = ca.SX.sym("z", 2, n)
+    sizes = parameter_layout(n, n_obstacles, s.max_neighbours)
+    p = ca.SX.sym("p", sum(k for _, k in sizes))
+    param_offsets, offset = {}, 0
+    for name, size in sizes:
+        param_offsets[name] = (offset, offset + size)
+        offset += size
+    parts = {name: p[a:b] for name, (a, b) in param_offsets.items()}
+
+    u_mid_dm = ca.DM(u_mid)
+    u_half_dm = ca.DM(u_half)
+    u = ca.repmat(u_mid_dm, 1, n) + ca.repmat(u_half_dm, 1, n) * z
+    X = _rollout_states(s, parts["x0"], u)
+
+    cost = _CostTerms()
+    _add_tracking(cost, s, X, u, ca.reshape(parts["track"], TRACK_COLUMNS, n + 1))
+    obstacle_raw = _add_obstacles(cost, s, X, parts["obstacles"], n_obstacles)
+    _add_neighbours(cost, s, X, parts["neighbours"])
+
+    r = ca.vertcat(*cost.residuals)
+    f = ca.sumsqr(r) + (sum(cost.linear) if cost.linear else 0)
+    u_prev_scaled = (parts["u_prev"] - u_mid_dm) / u_half_dm
+    g = ca.vec(ca.horzcat(z[:, 0] - u_prev_scaled, z[:, 1:] - z[:, :-1]))
+    zv = ca.vec(z)
+    solver = make_solver(s.solver, {"x": zv, "p": p, "f": f, "g": g}, _gauss_newton_hessian(r, zv, p, g, n))
+    step_scaled = step_max / u_half
+    return NmpcProblem(
+        solver=solver,
+        rollout=ca.Function("rollout", [ca.vec(z), p], [X]),
+        obstacle_penalties=ca.Function(
+            "obstacle_penalties", [ca.vec(z), p], [ca.vertcat(*obstacle_raw) if obstacle_raw else ca.DM.zeros(0)]
+        ),
+        param_offsets=param_offsets,
+        n_param=offset,
+        lbg=-np.tile(step_scaled, n),
+        ubg=np.tile(step_scaled, n),
+    )
+
+
+def _rollout_states(s: NmpcSettings, x0, u):
+    """X = [x0, x1, ..., xN] (5, N + 1): eq. (2.5) stepped under the commands u (2, N)."""
+    step_fn = discrete_model_function(s.alpha_v_s, s.alpha_roll_s, s.sample_time_s, s.model_substeps)
+    xs = [x0]
+    for k in range(s.horizon_steps):
+        xs.append(step_fn(xs[-1], u[:, k]))
+    return ca.horzcat(*xs)
+
+
+def _add_tracking(cost: _CostTerms, s: NmpcSettings, X, u, track) -> None:
+    """Q and P of (3.2) over the horizon, then Q_N: the terminal error and a cost-to-go."""
+    n = s.horizon_steps
+    L = s.length_scale_m
+    V = s.speed_scale_m_s
+    w = s.weights
+
+    def track_terms(k, position_weight):
+        cost.add(position_weight, (X[0, k] - track[0, k]) / L, (X[1, k] - track[1, k]) / L)
+        # wrap-free heading error: |t(psi) - t(psi_d)|^2 = 2 (1 - cos(psi - psi_d))
+        cost.add(w.heading / 2, ca.cos(X[2, k]) - track[2, k], ca.sin(X[2, k]) - track[3, k])
+        cost.add(w.speed, (X[3, k] - track[4, k]) / V)
+
+    for k in range(1, n):
+        track_terms(k, w.position)
+    for k in range(n):
+        cost.add(w.speed_command, (u[0, k] - track[4, k]) / V)
+        cost.add(w.roll_command, u[1, k] - track[5, k])
+    # Q_N: the terminal error, and a cost-to-go: the error lookahead_s later if the UAV
+    # and its slot both kept their terminal velocities, e + tau (v_uav - v_slot).
+    # It vanishes in a matched steady turn, so it does not make the UAV cut corners.
+    track_terms(n, w.terminal_position)
+    tau = w.lookahead_s
+    rel_vn = X[3, n] * ca.cos(X[2, n]) - track[4, n] * track[2, n]
+    rel_ve = X[3, n] * ca.sin(X[2, n]) - track[4, n] * track[3, n]
+    cost.add(
+        w.lookahead_position,
+        (X[0, n] - track[0, n] + tau * rel_vn) / L,
+        (X[1, n] - track[1, n] + tau * rel_ve) / L,
+    )
+
+
+def _add_obstacles(cost: _CostTerms, s: NmpcSettings, X, obstacle_params, n_obstacles: int) -> list:
+    """The obstacle penalty (3.3), switched per obstacle by p; returns each one's un-switched value."""
+    n = s.horizon_steps
+    L = s.length_scale_m
+    safe = s.safety
+    obstacle_raw = []
+    obs = ca.reshape(obstacle_params, OBSTACLE_COLUMNS, n_obstacles) if n_obstacles else None
+    l_m = safe.obstacle_clearance_m
+    a_w = safe.obstacle_weight
+    for j in range(n_obstacles):
+        on, oe, rad, switch = obs[0, j], obs[1, j], obs[2, j], obs[3, j]
+        raw = 0
+        for k in range(1, n + 1):
+            l_s = clearance(X[0, k], X[1, k], on, oe, rad)
+            if s.penalty == "paper":
+                term = -a_w * (l_s - l_m) / L
+                cost.linear.append(switch * term)
+                raw += term
+                continue
+            near = ca.fmax((l_m - l_s) / l_m, 0)
+            along, l_sp = course_closest_approach(X[0, k], X[1, k], ca.cos(X[2, k]), ca.sin(X[2, k]), on, oe, rad)
+            reach = within_reach(along, X[3, k] * safe.obstacle_lookahead_s)
+            wanted = l_m + safe.obstacle_lookahead_margin_m
+            course = ahead_weight(along) * reach * ca.fmax((wanted - l_sp) / wanted, 0)
+            cost.add(a_w, switch * near)
+            cost.add(a_w / n, switch * course)
+            raw += a_w * near**2 + a_w / n * course**2
+        obstacle_raw.append(raw)
+    return obstacle_raw
+
+
+def _add_neighbours(cost: _CostTerms, s: NmpcSettings, X, neighbour_params) -> None:
+    """The collision penalty (3.6) against each neighbour slot, switched by p."""
+    n = s.horizon_steps
+    L = s.length_scale_m
+    safe = s.safety
+    n_nb = s.max_neighbours
+    nb = ca.reshape(neighbour_params, 2 * n + 1, n_nb) if n_nb else None
+    two_d_d = 2 * safe.protected_radius_m
+    d_d = safe.protected_radius_m
+    b_w = safe.collision_weight
+    for j in range(n_nb):
+        switch = nb[2 * n, j]
+        for k in range(1, n + 1):
+            d = ca.sqrt((X[0, k] - nb[2 * (k - 1), j]) ** 2 + (X[1, k] - nb[2 * (k - 1) + 1, j]) ** 2 + 1.0)
+            if s.penalty == "paper":
+                cost.linear.append(switch * -b_w * (d - two_d_d) / L)
+            else:
+                # smooth: free in the outer protected zone, steep once the other UAV
+                # is inside this one's own protected circle (d < d_D)
+                cost.add(b_w, switch * ca.fmax((d_d - d) / d_d, 0))
+
+
+def _gauss_newton_hessian(r, zv, p, g, n: int) -> ca.Function:
+    """``nlp_hess_l`` replaced by 2 lam_f (J^T J + ridge I), J the Jacobian of the residuals r."""
+    jac_r = ca.jacobian(r, zv)
+    lam_f = ca.SX.sym("lam_f")
+    lam_g = ca.SX.sym("lam_g", g.shape[0])
+    return ca.Function(
+        "nlp_hess_l",
+        [zv, p, lam_f, lam_g],
+        [ca.densify(2 * lam_f * (ca.mtimes(jac_r.T, jac_r) + _HESSIAN_RIDGE * ca.DM.eye(2 * n)))],
+        ["x", "p", "lam_f", "lam_g"],
+        ["hess_gamma_x_x"],
+    )

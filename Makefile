@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test sweep bench clean
+.PHONY: run test test-fast sweep bench clean
 
 PACKAGES := mission mavlink controller agent sim bridge formation
 SOURCES := pyproject.toml $(shell find $(PACKAGES) -name '*.py' -o -name '*.toml' -o -name '*.xml')
@@ -23,6 +23,10 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest tests
+
+# The tests not marked slow (each under ~1 s), under 30 s in all; the markers are in pyproject.toml.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow" tests
 
 sweep: $(STAMP)
 	$(BIN)/formation sweep paper_arrow --seeds 20 --penalty smooth --penalty paper --out runs/paper_arrow_sweep

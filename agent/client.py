@@ -57,6 +57,8 @@ AGENT_LOG_COLUMNS = ("time_s", "time_boot_ms", "north_m", "east_m", "psi_rad", "
 
 @dataclass(frozen=True)
 class AgentConfig:
+    """What one agent flies, over which link, for how long, and how patient it is with the vehicle."""
+
     vehicle_id: int
     """0-based; the vehicle's MAVLink system id is vehicle_id + 1."""
     mavlink_url: str
@@ -80,11 +82,14 @@ class AgentConfig:
 
     @property
     def system_id(self) -> int:
+        """The vehicle's MAVLink system id (the agent sends with the same one)."""
         return self.vehicle_id + 1
 
 
 @dataclass(frozen=True)
 class AgentOutcome:
+    """How a flight ended: the process exit code, the control steps flown, and why."""
+
     exit_code: int
     steps: int
     reason: str
@@ -154,118 +159,209 @@ def _pair(gpi: dict, att: dict) -> tuple[int, int] | None:
 
 
 def _vehicle_message(conn, config: AgentConfig, timeout_s: float, types=None):
+    """The next message from the vehicle within ``timeout_s`` (None: nothing, another system's, or bad data)."""
     msg = conn.recv_match(type=types, blocking=True, timeout=timeout_s)
     if msg is None or msg.get_srcSystem() != config.system_id or msg.get_type() == "BAD_DATA":
         return None
     return msg
 
 
-def _fly(config: AgentConfig, nmpc: FormationNmpc, link: NeighbourLink, conn, log: _Log, stream: TextIO) -> AgentOutcome:
-    ts = nmpc.settings.sample_time_s
-    target = (config.system_id, mavlink.MAV_COMP_ID_AUTOPILOT1)
-    end = time.monotonic() + config.heartbeat_timeout_s
-    heartbeat = None
-    while heartbeat is None and time.monotonic() < end:
-        heartbeat = _vehicle_message(conn, config, 0.5, "HEARTBEAT")
-    if heartbeat is None:
-        _say(stream, config, f"no heartbeat from system {config.system_id} on {config.mavlink_url} in "
-                             f"{config.heartbeat_timeout_s:g} s")
-        return AgentOutcome(EXIT_NO_VEHICLE, 0, "no heartbeat")
-    _say(stream, config, f"vehicle found on {config.mavlink_url} (type {heartbeat.type}, autopilot {heartbeat.autopilot})")
-    for msg_id in (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE):
-        conn.mav.command_long_send(*target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, ts * 1e6, 0, 0, 0, 0, 0)
-    gpi, att = {}, {}
+class _Telemetry:
+    """GLOBAL_POSITION_INT and ATTITUDE by ``time_boot_ms``, kept until they pair into one state."""
 
-    def keep_state(msg) -> None:
+    def __init__(self) -> None:
+        self.gpi: dict = {}
+        self.att: dict = {}
+
+    def keep(self, msg) -> None:
+        """Keep ``msg`` if it is a GLOBAL_POSITION_INT or an ATTITUDE (None and anything else: ignored)."""
         if msg is not None and msg.get_type() == "GLOBAL_POSITION_INT":
-            gpi[msg.time_boot_ms] = msg
+            self.gpi[msg.time_boot_ms] = msg
         elif msg is not None and msg.get_type() == "ATTITUDE":
-            att[msg.time_boot_ms] = msg
+            self.att[msg.time_boot_ms] = msg
 
-    mode_end = time.monotonic() + 10.0
-    in_guided = heartbeat.custom_mode == GUIDED
-    while not in_guided:
-        if time.monotonic() > mode_end:
-            _say(stream, config, "the vehicle did not switch to GUIDED in 10 s")
-            return AgentOutcome(EXIT_NO_VEHICLE, 0, "no GUIDED")
-        conn.mav.set_mode_send(config.system_id, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
-        wait = time.monotonic() + 1.0
-        while not in_guided and time.monotonic() < wait:
-            msg = _vehicle_message(conn, config, 0.1)
-            keep_state(msg)  # the first state may come before the confirmation: keep it
+    def take_pair(self):
+        """(time_boot_ms, GLOBAL_POSITION_INT, ATTITUDE) of the newest pair, dropping it and everything older; or None."""
+        pair = _pair(self.gpi, self.att)
+        if pair is None:
+            return None
+        t_ms, a_ms = pair
+        g, a = self.gpi.pop(t_ms), self.att.pop(a_ms)
+        for old in [k for k in self.gpi if k < t_ms]:
+            del self.gpi[old]
+        for old in [k for k in self.att if k < a_ms]:
+            del self.att[old]
+        return t_ms, g, a
+
+
+class _Pilot:
+    """One agent's flight: finds the vehicle, puts it in GUIDED, then runs one control step per new state."""
+
+    def __init__(self, config: AgentConfig, nmpc: FormationNmpc, link: NeighbourLink, conn, log: _Log,
+                 stream: TextIO) -> None:
+        self.config = config
+        self.nmpc = nmpc
+        self.link = link
+        self.conn = conn
+        self.log = log
+        self.stream = stream
+        self.ts = nmpc.settings.sample_time_s
+        self.target = (config.system_id, mavlink.MAV_COMP_ID_AUTOPILOT1)
+        self.telemetry = _Telemetry()
+        self.next_step_ms: int | None = None
+        self.last_state_wall = 0.0
+        self.last_beat = 0.0
+        self.last_speed_cmd: float | None = None
+        self.psi: float | None = None
+        self.steps = 0
+        self.nacks = 0
+
+    def say(self, text: str) -> None:
+        """One line on the agent's stream, prefixed with the vehicle's name."""
+        _say(self.stream, self.config, text)
+
+    # ------------------------------------------------------------ before flying
+    def wait_for_vehicle(self):
+        """The vehicle's first HEARTBEAT, or None after ``heartbeat_timeout_s``."""
+        config = self.config
+        end = time.monotonic() + config.heartbeat_timeout_s
+        heartbeat = None
+        while heartbeat is None and time.monotonic() < end:
+            heartbeat = _vehicle_message(self.conn, config, 0.5, "HEARTBEAT")
+        if heartbeat is None:
+            self.say(f"no heartbeat from system {config.system_id} on {config.mavlink_url} in "
+                     f"{config.heartbeat_timeout_s:g} s")
+            return None
+        self.say(f"vehicle found on {config.mavlink_url} (type {heartbeat.type}, autopilot {heartbeat.autopilot})")
+        return heartbeat
+
+    def request_state_streams(self) -> None:
+        """GLOBAL_POSITION_INT and ATTITUDE at the control rate (SET_MESSAGE_INTERVAL)."""
+        for msg_id in (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE):
+            self.conn.mav.command_long_send(*self.target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, self.ts * 1e6,
+                                            0, 0, 0, 0, 0)
+
+    def enter_guided(self, heartbeat) -> bool:
+        """Ask for GUIDED once a second until a HEARTBEAT or the SET_MODE ACK confirms it; False after 10 s."""
+        config, conn = self.config, self.conn
+        mode_end = time.monotonic() + 10.0
+        in_guided = heartbeat.custom_mode == GUIDED
+        while not in_guided:
+            if time.monotonic() > mode_end:
+                self.say("the vehicle did not switch to GUIDED in 10 s")
+                return False
+            conn.mav.set_mode_send(config.system_id, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
+            wait = time.monotonic() + 1.0
+            while not in_guided and time.monotonic() < wait:
+                msg = _vehicle_message(conn, config, 0.1)
+                self.telemetry.keep(msg)  # the first state may come before the confirmation: keep it
+                if msg is None:
+                    continue
+                if msg.get_type() == "HEARTBEAT":
+                    in_guided = msg.custom_mode == GUIDED
+                elif msg.get_type() == "COMMAND_ACK" and msg.command == mavlink.MAVLINK_MSG_ID_SET_MODE:
+                    in_guided = msg.result == mavlink.MAV_RESULT_ACCEPTED
+        return True
+
+    def arm_if_asked(self) -> None:
+        """MAV_CMD_COMPONENT_ARM_DISARM (arm) when the configuration asks for it."""
+        if self.config.arm:
+            self.conn.mav.command_long_send(*self.target, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+
+    # ------------------------------------------------------------ flying
+    def fly(self) -> AgentOutcome:
+        """Run one control step per paired state a control period newer than the last, until the mission ends."""
+        self.last_state_wall = time.monotonic()
+        while True:
+            lost = self._keep_link()
+            if lost is not None:
+                return lost
+            msg = _vehicle_message(self.conn, self.config, 0.1)
             if msg is None:
                 continue
-            if msg.get_type() == "HEARTBEAT":
-                in_guided = msg.custom_mode == GUIDED
-            elif msg.get_type() == "COMMAND_ACK" and msg.command == mavlink.MAVLINK_MSG_ID_SET_MODE:
-                in_guided = msg.result == mavlink.MAV_RESULT_ACCEPTED
-    if config.arm:
-        conn.mav.command_long_send(*target, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-    _say(stream, config, "in GUIDED: flying")
+            kind = msg.get_type()
+            if kind == "COMMAND_ACK" and msg.result != mavlink.MAV_RESULT_ACCEPTED:
+                self._refused(msg)
+                continue
+            if kind not in ("GLOBAL_POSITION_INT", "ATTITUDE"):
+                continue
+            self.telemetry.keep(msg)
+            pair = self.telemetry.take_pair()
+            if pair is None:
+                continue
+            self.last_state_wall = time.monotonic()
+            t_ms, g, a = pair
+            if self.next_step_ms is not None and t_ms < self.next_step_ms - 1:
+                continue
+            outcome = self._control_step(t_ms, g, a)
+            if outcome is not None:
+                return outcome
 
-    next_step_ms = None
-    last_state_wall = time.monotonic()
-    last_beat = 0.0
-    last_speed_cmd = None
-    psi = None
-    steps = 0
-    nacks = 0
-    while True:
+    def _keep_link(self) -> AgentOutcome | None:
+        """Our 1 Hz HEARTBEAT; the outcome when the vehicle's telemetry has stopped for ``telemetry_timeout_s``."""
         now = time.monotonic()
-        if now - last_beat >= 1.0:
-            conn.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                                    mavlink.MAV_STATE_ACTIVE)
-            last_beat = now
-        if now - last_state_wall > config.telemetry_timeout_s:
-            _say(stream, config, f"no telemetry from the vehicle for {config.telemetry_timeout_s:g} s: "
-                                 f"stopped commanding after {steps} steps")
-            return AgentOutcome(EXIT_TELEMETRY_LOST, steps, "telemetry lost")
-        msg = _vehicle_message(conn, config, 0.1)
-        if msg is None:
-            continue
-        kind = msg.get_type()
-        if kind == "COMMAND_ACK" and msg.result != mavlink.MAV_RESULT_ACCEPTED:
-            nacks += 1
-            if nacks <= 5:
-                _say(stream, config, f"command {msg.command} refused with result {msg.result}")
-            continue
-        if kind not in ("GLOBAL_POSITION_INT", "ATTITUDE"):
-            continue
-        keep_state(msg)
-        pair = _pair(gpi, att)
-        if pair is None:
-            continue
-        t_ms, a_ms = pair
-        last_state_wall = time.monotonic()
-        g, a = gpi.pop(t_ms), att.pop(a_ms)
-        for old in [k for k in gpi if k < t_ms]:
-            del gpi[old]
-        for old in [k for k in att if k < a_ms]:
-            del att[old]
-        if next_step_ms is not None and t_ms < next_step_ms - 1:
-            continue
+        if now - self.last_beat >= 1.0:
+            self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                         mavlink.MAV_STATE_ACTIVE)
+            self.last_beat = now
+        if now - self.last_state_wall > self.config.telemetry_timeout_s:
+            self.say(f"no telemetry from the vehicle for {self.config.telemetry_timeout_s:g} s: "
+                     f"stopped commanding after {self.steps} steps")
+            return AgentOutcome(EXIT_TELEMETRY_LOST, self.steps, "telemetry lost")
+        return None
+
+    def _refused(self, ack) -> None:
+        self.nacks += 1
+        if self.nacks <= 5:
+            self.say(f"command {ack.command} refused with result {ack.result}")
+
+    def _done(self) -> AgentOutcome:
+        self.say(f"mission time {self.config.duration_s:g} s reached after {self.steps} steps")
+        return AgentOutcome(0, self.steps, "done")
+
+    def _control_step(self, t_ms: int, gpi, attitude) -> AgentOutcome | None:
+        """State -> NMPC step -> prediction out -> commands out -> log; the outcome once the mission is over."""
+        config = self.config
         t = (t_ms - config.mission_start_ms) * 1e-3
         if t >= config.duration_s - 1e-9:
-            _say(stream, config, f"mission time {config.duration_s:g} s reached after {steps} steps")
-            return AgentOutcome(0, steps, "done")
-        state = state_from_telemetry(config.origin, g, a, psi)
-        psi = state[2]
-        heard = link.poll(t, ts)
-        result = nmpc.step(t, state, heard)
-        link.publish(nmpc.prediction_message(t, result))
-        v_cmd, roll_cmd = (float(x) for x in result.command)
-        if last_speed_cmd is None or abs(v_cmd - last_speed_cmd) > 1e-6:
-            conn.mav.command_int_send(*target, 0, mavlink.MAV_CMD_GUIDED_CHANGE_SPEED, 0, 0,
-                                      mavlink.SPEED_TYPE_AIRSPEED, v_cmd, 0, 0, 0, 0, 0)
-            last_speed_cmd = v_cmd
-        q = [math.cos(roll_cmd / 2), math.sin(roll_cmd / 2), 0.0, 0.0]
-        conn.mav.set_attitude_target_send(t_ms, *target, MASK_ROLL_ONLY, q, 0, 0, 0, 0)
-        steps += 1
-        next_step_ms = t_ms + int(round(ts * 1000))
+            return self._done()
+        state = state_from_telemetry(config.origin, gpi, attitude, self.psi)
+        self.psi = state[2]
+        heard = self.link.poll(t, self.ts)
+        result = self.nmpc.step(t, state, heard)
+        self.link.publish(self.nmpc.prediction_message(t, result))
+        v_cmd, roll_cmd = self._command(t_ms, result.command)
+        self.steps += 1
+        self.next_step_ms = t_ms + int(round(self.ts * 1000))
         key = result.priority
-        log.row((t, t_ms, *state.tolist(), v_cmd, roll_cmd, *result.desired_ne.tolist(), result.distance_error_m,
-                 int(key.not_avoiding_obstacle), key.error_cm, result.solve_time_s * 1e3, int(result.ok),
-                 int(result.avoiding_obstacle), int(result.avoiding_collision), len(heard)))
-        if t + ts >= config.duration_s - 1e-9:
-            _say(stream, config, f"mission time {config.duration_s:g} s reached after {steps} steps")
-            return AgentOutcome(0, steps, "done")
+        self.log.row((t, t_ms, *state.tolist(), v_cmd, roll_cmd, *result.desired_ne.tolist(), result.distance_error_m,
+                      int(key.not_avoiding_obstacle), key.error_cm, result.solve_time_s * 1e3, int(result.ok),
+                      int(result.avoiding_obstacle), int(result.avoiding_collision), len(heard)))
+        if t + self.ts >= config.duration_s - 1e-9:
+            return self._done()
+        return None
+
+    def _command(self, t_ms: int, command) -> tuple[float, float]:
+        """MAV_CMD_GUIDED_CHANGE_SPEED when the airspeed changed, then SET_ATTITUDE_TARGET answering ``t_ms``."""
+        v_cmd, roll_cmd = (float(x) for x in command)
+        if self.last_speed_cmd is None or abs(v_cmd - self.last_speed_cmd) > 1e-6:
+            self.conn.mav.command_int_send(*self.target, 0, mavlink.MAV_CMD_GUIDED_CHANGE_SPEED, 0, 0,
+                                           mavlink.SPEED_TYPE_AIRSPEED, v_cmd, 0, 0, 0, 0, 0)
+            self.last_speed_cmd = v_cmd
+        q = [math.cos(roll_cmd / 2), math.sin(roll_cmd / 2), 0.0, 0.0]
+        self.conn.mav.set_attitude_target_send(t_ms, *self.target, MASK_ROLL_ONLY, q, 0, 0, 0, 0)
+        return v_cmd, roll_cmd
+
+
+def _fly(config: AgentConfig, nmpc: FormationNmpc, link: NeighbourLink, conn, log: _Log, stream: TextIO) -> AgentOutcome:
+    """Find the vehicle, ask for its state at the control rate, put it in GUIDED (arm if asked), fly the mission."""
+    pilot = _Pilot(config, nmpc, link, conn, log, stream)
+    heartbeat = pilot.wait_for_vehicle()
+    if heartbeat is None:
+        return AgentOutcome(EXIT_NO_VEHICLE, 0, "no heartbeat")
+    pilot.request_state_streams()
+    if not pilot.enter_guided(heartbeat):
+        return AgentOutcome(EXIT_NO_VEHICLE, 0, "no GUIDED")
+    pilot.arm_if_asked()
+    pilot.say("in GUIDED: flying")
+    return pilot.fly()

@@ -26,7 +26,7 @@ import numpy as np
 
 from agent.prediction_message import decode_prediction, encode_prediction
 from controller.neighbours import NeighbourPrediction, NeighbourTable
-from mavlink.dialect import ONBOARD_COMPONENT, mavlink, new_codec
+from mavlink.dialect import ONBOARD_COMPONENT, mavlink, new_codec, reset_parser
 from mavlink.signing import enable_signing
 from mission.delays import delay_steps
 
@@ -48,6 +48,8 @@ class LinkFaults:
 
 @dataclass
 class LinkStats:
+    """What the link sent, received, dropped and released; ``delays`` holds every drawn delay in steps."""
+
     sent: int = 0
     received: int = 0
     lost: int = 0
@@ -90,6 +92,7 @@ class NeighbourLink:
         self.sock.setblocking(False)
 
     def publish(self, prediction: NeighbourPrediction) -> None:
+        """Send ``prediction`` to every neighbour (one that is not listening is the network's loss)."""
         frame = encode_prediction(self.codec, prediction).pack(self.codec)
         for peer in self.peers:
             try:
@@ -121,9 +124,7 @@ class NeighbourLink:
         except Exception:
             self.stats.bad += 1
             messages = []
-        self.codec.buf = bytearray()
-        self.codec.buf_index = 0
-        self.codec.expected_length = mavlink.HEADER_LEN_V1 + 2
+        reset_parser(self.codec)
         for msg in messages:
             if isinstance(msg, mavlink.MAVLink_bad_data):
                 if msg.reason == "Invalid signature":
@@ -155,4 +156,5 @@ class NeighbourLink:
                 self._order += 1
 
     def close(self) -> None:
+        """Close the socket."""
         self.sock.close()

@@ -25,7 +25,7 @@ import numpy as np
 
 from controller.neighbours import NeighbourPrediction
 from controller.priority import ERROR_RESOLUTION_M
-from mavlink.dialect import mavlink
+from mavlink.dialect import mavlink, message_name
 
 __all__ = ["PREDICTION_NAME", "FORMAT_VERSION", "MAX_POINTS", "encode_prediction", "decode_prediction"]
 
@@ -53,8 +53,7 @@ def decode_prediction(msg) -> NeighbourPrediction | None:
     """The prediction in a DEBUG_FLOAT_ARRAY, or None if the message is not one (or is malformed)."""
     if msg.get_type() != "DEBUG_FLOAT_ARRAY" or msg.array_id != FORMAT_VERSION:
         return None
-    name = msg.name if isinstance(msg.name, str) else msg.name.decode("ascii", "replace")
-    if name.rstrip("\x00") != PREDICTION_NAME:
+    if message_name(msg.name) != PREDICTION_NAME:
         return None
     data = list(msg.data)
     n = data[1]

@@ -14,9 +14,9 @@ import socket
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bridge.telemetry import SIM_EPOCH_UNIX_S
+from bridge.telemetry import sim_unix_us
 from bridge.vehicle import SimulatedPlane
-from mavlink.dialect import mavlink
+from mavlink.dialect import mavlink, reset_parser
 from mavlink.signing import refusal_reason
 from mavlink.tlog import TlogWriter
 
@@ -27,6 +27,8 @@ _MAX_DATAGRAM = 65535
 
 @dataclass
 class LinkCounters:
+    """What crossed the link, and what was refused or lost on it."""
+
     datagrams_in: int = 0
     bytes_in: int = 0
     frames_in: int = 0
@@ -60,19 +62,20 @@ class UdpEndpoint:
 
     @property
     def address(self) -> str:
+        """Where the vehicle sends to, as a mavutil URL (``udp:HOST:PORT``)."""
         return f"udp:{self.client[0]}:{self.client[1]}"
 
     @property
     def local_port(self) -> int:
+        """The port the vehicle sends from (and receives on)."""
         return self.sock.getsockname()[1]
 
     def fileno(self) -> int:
+        """The socket's file descriptor, for ``select``."""
         return self.sock.fileno()
 
-    def _stamp_us(self, now_s: float) -> int:
-        return int(SIM_EPOCH_UNIX_S * 1_000_000 + round(now_s * 1e6))
-
     def send(self, messages: list, now_s: float) -> None:
+        """Pack and send ``messages`` (None entries skipped), logging each frame to the tlog at simulated ``now_s``."""
         for msg in messages:
             if msg is None:
                 continue
@@ -84,7 +87,7 @@ class UdpEndpoint:
                 continue
             self.counters.frames_out += 1
             if self.tlog is not None:
-                self.tlog.write(self._stamp_us(now_s), frame)
+                self.tlog.write(sim_unix_us(now_s), frame)
 
     def receive(self, now_s: float) -> int:
         """Read and handle every waiting datagram; returns how many frames were decoded."""
@@ -100,24 +103,17 @@ class UdpEndpoint:
             self.counters.bytes_in += len(data)
             decoded += self._handle_bytes(data, now_s)
 
-    def _reset_parser(self) -> None:
-        codec = self.codec
-        codec.buf = bytearray()
-        codec.buf_index = 0
-        codec.expected_length = mavlink.HEADER_LEN_V1 + 2
-        codec.have_prefix_error = False
-
     def _handle_bytes(self, data: bytes, now_s: float) -> int:
         """Decode one datagram. A frame never spans datagrams, so a truncated tail is dropped, counted."""
         try:
             messages = self.codec.parse_buffer(data) or []
         except Exception:  # pymavlink raises on some malformed input even when parsing robustly
             self.counters.bad_data += 1
-            self._reset_parser()
+            reset_parser(self.codec)
             return 0
         if self.codec.buf_len() > 0:
             self.counters.bad_data += 1  # the datagram ended inside a frame
-        self._reset_parser()
+        reset_parser(self.codec)
         decoded = 0
         for msg in messages:
             if isinstance(msg, mavlink.MAVLink_bad_data):
@@ -132,7 +128,7 @@ class UdpEndpoint:
             decoded += 1
             self.counters.frames_in += 1
             if self.tlog is not None:
-                self.tlog.write(self._stamp_us(now_s), bytes(msg.get_msgbuf()))
+                self.tlog.write(sim_unix_us(now_s), bytes(msg.get_msgbuf()))
             try:
                 replies = self.plane.handle(msg, now_s)
             except (ValueError, TypeError, OverflowError):  # a field no handler could use
@@ -142,6 +138,7 @@ class UdpEndpoint:
         return decoded
 
     def close(self) -> None:
+        """Close the socket and the tlog."""
         self.sock.close()
         if self.tlog is not None:
             self.tlog.close()

@@ -14,9 +14,14 @@ from mission.geodetic import GeodeticOrigin, geodetic_from_ned
 from mission.physics import wrap_pi
 from sim.snapshot import AircraftSnapshot
 
-__all__ = ["SIM_EPOCH_UNIX_S", "encode_telemetry"]
+__all__ = ["SIM_EPOCH_UNIX_S", "sim_unix_us", "encode_telemetry"]
 
 SIM_EPOCH_UNIX_S = 1767225600  # simulated t = 0 is 2026-01-01T00:00:00Z (SYSTEM_TIME, tlog stamps)
+
+
+def sim_unix_us(now_s: float) -> int:
+    """Simulated time ``now_s`` as microseconds since the Unix epoch (SYSTEM_TIME's time_unix_usec, tlog stamps)."""
+    return int(SIM_EPOCH_UNIX_S * 1_000_000 + round(now_s * 1e6))
 
 
 def encode_telemetry(codec: "mavlink.MAVLink", msg_id: int, snapshot: AircraftSnapshot, origin: GeodeticOrigin,
@@ -50,7 +55,7 @@ def encode_telemetry(codec: "mavlink.MAVLink", msg_id: int, snapshot: AircraftSn
         healthy = sensors | mavlink.MAV_SYS_STATUS_GEOFENCE  # ArduPilot: fence bit healthy = no breach
         return codec.sys_status_encode(sensors, sensors, healthy, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
     if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME:
-        return codec.system_time_encode(int(SIM_EPOCH_UNIX_S * 1_000_000 + round(now_s * 1e6)), ms)
+        return codec.system_time_encode(sim_unix_us(now_s), ms)
     if msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
         o = origin
         return codec.home_position_encode(int(round(o.latitude_deg * 1e7)), int(round(o.longitude_deg * 1e7)),

@@ -5,9 +5,10 @@ from __future__ import annotations
 from dataclasses import replace
 from types import MappingProxyType
 
-from bridge.vehicle import Tunable
+from bridge.parameters import Tunable
 from sim.jsbsim_plant import JsbsimAircraft
 from sim.kinematic_plant import KinematicAircraft
+from sim.plant import Plant
 
 __all__ = ["JSBSIM_GAIN_PARAMS", "tunables_for"]
 
@@ -21,8 +22,8 @@ JSBSIM_GAIN_PARAMS = MappingProxyType({
 _KINEMATIC_PARAMS = MappingProxyType({"FML_ALPHA_V": "alpha_v_s", "FML_ALPHA_ROLL": "alpha_roll_s"})
 
 
-def tunables_for(aircraft) -> tuple[Tunable, ...]:
-    """The inner-loop gains of a JSBSim aircraft, or the time constants of a kinematic one."""
+def tunables_for(aircraft: Plant) -> tuple[Tunable, ...]:
+    """The inner-loop gains of a JSBSim aircraft, or the time constants of a kinematic one (none for another plant)."""
     if isinstance(aircraft, JsbsimAircraft):
         return tuple(Tunable(name, (lambda f=field: aircraft.gain(f)), (lambda v, f=field: aircraft.set_gain(f, v)),
                              0.0, 100.0) for name, field in JSBSIM_GAIN_PARAMS.items())

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import select
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -33,6 +34,7 @@ import numpy as np
 
 from bridge.endpoint import UdpEndpoint
 from mavlink.dialect import mavlink
+from sim.plant import Plant
 from sim.truth import TruthMonitor
 
 __all__ = ["WorldSettings", "WorldStats", "World"]
@@ -43,6 +45,8 @@ _BOUNDARY_STATE = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_M
 
 @dataclass(frozen=True)
 class WorldSettings:
+    """How the world advances: control period, frame, lockstep or free run, deadline, start condition."""
+
     control_period_s: float = 0.5
     frame_s: float = 0.05
     lockstep: bool = True
@@ -65,11 +69,14 @@ class WorldSettings:
 
     @property
     def frames_per_period(self) -> int:
+        """Frames in one control period."""
         return int(round(self.control_period_s / self.frame_s))
 
 
 @dataclass
 class WorldStats:
+    """What the world did: control steps flown, deadlines missed per vehicle, where the wall time went."""
+
     control_steps: int = 0
     missed_deadlines: list = field(default_factory=list)
     plant_s: float = 0.0
@@ -79,12 +86,12 @@ class WorldStats:
 
 
 class World:
-    """Aircraft ``i`` flies behind ``endpoints[i]``; ``aircraft[i]`` has advance_positions, snapshot, set_altitude.
+    """Aircraft ``i`` (a ``sim.plant.Plant``) flies behind ``endpoints[i]``.
 
     With ``truth``, every control step's fine positions (all frames) go to the truth monitor.
     """
 
-    def __init__(self, aircraft: list, endpoints: list[UdpEndpoint], settings: WorldSettings,
+    def __init__(self, aircraft: Sequence[Plant], endpoints: Sequence[UdpEndpoint], settings: WorldSettings,
                  clock: Callable[[], float] = time.monotonic, truth: TruthMonitor | None = None) -> None:
         if len(aircraft) != len(endpoints) or not aircraft:
             raise ValueError("need one endpoint per aircraft, and at least one aircraft")
@@ -100,10 +107,12 @@ class World:
 
     @property
     def time_s(self) -> float:
+        """Simulated time now."""
         return self.frame_index * self.settings.frame_s
 
     @property
     def boundary_ms(self) -> int:
+        """Simulated time now in whole ms: the ``time_boot_ms`` a vehicle answers at a boundary."""
         return int(round(self.time_s * 1000.0))
 
     # ------------------------------------------------------------ pieces
@@ -119,6 +128,7 @@ class World:
         return decoded
 
     def publish(self, boundary: bool) -> None:
+        """Send every vehicle's due telemetry (at a ``boundary``, its state whatever the rates)."""
         busy = time.perf_counter()
         t = self.time_s
         for a, e in zip(self.aircraft, self.endpoints):
@@ -126,6 +136,7 @@ class World:
         self.stats.bridge_s += time.perf_counter() - busy
 
     def heartbeats(self) -> None:
+        """Send every vehicle's HEARTBEAT, with whatever it has queued."""
         t = self.time_s
         for e in self.endpoints:
             e.send([e.plane.heartbeat()] + e.plane.take_outbox(), t)
@@ -156,16 +167,21 @@ class World:
         self.publish(boundary)
 
     def step_period(self) -> None:
+        """Fly one control period, frame by frame."""
         for _ in range(self.settings.frames_per_period):
             self.step_frame()
 
     def guided(self) -> list[int]:
+        """The vehicles in GUIDED."""
         return [i for i, e in enumerate(self.endpoints) if e.plane.guided]
 
     def waiting_for(self) -> list[int]:
         """GUIDED vehicles that have not answered the current boundary."""
         ms = self.boundary_ms
         return [i for i in self.guided() if self.endpoints[i].plane.answered_ms != ms]
+
+    def _reached(self, until_s: float | None) -> bool:
+        return until_s is not None and self.time_s >= until_s - 1e-9
 
     # ------------------------------------------------------------ loops
     def run(self, should_stop: Callable[[], bool], until_s: float | None = None) -> None:
@@ -197,7 +213,7 @@ class World:
             return
         boundary_wall = self.clock()
         while not should_stop():
-            if until_s is not None and self.time_s >= until_s - 1e-9:
+            if self._reached(until_s):
                 return
             waiting = self.waiting_for()
             if waiting:
@@ -218,7 +234,7 @@ class World:
         wall0 = self.clock()
         previous_boundary_ms, guided_then = 0, set(self.guided())
         while not should_stop():
-            if until_s is not None and self.time_s >= until_s - 1e-9:
+            if self._reached(until_s):
                 return
             target = s.speedup * (self.clock() - wall0)
             while self.time_s + s.frame_s <= target + 1e-9:
@@ -229,7 +245,7 @@ class World:
                         if answered is None or answered < previous_boundary_ms:
                             self.stats.missed_deadlines[i] += 1
                     previous_boundary_ms, guided_then = self.boundary_ms, set(self.guided())
-                if until_s is not None and self.time_s >= until_s - 1e-9:
+                if self._reached(until_s):
                     return
             next_frame_wall = wall0 + (self.time_s + s.frame_s) / s.speedup
             self.poll(max(0.0, min(0.05, next_frame_wall - self.clock())))

@@ -1,5 +1,9 @@
 """Parameters of one vehicle's NMPC, as frozen dataclasses validated on construction.
 
+Each check lives here, in ``__post_init__``, and nowhere else: a refused value raises
+``SettingError``, a ``ValueError`` that names the field, its value and the reason, so that
+a scenario file's reader can report the same check against its own key.
+
 Costs are evaluated with lengths in km (``length_scale_m``), the paper's own unit, so that
 its weights a = b = 1000 keep their meaning; speeds are scaled by ``speed_scale_m_s``.
 """
@@ -8,22 +12,77 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Callable
 
-__all__ = ["CommandLimits", "CostWeights", "SafetySettings", "NmpcSettings", "PENALTY_MODES"]
+from controller.solvers import SOLVERS
+
+__all__ = ["CommandLimits", "CostWeights", "SafetySettings", "NmpcSettings", "PENALTY_MODES", "SettingError",
+           "check_positive", "check_non_negative", "check_integer", "check_choice", "check_above"]
 
 PENALTY_MODES = ("smooth", "paper")
 
 
-def _positive(owner: str, **values: float) -> None:
-    for name, value in values.items():
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ValueError(f"{owner}.{name} must be a finite number > 0, got {value!r}")
+class SettingError(ValueError):
+    """A setting refused on construction: the owner's field, its value and why.
+
+    ``str()`` reads ``CommandLimits.speed_min_m_s = 250.0: must be below speed_max_m_s = 200.0``.
+    ``field`` may be a path into the owner (``states[1].speed_m_s``). Other fields named in the
+    reason are ``{0}``, ``{1}``... in ``why`` and listed in ``refs``, so that a reader with its own
+    names for the fields (a scenario file's keys) can word the same reason with them.
+    """
+
+    def __init__(self, owner: str, field: str, value: object, why: str, refs: tuple[str, ...] = ()) -> None:
+        self.owner, self.field, self.value, self.why, self.refs = owner, field, value, why, refs
+        super().__init__(f"{owner}.{field} = {value!r}: {self.reason()}")
+
+    def reason(self, name: Callable[[str], str] = str) -> str:
+        """``why`` with each field of ``refs`` spelled by ``name`` (the field's own name by default)."""
+        return self.why.format(*(name(ref) for ref in self.refs))
 
 
-def _non_negative(owner: str, **values: float) -> None:
-    for name, value in values.items():
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-            raise ValueError(f"{owner}.{name} must be a finite number >= 0, got {value!r}")
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def check_positive(owner: object, *names: str) -> None:
+    """Each named field of ``owner`` is a finite number > 0, or ``SettingError``."""
+    for name in names:
+        value = getattr(owner, name)
+        if not _is_number(value):
+            raise SettingError(type(owner).__name__, name, value, "must be a finite number")
+        if not value > 0:
+            raise SettingError(type(owner).__name__, name, value, "must be > 0")
+
+
+def check_non_negative(owner: object, *names: str) -> None:
+    """Each named field of ``owner`` is a finite number >= 0, or ``SettingError``."""
+    for name in names:
+        value = getattr(owner, name)
+        if not _is_number(value):
+            raise SettingError(type(owner).__name__, name, value, "must be a finite number")
+        if not value >= 0:
+            raise SettingError(type(owner).__name__, name, value, "must be >= 0")
+
+
+def check_integer(owner: object, name: str, minimum: int, symbol: str = "") -> None:
+    """Field ``name`` of ``owner`` is an integer >= ``minimum`` (``symbol``: the paper's name, for the reason)."""
+    value = getattr(owner, name)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise SettingError(type(owner).__name__, name, value, f"{symbol + ' ' if symbol else ''}must be an integer >= {minimum}")
+
+
+def check_choice(owner: object, name: str, choices: tuple[str, ...]) -> None:
+    """Field ``name`` of ``owner`` is one of ``choices``."""
+    value = getattr(owner, name)
+    if value not in choices:
+        raise SettingError(type(owner).__name__, name, value, f"must be one of {choices}")
+
+
+def check_above(owner: object, name: str, other: str) -> None:
+    """Field ``name`` of ``owner`` exceeds field ``other``."""
+    value, bound = getattr(owner, name), getattr(owner, other)
+    if not value > bound:
+        raise SettingError(type(owner).__name__, name, value, f"must exceed {{0}} = {bound}", (other,))
 
 
 @dataclass(frozen=True)
@@ -31,31 +90,28 @@ class CommandLimits:
     """Table 1: bounds of the commands and of their rates (hard constraints)."""
 
     speed_min_m_s: float = 100.0
+    """Lowest airspeed command v_c."""
     speed_max_m_s: float = 200.0
+    """Highest airspeed command v_c."""
     roll_max_rad: float = math.radians(30.0)
+    """Largest roll command |roll_c| (30 deg); below pi/2."""
     speed_rate_max_m_s2: float = 20.0
+    """|dv_c/dt| bound (the table prints m/s)."""
     roll_rate_max_rad_s: float = math.radians(20.0)
+    """|droll_c/dt| bound (20 deg/s)."""
 
     def __post_init__(self) -> None:
-        _positive(
-            "CommandLimits",
-            speed_min_m_s=self.speed_min_m_s,
-            speed_max_m_s=self.speed_max_m_s,
-            roll_max_rad=self.roll_max_rad,
-            speed_rate_max_m_s2=self.speed_rate_max_m_s2,
-            roll_rate_max_rad_s=self.roll_rate_max_rad_s,
-        )
+        check_positive(self, "speed_min_m_s", "speed_max_m_s", "roll_max_rad", "speed_rate_max_m_s2", "roll_rate_max_rad_s")
         if self.speed_min_m_s >= self.speed_max_m_s:
-            raise ValueError(
-                f"CommandLimits.speed_min_m_s={self.speed_min_m_s} must be below speed_max_m_s={self.speed_max_m_s}"
-            )
+            raise SettingError("CommandLimits", "speed_min_m_s", self.speed_min_m_s,
+                               f"must be below {{0}} = {self.speed_max_m_s}", ("speed_max_m_s",))
         if self.roll_max_rad >= math.pi / 2:
-            raise ValueError(f"CommandLimits.roll_max_rad={self.roll_max_rad} must be below pi/2")
+            raise SettingError("CommandLimits", "roll_max_rad", self.roll_max_rad, "must be below pi/2 (90 deg)")
 
 
 @dataclass(frozen=True)
 class CostWeights:
-    """Q, P and Q_N of eq. (3.2), on scaled errors (lengths / L, speeds / V)."""
+    """Q, P and Q_N of eq. (3.2), on scaled errors (lengths / L, speeds / V); each >= 0."""
 
     position: float = 10.0
     """Q: stage weight on the squared position error (km^2)."""
@@ -75,17 +131,8 @@ class CostWeights:
     """How far past the horizon the terminal cost extrapolates both the UAV and its slot."""
 
     def __post_init__(self) -> None:
-        _non_negative(
-            "CostWeights",
-            position=self.position,
-            heading=self.heading,
-            speed=self.speed,
-            speed_command=self.speed_command,
-            roll_command=self.roll_command,
-            terminal_position=self.terminal_position,
-            lookahead_position=self.lookahead_position,
-            lookahead_s=self.lookahead_s,
-        )
+        check_non_negative(self, "position", "heading", "speed", "speed_command", "roll_command", "terminal_position",
+                           "lookahead_position", "lookahead_s")
 
 
 @dataclass(frozen=True)
@@ -95,9 +142,9 @@ class SafetySettings:
     collision_radius_m: float = 20.0
     """d_M: two UAVs collide when closer than 2 d_M."""
     protected_radius_m: float = 200.0
-    """d_D: avoidance is considered when two UAVs are closer than 2 d_D."""
+    """d_D: avoidance is considered when two UAVs are closer than 2 d_D; exceeds d_M."""
     obstacle_check_distance_m: float = 2000.0
-    """l_D: obstacles closer than this to the UAV are checked."""
+    """l_D: obstacles closer than this to the UAV are checked; exceeds l_M."""
     obstacle_clearance_m: float = 100.0
     """l_M: the wanted minimum clearance to an obstacle's circle."""
     obstacle_weight: float = 1000.0
@@ -105,36 +152,17 @@ class SafetySettings:
     collision_weight: float = 1000.0
     """b of eq. (3.6)."""
     obstacle_lookahead_margin_m: float = 250.0
-    """Smooth mode: the straight-course closest approach l^sp is kept above l_M plus this."""
+    """Smooth mode: the straight-course closest approach l^sp is kept above l_M plus this (>= 0)."""
     obstacle_lookahead_s: float = 30.0
     """Smooth mode: an obstacle whose closest approach lies less than this many seconds of
-    flight ahead is avoided even beyond l_D (the horizon is too short to see it, PAPER_NOTES)."""
+    flight ahead is avoided even beyond l_D (the horizon is too short to see it, PAPER_NOTES); >= 0."""
 
     def __post_init__(self) -> None:
-        _positive(
-            "SafetySettings",
-            collision_radius_m=self.collision_radius_m,
-            protected_radius_m=self.protected_radius_m,
-            obstacle_check_distance_m=self.obstacle_check_distance_m,
-            obstacle_clearance_m=self.obstacle_clearance_m,
-            obstacle_weight=self.obstacle_weight,
-            collision_weight=self.collision_weight,
-        )
-        _non_negative(
-            "SafetySettings",
-            obstacle_lookahead_margin_m=self.obstacle_lookahead_margin_m,
-            obstacle_lookahead_s=self.obstacle_lookahead_s,
-        )
-        if self.protected_radius_m <= self.collision_radius_m:
-            raise ValueError(
-                f"SafetySettings.protected_radius_m={self.protected_radius_m} must exceed "
-                f"collision_radius_m={self.collision_radius_m}"
-            )
-        if self.obstacle_check_distance_m <= self.obstacle_clearance_m:
-            raise ValueError(
-                f"SafetySettings.obstacle_check_distance_m={self.obstacle_check_distance_m} must exceed "
-                f"obstacle_clearance_m={self.obstacle_clearance_m}"
-            )
+        check_positive(self, "collision_radius_m", "protected_radius_m", "obstacle_check_distance_m", "obstacle_clearance_m",
+                       "obstacle_weight", "collision_weight")
+        check_non_negative(self, "obstacle_lookahead_margin_m", "obstacle_lookahead_s")
+        check_above(self, "protected_radius_m", "collision_radius_m")
+        check_above(self, "obstacle_check_distance_m", "obstacle_clearance_m")
 
 
 @dataclass(frozen=True)
@@ -142,38 +170,42 @@ class NmpcSettings:
     """Everything one vehicle's NMPC needs besides the mission it flies."""
 
     horizon_steps: int = 5
+    """N: the prediction horizon, in samples (an integer >= 1)."""
     sample_time_s: float = 0.5
+    """Ts: the control period."""
     alpha_v_s: float = 3.2
+    """alpha_v: time constant of the inner airspeed loop (2.1), as the model assumes it."""
     alpha_roll_s: float = 0.6
+    """alpha_gamma: time constant of the inner roll loop (2.1), as the model assumes it."""
     limits: CommandLimits = field(default_factory=CommandLimits)
+    """Table 1's bounds of the commands and their rates."""
     weights: CostWeights = field(default_factory=CostWeights)
+    """The tracking cost's weights (3.2)."""
     safety: SafetySettings = field(default_factory=SafetySettings)
+    """Collision and obstacle zones and penalties (3.3)-(3.6)."""
     penalty: str = "smooth"
+    """``smooth`` (the project's one-sided penalties) or ``paper`` (eqs. 3.3 and 3.6 as written)."""
     solver: str = "sqpmethod"
+    """The NLP solver, one of ``controller.solvers.SOLVERS``."""
     max_neighbours: int = 4
+    """How many neighbours the problem has room for (an integer >= 0)."""
     neighbour_timeout_s: float = 3.0
+    """Neighbour predictions older than this are dropped."""
     length_scale_m: float = 1000.0
+    """L: lengths in the cost are divided by this (km, the paper's unit)."""
     speed_scale_m_s: float = 100.0
+    """V: speeds in the cost are divided by this."""
     model_substeps: int = 2
+    """RK4 steps of the model per sample (an integer >= 1)."""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.horizon_steps, int) or self.horizon_steps < 1:
-            raise ValueError(f"NmpcSettings.horizon_steps must be an integer >= 1, got {self.horizon_steps!r}")
-        if not isinstance(self.max_neighbours, int) or self.max_neighbours < 0:
-            raise ValueError(f"NmpcSettings.max_neighbours must be an integer >= 0, got {self.max_neighbours!r}")
-        if not isinstance(self.model_substeps, int) or self.model_substeps < 1:
-            raise ValueError(f"NmpcSettings.model_substeps must be an integer >= 1, got {self.model_substeps!r}")
-        _positive(
-            "NmpcSettings",
-            sample_time_s=self.sample_time_s,
-            alpha_v_s=self.alpha_v_s,
-            alpha_roll_s=self.alpha_roll_s,
-            neighbour_timeout_s=self.neighbour_timeout_s,
-            length_scale_m=self.length_scale_m,
-            speed_scale_m_s=self.speed_scale_m_s,
-        )
-        if self.penalty not in PENALTY_MODES:
-            raise ValueError(f"NmpcSettings.penalty must be one of {PENALTY_MODES}, got {self.penalty!r}")
+        check_integer(self, "horizon_steps", 1, symbol="N")
+        check_positive(self, "sample_time_s", "alpha_v_s", "alpha_roll_s")
+        check_choice(self, "penalty", PENALTY_MODES)
+        check_choice(self, "solver", SOLVERS)
+        check_integer(self, "max_neighbours", 0)
+        check_positive(self, "neighbour_timeout_s", "length_scale_m", "speed_scale_m_s")
+        check_integer(self, "model_substeps", 1)
 
     @property
     def speed_step_max_m_s(self) -> float:
@@ -182,4 +214,5 @@ class NmpcSettings:
 
     @property
     def roll_step_max_rad(self) -> float:
+        """|roll_c(k) - roll_c(k-1)| bound: the rate limit over one sample."""
         return self.limits.roll_rate_max_rad_s * self.sample_time_s

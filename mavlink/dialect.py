@@ -11,7 +11,7 @@ from __future__ import annotations
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 __all__ = ["mavlink", "AUTOPILOT_COMPONENT", "ONBOARD_COMPONENT", "GCS_SYSTEM", "GCS_COMPONENT", "new_codec",
-           "message_name"]
+           "reset_parser", "message_name"]
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
 """The simulated vehicle speaks as its autopilot: component 1."""
@@ -33,6 +33,14 @@ def new_codec(system_id: int, component_id: int) -> "mavlink.MAVLink":
     codec = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
     codec.robust_parsing = True
     return codec
+
+
+def reset_parser(codec: "mavlink.MAVLink") -> None:
+    """Forget a partial frame: a frame never spans UDP datagrams, so each datagram is parsed from a clean state."""
+    codec.buf = bytearray()
+    codec.buf_index = 0
+    codec.expected_length = mavlink.HEADER_LEN_V1 + 2
+    codec.have_prefix_error = False
 
 
 def message_name(raw: str | bytes) -> str:

@@ -9,8 +9,11 @@ from mavlink.dialect import mavlink
 __all__ = ["MANUAL", "FBWA", "GUIDED", "ARDUPLANE_MODE_NAMES", "FIXED_WING_AUTO_MODES", "mode_name"]
 
 MANUAL = mavlink.PLANE_MODE_MANUAL
+"""The pilot's sticks drive the surfaces directly."""
 FBWA = mavlink.PLANE_MODE_FLY_BY_WIRE_A
+"""The pilot's sticks command roll and pitch; the autopilot holds them."""
 GUIDED = mavlink.PLANE_MODE_GUIDED
+"""The companion computer commands the vehicle: the mode the agents fly in."""
 
 ARDUPLANE_MODE_NAMES = MappingProxyType({
     mavlink.PLANE_MODE_MANUAL: "MANUAL", mavlink.PLANE_MODE_CIRCLE: "CIRCLE", mavlink.PLANE_MODE_STABILIZE: "STABILIZE",

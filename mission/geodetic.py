@@ -27,8 +27,15 @@ import numpy as np
 __all__ = ["WGS84_A_M", "WGS84_F", "GeodeticOrigin", "ned_from_geodetic", "geodetic_from_ned"]
 
 WGS84_A_M = 6378137.0
+"""WGS-84 semi-major axis (equatorial radius), metres."""
 WGS84_F = 1.0 / 298.257223563
+"""WGS-84 flattening."""
 _E2 = WGS84_F * (2.0 - WGS84_F)
+
+
+def _wrap_180(deg):
+    """Degrees in [-180, 180)."""
+    return (deg + 180.0) % 360.0 - 180.0
 
 
 @dataclass(frozen=True)
@@ -64,7 +71,7 @@ def ned_from_geodetic(origin: GeodeticOrigin, latitude_deg, longitude_deg, altit
     """(north_m, east_m, down_m) of points given in degrees and metres AMSL (scalars or arrays)."""
     k_north, k_east = origin.metres_per_rad
     dlat = np.radians(np.asarray(latitude_deg, dtype=float) - origin.latitude_deg)
-    dlon_deg = (np.asarray(longitude_deg, dtype=float) - origin.longitude_deg + 180.0) % 360.0 - 180.0
+    dlon_deg = _wrap_180(np.asarray(longitude_deg, dtype=float) - origin.longitude_deg)
     north = dlat * k_north
     east = np.radians(dlon_deg) * k_east
     down = origin.altitude_m - np.asarray(altitude_m, dtype=float)
@@ -76,6 +83,6 @@ def geodetic_from_ned(origin: GeodeticOrigin, north_m, east_m, down_m=0.0):
     k_north, k_east = origin.metres_per_rad
     lat = origin.latitude_deg + np.degrees(np.asarray(north_m, dtype=float) / k_north)
     lon = origin.longitude_deg + np.degrees(np.asarray(east_m, dtype=float) / k_east)
-    lon = (lon + 180.0) % 360.0 - 180.0
+    lon = _wrap_180(lon)
     alt = origin.altitude_m - np.asarray(down_m, dtype=float)
     return lat, lon, alt

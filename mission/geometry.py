@@ -18,7 +18,9 @@ class SlotOffset:
     """A UAV's place in the formation, in the reference point's frame."""
 
     right_m: float
+    """Metres to the right of the reference point, across its course (negative: to the left)."""
     forward_m: float
+    """Metres ahead of the reference point, along its course (negative: behind)."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.right_m) and math.isfinite(self.forward_m)):

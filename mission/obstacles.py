@@ -12,6 +12,8 @@ __all__ = ["Obstacle", "clearances"]
 
 @dataclass(frozen=True)
 class Obstacle:
+    """A circle no aircraft may enter: centre (north_m, east_m) in the formation's NED frame, radius in metres."""
+
     north_m: float
     east_m: float
     radius_m: float

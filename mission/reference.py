@@ -38,8 +38,10 @@ class ReferenceState:
     north_m: float
     east_m: float
     psi_rad: float
+    """Course, clockwise from north."""
     speed_m_s: float
     turn_rate_rad_s: float
+    """w_r(t), positive clockwise (to the right)."""
 
 
 @dataclass(frozen=True)
@@ -47,11 +49,16 @@ class ReferenceTrajectory:
     """Reference point of eq. (2.2): constant speed, turn rate given by ``turns`` (0 elsewhere)."""
 
     north0_m: float
+    """North of the reference point at t = 0."""
     east0_m: float
+    """East of the reference point at t = 0."""
     psi0_rad: float
+    """Course at t = 0, clockwise from north."""
     speed_m_s: float
     turns: tuple[TurnSegment, ...] = ()
+    """The turns, sorted by start time on construction; they must not overlap."""
     max_turn_rate_rad_s: float = math.inf
+    """w_max of (2.3): a turn faster than this is refused."""
 
     def __post_init__(self) -> None:
         if not self.speed_m_s > 0:

@@ -1,4 +1,4 @@
-"""The world: aircraft plants, and the truth about what they flew (separations, incursions).
+"""The world: aircraft plants (each a ``sim.plant.Plant``), and the truth about what they flew (separations, incursions).
 
 Never imports ``controller``.
 """

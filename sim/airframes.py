@@ -58,6 +58,8 @@ class InnerLoopGains:
 
 @dataclass(frozen=True)
 class Airframe:
+    """A supported JSBSim aircraft: its model, the envelope the inner loop was tuned in, and its gains."""
+
     model: str
     """JSBSim model name, as spelled in the package's aircraft directory."""
     description: str
@@ -84,6 +86,7 @@ class Airframe:
 
     @property
     def spec(self) -> str:
+        """The plant spec naming this aircraft: ``jsbsim:<model>``."""
         return f"jsbsim:{self.model}"
 
     def check_flyable(self, *, airspeed_min_m_s: float, airspeed_max_m_s: float, roll_max_rad: float,

@@ -26,12 +26,14 @@ import numpy as np
 from mission.geodetic import GeodeticOrigin, geodetic_from_ned, ned_from_geodetic
 from mission.physics import nearest_angle
 from sim.airframes import Airframe, AirframeError
+from sim.plant import checked_altitude, checked_initial_state
 from sim.snapshot import AircraftSnapshot
 from sim.units import fps_to_m_s, ft_to_m, m_s_to_fps, m_to_ft
 
 __all__ = ["INNER_LOOP_XML", "JsbsimPlantParams", "JsbsimAircraft", "FlightDetail", "TrimError"]
 
 INNER_LOOP_XML = Path(__file__).with_name("systems") / "formation_inner_loop.xml"
+"""The project's inner loop, appended as a JSBSim system to every model it flies."""
 _SYSTEM_NAME = INNER_LOOP_XML.stem
 _STATE_PROPERTIES = ("position/lat-geod-deg", "position/long-gc-deg", "attitude/psi-rad", "velocities/vtrue-fps",
                      "attitude/phi-rad")
@@ -44,6 +46,8 @@ class TrimError(AirframeError):
 
 @dataclass(frozen=True)
 class JsbsimPlantParams:
+    """Which airframe flies, about which origin, at which altitude and JSBSim rate."""
+
     airframe: Airframe
     origin: GeodeticOrigin
     altitude_m: float
@@ -59,6 +63,7 @@ class JsbsimPlantParams:
 
     @property
     def step_s(self) -> float:
+        """One JSBSim step, s."""
         return 1.0 / self.rate_hz
 
 
@@ -109,14 +114,12 @@ def load_with_inner_loop(model: str, rate_hz: float = 120.0) -> "jsbsim.FGFDMExe
 
 
 class JsbsimAircraft:
-    """One JSBSim aircraft flown by the inner loop: holds its state, advances under a command."""
+    """One JSBSim aircraft flown by the inner loop: holds its state, advances under a command (a ``sim.plant.Plant``)."""
 
-    plant_name = "jsbsim"
+    kind = "jsbsim"
 
     def __init__(self, initial_state: np.ndarray, params: JsbsimPlantParams, record_detail: bool = False) -> None:
-        initial_state = np.asarray(initial_state, dtype=float)
-        if initial_state.shape != (5,) or not np.all(np.isfinite(initial_state)) or initial_state[3] <= 0:
-            raise ValueError(f"initial state must be 5 finite numbers with v > 0, got {initial_state}")
+        initial_state = checked_initial_state(initial_state)
         self.params = params
         airframe = params.airframe
         north, east, psi, v, _ = initial_state
@@ -174,9 +177,7 @@ class JsbsimAircraft:
 
     def set_altitude(self, altitude_m: float) -> None:
         """The altitude (AMSL) the elevator holds; the inner loop clamps it to the airframe's band."""
-        if not math.isfinite(altitude_m):
-            raise ValueError(f"altitude must be finite, got {altitude_m!r}")
-        self.fdm["formation/altitude-cmd-ft"] = m_to_ft(altitude_m)
+        self.fdm["formation/altitude-cmd-ft"] = m_to_ft(checked_altitude(altitude_m))
 
     def _read_state(self, raw: np.ndarray) -> np.ndarray:
         north, east, _ = ned_from_geodetic(self.params.origin, raw[:, 0], raw[:, 1], 0.0)
@@ -233,12 +234,28 @@ class JsbsimAircraft:
         rows = [(run(), lat(), lon()) for _ in range(steps)]  # a comprehension: the cheapest Python loop
         out = np.empty((steps + 1, 2))
         out[0] = self.state[:2]
-        lat0, lon0, k_north, k_east = self._flat_earth
         lat_lon = np.array(rows)
-        out[1:, 0] = (lat_lon[:, 1] - lat0) * k_north
-        out[1:, 1] = ((lat_lon[:, 2] - lon0 + 180.0) % 360.0 - 180.0) * k_east
+        out[1:, 0], out[1:, 1] = self._north_east(lat_lon[:, 1], lat_lon[:, 2])
         self.state = self._current_state(out[-1])
         return out
+
+    def step_model(self, duration_s: float) -> int:
+        """Run JSBSim alone (FGFDMExec.run) ``duration_s`` under the held command; returns the JSBSim steps.
+
+        Nothing is read out but the final state (``state``, as after ``advance``).
+        """
+        steps = max(1, int(round(duration_s * self.params.rate_hz)))
+        run = self.fdm.run
+        for _ in range(steps):
+            run()
+        lat, lon = self._state_getters[:2]
+        self.state = self._current_state(np.array(self._north_east(lat(), lon())))
+        return steps
+
+    def _north_east(self, lat_deg, lon_deg):
+        """(north_m, east_m) of geodetic degrees about the origin: ``ned_from_geodetic``'s flat earth, per degree."""
+        lat0, lon0, k_north, k_east = self._flat_earth
+        return (lat_deg - lat0) * k_north, ((lon_deg - lon0 + 180.0) % 360.0 - 180.0) * k_east
 
     def _current_state(self, north_east: np.ndarray) -> np.ndarray:
         _, _, psi, vt, phi = (g() for g in self._state_getters)
@@ -248,6 +265,7 @@ class JsbsimAircraft:
 
     @property
     def altitude_m(self) -> float:
+        """Altitude above mean sea level now, read from JSBSim."""
         return ft_to_m(self._detail_getters[0]())
 
     def snapshot(self) -> AircraftSnapshot:
@@ -274,4 +292,5 @@ class JsbsimAircraft:
         self.fdm[f"formation/gains/{name.replace('_', '-')}"] = value
 
     def gain(self, name: str) -> float:
+        """One inner-loop gain (``InnerLoopGains`` field name) as JSBSim holds it now."""
         return self.fdm[f"formation/gains/{name.replace('_', '-')}"]

@@ -12,15 +12,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from mission.physics import GRAVITY_M_S2
+from sim.plant import checked_altitude, checked_initial_state
 from sim.snapshot import AircraftSnapshot
 
 __all__ = ["KinematicPlantParams", "kinematics", "propagate", "KinematicAircraft", "CLIMB_RATE_M_S"]
 
 CLIMB_RATE_M_S = 5.0
+"""How fast the (bookkeeping) altitude moves toward its target."""
 
 
 @dataclass(frozen=True)
 class KinematicPlantParams:
+    """The kinematic plant's inner-loop time constants and integration step."""
+
     alpha_v_s: float = 3.2
     """Airspeed loop time constant (the paper's alpha_v)."""
     alpha_roll_s: float = 0.6
@@ -72,14 +76,12 @@ def propagate(
 
 
 class KinematicAircraft:
-    """One aircraft flying the kinematic plant: holds its state, advances under a command."""
+    """One aircraft flying the kinematic plant: holds its state, advances under a command (a ``sim.plant.Plant``)."""
 
-    plant_name = "kinematic"
+    kind = "kinematic"
 
     def __init__(self, initial_state: np.ndarray, params: KinematicPlantParams, altitude_m: float = 0.0) -> None:
-        initial_state = np.asarray(initial_state, dtype=float)
-        if initial_state.shape != (5,) or not np.all(np.isfinite(initial_state)) or initial_state[3] <= 0:
-            raise ValueError(f"initial state must be 5 finite numbers with v > 0, got {initial_state}")
+        initial_state = checked_initial_state(initial_state)
         self.params = params
         self.state = initial_state.copy()
         self.altitude_m = float(altitude_m)
@@ -102,13 +104,15 @@ class KinematicAircraft:
 
     def set_altitude(self, altitude_m: float) -> None:
         """The altitude to move to (bookkeeping only: eq. (2.1) is planar)."""
-        if not math.isfinite(altitude_m):
-            raise ValueError(f"altitude must be finite, got {altitude_m!r}")
-        self._altitude_target_m = float(altitude_m)
+        self._altitude_target_m = checked_altitude(altitude_m)
 
     def advance_positions(self, command: np.ndarray, duration_s: float) -> np.ndarray:
         """Like ``advance``, but returns only the (north, east) positions at every fine step."""
         return self.advance(command, duration_s)[:, :2]
+
+    def step_model(self, duration_s: float) -> int:
+        """Fly ``duration_s`` under the last command (the model is the integration itself); returns the RK4 steps."""
+        return len(self.advance(self._last_command, duration_s)) - 1
 
     def snapshot(self) -> AircraftSnapshot:
         """The state as telemetry shows it: level flight, yaw rate and roll rate of eq. (2.1)."""

@@ -14,6 +14,7 @@ __all__ = ["pair_indices", "TruthMonitor"]
 
 
 def pair_indices(vehicles: int) -> list[tuple[int, int]]:
+    """Every pair (i, j) of vehicles with i < j."""
     return [(i, j) for i in range(vehicles) for j in range(i + 1, vehicles)]
 
 

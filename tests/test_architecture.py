@@ -82,7 +82,8 @@ def test_the_checker_sees_forbidden_imports(tmp_path, monkeypatch):
     probe = tmp_path / "controller" / "probe.py"
     probe.parent.mkdir()
     (probe.parent / "__init__.py").write_text("")
-    probe.write_text("import os\nimport time\nfrom sim.truth import TruthMonitor\nfrom pymavlink import mavutil\nfrom . import x\n")
+    probe.write_text("import os\nimport time\nfrom sim.truth import TruthMonitor\n"
+                     "from pymavlink import mavutil\nfrom . import x\n")
     monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
     assert violations("controller") == {"controller/probe.py": [".", "pymavlink", "sim", "time"]}
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import select
 import socket
 import threading
 import time
@@ -20,13 +21,12 @@ from pathlib import Path
 from typing import TextIO
 
 from formation.run.sitl import SitlOptions, build_world
-from formation.scenario.loader import Scenario
+from formation.scenario import Scenario
 from mavlink.attitude import euler_to_quaternion
 from mavlink.dialect import mavlink, new_codec
+from mavlink.modes import GUIDED
 
 __all__ = ["bench_lockstep", "bench_incoming", "run_bridge_bench"]
-
-_GUIDED = 15
 
 
 def _lockstep_clients(base_port: int, vehicles: int, until_ms: int) -> None:
@@ -41,7 +41,6 @@ def _lockstep_clients(base_port: int, vehicles: int, until_ms: int) -> None:
     parsers = [new_codec(255, 190) for _ in range(vehicles)]
     answered = [-1] * vehicles
     guided = [False] * vehicles
-    import select
     while min(answered) < until_ms:
         ready, _, _ = select.select(socks, [], [], 10.0)
         if not ready:
@@ -52,7 +51,7 @@ def _lockstep_clients(base_port: int, vehicles: int, until_ms: int) -> None:
             for msg in parsers[i].parse_buffer(data) or []:
                 kind = msg.get_type()
                 if not guided[i] and kind == "HEARTBEAT":
-                    s.sendto(codec.set_mode_encode(i + 1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, _GUIDED).pack(codec),
+                    s.sendto(codec.set_mode_encode(i + 1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED).pack(codec),
                              sender)
                     guided[i] = True
                 if kind == "ATTITUDE" and msg.time_boot_ms % 500 == 0 and msg.time_boot_ms > answered[i]:
@@ -74,6 +73,7 @@ def _run_world(world, until_s: float, clients, limit_s: float = 300.0) -> None:
 
 
 def bench_lockstep(scenario: Scenario, out_dir: Path, base_port: int, simulated_s: float = 60.0) -> dict:
+    """Five vehicles answered at every boundary by a client process: the bridge's own cost per vehicle and step."""
     clients = multiprocessing.get_context("spawn").Process(
         target=_lockstep_clients, args=(base_port, scenario.vehicles, int(simulated_s * 1000)), daemon=True)
     clients.start()
@@ -117,9 +117,10 @@ def _sender(port: int, rate_hz: float, seconds: float, ready) -> None:
 
 def bench_incoming(scenario: Scenario, out_dir: Path, base_port: int, rate_hz: float = 2000.0,
                    seconds: float = 5.0) -> dict:
+    """SET_ATTITUDE_TARGET at ``rate_hz`` into one free-running endpoint: handled, lost, left queued."""
     world = build_world(scenario, SitlOptions(out_dir=out_dir, base_port=base_port, lockstep=False, speedup=1.0))
     endpoint = world.endpoints[0]
-    endpoint.plane.mode = _GUIDED
+    endpoint.plane.mode = GUIDED
     ctx = multiprocessing.get_context("spawn")
     ready = ctx.Event()
     sender = ctx.Process(target=_sender, args=(endpoint.local_port, rate_hz, seconds, ready), daemon=True)
@@ -148,6 +149,7 @@ def bench_incoming(scenario: Scenario, out_dir: Path, base_port: int, rate_hz: f
 
 
 def run_bridge_bench(scenario: Scenario, out_dir: Path, base_port: int, stream: TextIO) -> dict:
+    """Both bridge benchmarks on ``scenario``, printed to ``stream``; returns their figures."""
     print(f"MAVLink bridge, {scenario.name} with {scenario.plant_spec}:", file=stream, flush=True)
     lock = bench_lockstep(scenario, out_dir / "lockstep", base_port)
     print(f"  lockstep, {lock['vehicles']} vehicles answered by a client process, {lock['control_steps']} control "

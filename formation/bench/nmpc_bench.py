@@ -18,13 +18,19 @@ import numpy as np
 
 from controller.neighbours import NeighbourPrediction
 from controller.nmpc import FormationNmpc
-from formation.scenario.loader import Scenario
+from formation.scenario import Scenario
 from sim.kinematic_plant import KinematicAircraft
 
 __all__ = ["bench_step", "run_bench"]
 
 
 def bench_step(scenario: Scenario, solver: str, steps: int = 600) -> dict:
+    """Time ``steps`` NMPC steps of UAV 1 with ``solver`` in the scene of this module; return the figures (ms).
+
+    Solve times are the solver's own; step times are the wall time of the whole ``step`` call.
+    Also returns the fraction of steps with the obstacle penalty on and the mean number of
+    neighbours yielded to.
+    """
     settings = scenario.with_overrides(solver=solver).nmpc
     mission = scenario.mission(0)
     nmpc = FormationNmpc(settings, mission)
@@ -71,9 +77,27 @@ def bench_step(scenario: Scenario, solver: str, steps: int = 600) -> dict:
     }
 
 
-def run_bench(scenario: Scenario, solvers: list[str], stream: TextIO, out: Path | None = None) -> dict:
+def _whole_run(scenario: Scenario, name: str, label: str, stream: TextIO, **identity) -> dict:
+    """Fly ``scenario`` whole in this process and print its timing as ``whole <name> run with <label>``.
+
+    Returns ``identity`` followed by the run's wall time (s), failed solves and solve times (ms).
+    """
     from formation.run.inprocess import fly_inprocess
 
+    m = fly_inprocess(scenario).metrics
+    figures = {**identity, "wall_time_s": m["wall_time_s"], "failures": m["solver"]["failures"],
+               "median_ms": m["solver"]["median_ms"], "p99_ms": m["solver"]["p99_ms"]}
+    print(f"  whole {name} run with {label}: {m['wall_time_s']:.2f} s wall for {m['sim_time_s']:.0f} s "
+          f"simulated, {m['solver']['failures']} failed solves of {m['solver']['solves']}", file=stream, flush=True)
+    return figures
+
+
+def run_bench(scenario: Scenario, solvers: list[str], stream: TextIO, out: Path | None = None) -> dict:
+    """Print and return the figures of the NMPC step per solver, whole runs, and the plants alone.
+
+    Whole runs are flown with every solver but uno, then with the scenario's JSBSim aircraft
+    (or the default jet). The figures are also written as JSON to ``out`` if given.
+    """
     print(f"NMPC step, {scenario.name}: obstacle ahead, 4 neighbours inside 2 d_D, N = {scenario.nmpc.horizon_steps}",
           file=stream)
     print(f"  {'solver':10s} {'solve median':>12s} {'p99':>8s} {'max':>8s} {'step median':>12s} {'p99':>8s} "
@@ -88,11 +112,8 @@ def run_bench(scenario: Scenario, solvers: list[str], stream: TextIO, out: Path 
     for solver in solvers:
         if solver == "uno":
             continue  # ~15 ms per solve: a whole run takes minutes; its step figures above say enough
-        m = fly_inprocess(scenario.with_overrides(solver=solver)).metrics
-        figures["run"].append({"solver": solver, "wall_time_s": m["wall_time_s"], "failures": m["solver"]["failures"],
-                               "median_ms": m["solver"]["median_ms"], "p99_ms": m["solver"]["p99_ms"]})
-        print(f"  whole {scenario.name} run with {solver}: {m['wall_time_s']:.2f} s wall for {m['sim_time_s']:.0f} s "
-              f"simulated, {m['solver']['failures']} failed solves of {m['solver']['solves']}", file=stream, flush=True)
+        figures["run"].append(_whole_run(scenario.with_overrides(solver=solver), scenario.name, solver, stream,
+                                         solver=solver))
     from formation.bench.plant_bench import bench_plant, print_plant_bench
 
     print("Plants alone (no controller), 200 s of the scenario's start:", file=stream)
@@ -101,13 +122,8 @@ def run_bench(scenario: Scenario, solvers: list[str], stream: TextIO, out: Path 
     for plant_scenario in (scenario.with_overrides(plant="kinematic"), jsbsim):
         figures["plant"].append(bench_plant(plant_scenario))
         print_plant_bench(figures["plant"][-1], stream)
-    m = fly_inprocess(jsbsim).metrics
-    figures["run"].append({"solver": jsbsim.nmpc.solver, "plant": jsbsim.plant_spec, "wall_time_s": m["wall_time_s"],
-                           "failures": m["solver"]["failures"], "median_ms": m["solver"]["median_ms"],
-                           "p99_ms": m["solver"]["p99_ms"]})
-    print(f"  whole {scenario.name} run with {jsbsim.plant_spec} and {jsbsim.nmpc.solver}: {m['wall_time_s']:.2f} s wall "
-          f"for {m['sim_time_s']:.0f} s simulated, {m['solver']['failures']} failed solves of {m['solver']['solves']}",
-          file=stream, flush=True)
+    figures["run"].append(_whole_run(jsbsim, scenario.name, f"{jsbsim.plant_spec} and {jsbsim.nmpc.solver}", stream,
+                                     solver=jsbsim.nmpc.solver, plant=jsbsim.plant_spec))
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(figures, indent=2) + "\n", encoding="utf-8")

@@ -16,7 +16,7 @@ from typing import TextIO
 import numpy as np
 
 from formation.run.plants import build_aircraft
-from formation.scenario.loader import Scenario, initial_states
+from formation.scenario import Scenario, initial_states
 
 __all__ = ["bench_plant"]
 
@@ -37,13 +37,10 @@ def bench_plant(scenario: Scenario, simulated_s: float = 200.0) -> dict:
             fine_steps += len(a.advance_positions(np.array([v, roll]), ts)) - 1
     wall = time.perf_counter() - wall
     stepping = {}
-    if all(hasattr(a, "fdm") for a in aircraft):  # JSBSim: its own stepping, without reading any state out
-        steps = int(round(simulated_s * aircraft[0].params.rate_hz))
+    if all(a.kind == "jsbsim" for a in aircraft):  # JSBSim: its own stepping, without reading any state out
         start = time.perf_counter()
         for a in aircraft:
-            run = a.fdm.run
-            for _ in range(steps):
-                run()
+            a.step_model(simulated_s)
         stepping = {"fdm_run_real_time_factor": simulated_s / (time.perf_counter() - start)}
     return stepping | {
         "plant": scenario.plant_spec, "aircraft": len(aircraft), "simulated_s": simulated_s,
@@ -53,6 +50,7 @@ def bench_plant(scenario: Scenario, simulated_s: float = 200.0) -> dict:
 
 
 def print_plant_bench(figures: dict, stream: TextIO) -> None:
+    """Print ``bench_plant``'s figures on one or two lines."""
     f = figures
     print(f"  {f['plant']:14s} {f['aircraft']} aircraft at {f['rate_hz']:.0f} Hz: {f['simulated_s']:.0f} s simulated in "
           f"{f['wall_s']:.2f} s wall = {f['real_time_factor']:.0f}x real time for all together, "

@@ -14,6 +14,11 @@ __all__ = ["bench_report"]
 
 
 def bench_report(tlog: Path, target_mb: float, stream: TextIO) -> dict:
+    """Time ``read_tlog`` (every message) and ``report`` on about ``target_mb`` MB of copies of ``tlog``.
+
+    Prints one line of figures to ``stream`` and returns them: the copies, the size (MB), both
+    times (s) and both rates (MB of tlog per minute).
+    """
     data = tlog.read_bytes()
     copies = max(1, int(round(target_mb * 1e6 / len(data))))
     with tempfile.TemporaryDirectory(prefix="formation-bench-report-") as tmp:

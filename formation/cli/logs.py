@@ -6,13 +6,14 @@ import math
 import sys
 from pathlib import Path
 
-from formation.cli.output import EXIT_BAD_INPUT, summary_table
-from formation.scenario.loader import ScenarioError, load_scenario
+from formation.cli.output import print_error, require_positive, summary_table, write_fitted_time_constants
+from formation.scenario import ScenarioError, load_scenario
 
 __all__ = ["add_log_commands"]
 
 
 def cmd_report(args) -> int:
+    """``formation report``: rebuild a run directory from tlogs, against a scenario if one is known."""
     from formation.logs.report import inputs_of, report, scenario_for
     from mavlink.tlog import TlogError
 
@@ -26,25 +27,23 @@ def cmd_report(args) -> int:
         print(f"report of {len(inputs)} tlog(s){f' against {scenario.name}' if scenario else ' (no scenario)'}")
         metrics = report(inputs, scenario, out, stream=sys.stdout)
     except TlogError as exc:
-        print(f"formation: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return print_error(exc)
     print(summary_table(metrics))
     print(f"wrote {out}/ (metrics.json, trajectory.csv, trajectories.png, controls.png, distance_error.png, separation.png)")
     return 0
 
 
 def cmd_playback(args) -> int:
+    """``formation playback``: serve a tlog as a live MAVLink stream."""
     from formation.logs.playback import playback
     from mavlink.tlog import TlogError
 
-    if not (math.isfinite(args.speed) and args.speed > 0):
-        raise ScenarioError(f"--speed must be > 0, got {args.speed}")
+    require_positive("--speed", args.speed)
     print(f"playing {args.tlog} to {args.out} at x{args.speed:g}{' in a loop' if args.loop else ''}", flush=True)
     try:
         result = playback(Path(args.tlog), args.out, speed=args.speed, loop=args.loop, stream=sys.stdout)
     except TlogError as exc:
-        print(f"formation: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return print_error(exc)
     except (OSError, ValueError) as exc:
         raise ScenarioError(f"--out {args.out}: {exc}") from None
     print(f"sent {result.frames} frames in {result.passes} pass(es), {result.wall_s:.1f} s")
@@ -52,7 +51,8 @@ def cmd_playback(args) -> int:
 
 
 def cmd_identify(args) -> int:
-    from formation.identify.airframe import PAPER_ALPHA_ROLL_S, PAPER_ALPHA_V_S, write_time_constants
+    """``formation identify``: fit the NMPC's roll and airspeed time constants to a tlog, and write them if asked."""
+    from formation.identify.airframe import PAPER_ALPHA_ROLL_S, PAPER_ALPHA_V_S
     from formation.identify.log import identify_log
     from mavlink.tlog import TlogError
 
@@ -61,8 +61,7 @@ def cmd_identify(args) -> int:
     try:
         ident = identify_log(Path(args.tlog), args.system)
     except (TlogError, ValueError) as exc:
-        print(f"formation: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return print_error(exc)
     print(f"  {ident.skipped}")
     print(f"identified system {ident.system_id} of {args.tlog}:")
     for name, fit, paper, unit, scale in (("roll", ident.roll, PAPER_ALPHA_ROLL_S, "deg", math.degrees(1)),
@@ -77,23 +76,20 @@ def cmd_identify(args) -> int:
     if args.write:
         if ident.roll.tau_s is None or ident.airspeed.tau_s is None:
             raise ScenarioError("cannot write the scenario: a time constant could not be fitted")
-        try:
-            write_time_constants(Path(args.write), ident.roll.tau_s, ident.airspeed.tau_s)
-        except (OSError, ValueError) as exc:
-            raise ScenarioError(str(exc)) from None
-        load_scenario(args.write)
-        print(f"wrote alpha_roll_s = {ident.roll.tau_s:.2f} and alpha_v_s = {ident.airspeed.tau_s:.2f} into {args.write}")
+        write_fitted_time_constants(args.write, ident.roll.tau_s, ident.airspeed.tau_s)
     return 0
 
 
 def cmd_resim(args) -> int:
+    """``formation resim``: replay a tlog's commands open loop into a plant, and compare with the log."""
     from formation.logs.resim import resim, write_resim
-    from formation.scenario.loader import normalise_plant_spec
+    from formation.scenario import normalise_plant_spec
     from mavlink.tlog import TlogError
 
     spec = normalise_plant_spec(args.plant)
 
     def make(state, altitude_m):
+        """The chosen plant, starting at ``state`` and ``altitude_m`` (m AMSL)."""
         if spec == "kinematic":
             from sim.kinematic_plant import KinematicAircraft, KinematicPlantParams
 
@@ -116,8 +112,7 @@ def cmd_resim(args) -> int:
     except (TlogError, ValueError) as exc:
         if isinstance(exc, ScenarioError):
             raise
-        print(f"formation: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return print_error(exc)
     out = Path(args.out) if args.out else Path("runs") / f"resim_{Path(args.tlog).stem}"
     plot = write_resim(out, result, f"{Path(args.tlog).name}: logged vs {spec}, open loop")
     e = result.errors()
@@ -128,6 +123,7 @@ def cmd_resim(args) -> int:
 
 
 def cmd_bench_report(args) -> int:
+    """``formation bench-report``: measure ``formation report`` on a large tlog made of copies of one."""
     from formation.bench.report_bench import bench_report
     from mavlink.tlog import TlogError
 
@@ -140,6 +136,7 @@ def cmd_bench_report(args) -> int:
 
 
 def add_log_commands(sub) -> None:
+    """Add report, playback, identify, resim and bench-report to the subcommands ``sub`` of ``formation``."""
     rep = sub.add_parser("report", help="rebuild a run directory (metrics, trajectory, plots) from tlogs alone")
     rep.add_argument("inputs", nargs="+", help="TLOG... or a RUN_DIR with tlogs/")
     rep.add_argument("--scenario", help="scenario to measure the formation against (default: the run's own)")

@@ -12,14 +12,14 @@ from controller.settings import PENALTY_MODES
 from controller.solvers import SOLVERS
 from formation.cli.logs import add_log_commands
 from formation.cli.mavlink_commands import add_mavlink_commands
-from formation.cli.output import EXIT_BAD_INPUT, summary_table
-from formation.scenario.loader import ScenarioError, load_scenario
+from formation.cli.output import print_error, require_positive, summary_table, write_fitted_time_constants
+from formation.scenario import ScenarioError, load_scenario
 
 __all__ = ["main", "summary_table"]
 
 
-
 def _progress_printer(stream):
+    """A ``fly_inprocess`` progress callback printing a line to ``stream`` every 10 % of the run, and at its end."""
     state = {"last": -1}
 
     def report(done: int, total: int, info: dict) -> None:
@@ -33,12 +33,15 @@ def _progress_printer(stream):
 
 
 def cmd_run(args) -> int:
+    """``formation run``: fly a scenario in one process or over MAVLink, and write its run directory.
+
+    Returns 1 if a MAVLink run failed (its processes' logs are kept), 0 otherwise.
+    """
     from formation.results.run_dir import write_run_dir
 
     scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, penalty=args.penalty, solver=args.solver,
                                                            plant=args.plant, delay_max_steps=args.delay_max)
-    if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
-        raise ScenarioError(f"--speedup must be > 0, got {args.speedup}")
+    require_positive("--speedup", args.speedup)
     if args.speedup is not None and args.transport != "mavlink":
         raise ScenarioError("--speedup applies to --transport mavlink only")
     out = Path(args.out) if args.out else Path("runs") / scenario.name
@@ -71,6 +74,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_sweep(args) -> int:
+    """``formation sweep``: fly many seeds (and penalty modes) in parallel and write their summary."""
     from formation.run.sweep import run_sweep
 
     scenario = load_scenario(args.scenario)  # validate before starting any process
@@ -82,6 +86,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_bench(args) -> int:
+    """``formation bench``: measure the NMPC step, the plants and whole runs."""
     from formation.bench.nmpc_bench import run_bench
 
     scenario = load_scenario(args.scenario)
@@ -90,9 +95,10 @@ def cmd_bench(args) -> int:
 
 
 def cmd_identify_airframe(args) -> int:
-    from formation.identify.airframe import identify_airframe, write_time_constants
+    """``formation identify-airframe``: fit the NMPC's time constants to a JSBSim aircraft's steps, and write them."""
+    from formation.identify.airframe import identify_airframe
     from formation.identify.plot import write_identification_plot
-    from formation.scenario.loader import normalise_plant_spec
+    from formation.scenario import normalise_plant_spec
     from sim.airframes import AirframeError, get_airframe
 
     spec = normalise_plant_spec(args.plant)
@@ -118,17 +124,12 @@ def cmd_identify_airframe(args) -> int:
     plot = write_identification_plot(out, ident)
     print(f"wrote {plot}")
     if args.write:
-        try:
-            write_time_constants(Path(args.write), ident.roll_fit.tau_s, ident.airspeed_fit.tau_s)
-        except (OSError, ValueError) as exc:
-            raise ScenarioError(str(exc)) from None
-        load_scenario(args.write)  # the file must still load
-        print(f"wrote alpha_roll_s = {ident.roll_fit.tau_s:.2f} and alpha_v_s = {ident.airspeed_fit.tau_s:.2f} "
-              f"into {args.write}")
+        write_fitted_time_constants(args.write, ident.roll_fit.tau_s, ident.airspeed_fit.tau_s)
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``formation`` and all its subcommands; each sets ``func``, the function that runs it."""
     parser = argparse.ArgumentParser(prog="formation", description="SITL bench for distributed NMPC formation flight")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -179,15 +180,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``formation`` with ``argv`` (default: the command line); return its exit status.
+
+    0 on success, EXIT_BAD_INPUT (2) for refused input (a message on stderr, no traceback), 130 on
+    Ctrl-C, 1 for a MAVLink run that failed.
+    """
     args = build_parser().parse_args(argv)
     if getattr(args, "seed", None) is not None and args.seed < 0:
-        print(f"formation: error: --seed must be >= 0, got {args.seed}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return print_error(f"--seed must be >= 0, got {args.seed}")
     try:
         return args.func(args)
     except ScenarioError as exc:
-        print(f"formation: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return print_error(exc)
     except KeyboardInterrupt:
         print("formation: interrupted", file=sys.stderr)
         return 130

@@ -3,18 +3,19 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 from pathlib import Path
 
 from controller.settings import PENALTY_MODES
 from controller.solvers import SOLVERS
-from formation.scenario.loader import ScenarioError, load_scenario
+from formation.cli.output import require_positive
+from formation.scenario import ScenarioError, load_scenario
 
 __all__ = ["add_mavlink_commands"]
 
 
 def _peers(text: str) -> list[tuple[str, int]]:
+    """The (host, port) of ``--neighbours HOST:PORT,...`` (host defaults to 127.0.0.1); ScenarioError if malformed."""
     peers = []
     for item in text.split(","):
         host, _, port = item.strip().rpartition(":")
@@ -25,26 +26,39 @@ def _peers(text: str) -> list[tuple[str, int]]:
     return peers
 
 
+def _signing_key(key_file: str | None, scenario) -> bytes | None:
+    """The signing key of ``--signing-key FILE`` if given, else the scenario's (None: no signing)."""
+    from mavlink.signing import parse_signing_key
+
+    if not key_file:
+        return scenario.signing_key
+    try:
+        return parse_signing_key(Path(key_file).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ScenarioError(f"--signing-key {key_file}: {exc}") from None
+
+
+def _jsbsim_plant(plant: str | None, scenario) -> str:
+    """``--plant`` if given, else the scenario's plant if it is a JSBSim one, else the default JSBSim jet."""
+    return plant or (scenario.plant_spec if scenario.plant_spec != "kinematic" else "jsbsim")
+
+
 def cmd_agent(args) -> int:
-    """One NMPC client (imports controller/ and mission/ only: never sim/ or bridge/)."""
+    """``formation agent``: one NMPC client flying one vehicle over MAVLink; returns the agent's exit status.
+
+    Imports controller/, agent/, mission/ and mavlink/ only: never sim/ or bridge/.
+    """
     from agent.client import AgentConfig, run_agent
     from agent.neighbour_link import LinkFaults, NeighbourLink
     from controller.nmpc import FormationNmpc
-    from mavlink.signing import parse_signing_key
 
     scenario = load_scenario(args.scenario, check_plant_spec=False).with_overrides(
         seed=args.seed, penalty=args.penalty, solver=args.solver, delay_max_steps=args.delay_max)
-    if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
-        raise ScenarioError(f"--speedup must be > 0, got {args.speedup}")
+    require_positive("--speedup", args.speedup)
     v = args.vehicle - 1
     if not 0 <= v < scenario.vehicles:
         raise ScenarioError(f"--vehicle must be 1..{scenario.vehicles} for {scenario.name}, got {args.vehicle}")
-    key = scenario.signing_key
-    if args.signing_key:
-        try:
-            key = parse_signing_key(Path(args.signing_key).read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, ValueError) as exc:
-            raise ScenarioError(f"--signing-key {args.signing_key}: {exc}") from None
+    key = _signing_key(args.signing_key, scenario)
     peers = _peers(args.neighbours) if args.neighbours else [
         ("127.0.0.1", args.exchange_port + j) for j in range(scenario.vehicles) if j != v]
     try:
@@ -69,22 +83,13 @@ def cmd_agent(args) -> int:
 
 
 def cmd_sitl(args) -> int:
+    """``formation sitl``: serve every aircraft of a scenario as a MAVLink vehicle, until stopped or ``--duration``."""
     from formation.run.sitl import SitlOptions, run_sitl
-    from mavlink.signing import parse_signing_key
 
     scenario = load_scenario(args.scenario)
-    plant = args.plant or (scenario.plant_spec if scenario.plant_spec != "kinematic" else "jsbsim")
-    scenario = scenario.with_overrides(plant=plant, seed=args.seed)
-    key = None
-    if args.signing_key:
-        try:
-            key = parse_signing_key(Path(args.signing_key).read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, ValueError) as exc:
-            raise ScenarioError(f"--signing-key {args.signing_key}: {exc}") from None
-    elif scenario.signing_key is not None:
-        key = scenario.signing_key
-    if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
-        raise ScenarioError(f"--speedup must be > 0, got {args.speedup}")
+    scenario = scenario.with_overrides(plant=_jsbsim_plant(args.plant, scenario), seed=args.seed)
+    key = _signing_key(args.signing_key, scenario)
+    require_positive("--speedup", args.speedup)
     try:
         options = SitlOptions(
             out_dir=Path(args.out) if args.out else Path("runs") / f"sitl_{scenario.name}",
@@ -101,11 +106,11 @@ def cmd_sitl(args) -> int:
 
 
 def cmd_bench_bridge(args) -> int:
+    """``formation bench-bridge``: measure the MAVLink bridge's lockstep cost and incoming rate."""
     from formation.bench.bridge_bench import run_bridge_bench
 
     scenario = load_scenario(args.scenario)
-    scenario = scenario.with_overrides(plant=args.plant or (scenario.plant_spec if scenario.plant_spec != "kinematic"
-                                                            else "jsbsim"))
+    scenario = scenario.with_overrides(plant=_jsbsim_plant(args.plant, scenario))
     figures = run_bridge_bench(scenario, Path(args.out_dir), args.base_port, sys.stdout)
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
@@ -114,6 +119,7 @@ def cmd_bench_bridge(args) -> int:
 
 
 def add_mavlink_commands(sub) -> None:
+    """Add agent, bench-bridge and sitl to the subcommands ``sub`` of ``formation``."""
     agent = sub.add_parser("agent", help="one NMPC client flying one vehicle over MAVLink")
     agent.add_argument("scenario")
     agent.add_argument("--vehicle", type=int, required=True, help="vehicle number, 1..N (its system id)")

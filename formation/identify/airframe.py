@@ -25,36 +25,54 @@ __all__ = ["StepResponse", "AirframeIdentification", "identify_airframe", "write
            "PAPER_ALPHA_ROLL_S", "PAPER_ALPHA_V_S"]
 
 PAPER_ALPHA_ROLL_S = 0.6
+"""The paper's roll time constant, s."""
 PAPER_ALPHA_V_S = 3.2
+"""The paper's airspeed time constant, s."""
 _FIT_DECIMATION = 6  # fit at 20 Hz: the time constants are >= 0.3 s
 
 
 @dataclass(frozen=True)
 class StepResponse:
+    """One loop's response to its step schedule, sampled uniformly."""
+
     time_s: np.ndarray
     command: np.ndarray
+    """The command in force over each sample's step (rad or m/s)."""
     response: np.ndarray
+    """The flown roll (rad) or airspeed (m/s)."""
 
     def fit(self, max_delay_s: float = 0.0) -> FirstOrderFit:
+        """The first-order fit of this response, with a dead time up to ``max_delay_s``."""
         dt = float(self.time_s[1] - self.time_s[0])
         return fit_first_order(self.command, self.response, dt, max_delay_s=max_delay_s)
 
 
 @dataclass(frozen=True)
 class AirframeIdentification:
+    """The step responses of an airframe and the first-order fits of its roll and airspeed loops."""
+
     airframe: Airframe
     airspeed_m_s: float
+    """Trim airspeed of the steps."""
     altitude_m: float
+    """Altitude AMSL of the steps."""
     roll: StepResponse
     airspeed: StepResponse
     roll_fit: FirstOrderFit
+    """Without dead time: the NMPC's model."""
     roll_fit_delayed: FirstOrderFit
+    """With a dead time, for information."""
     airspeed_fit: FirstOrderFit
+    """Without dead time: the NMPC's model."""
     airspeed_fit_delayed: FirstOrderFit
+    """With a dead time, for information."""
     max_altitude_error_m: float
+    """Largest departure from ``altitude_m`` during the steps."""
     max_sideslip_rad: float
+    """Largest sideslip during the steps."""
 
     def table(self) -> str:
+        """The fits as a text table, against the paper's time constants."""
         rows = [("loop", "tau (s)", "paper (s)", "rmse", "R^2", "with dead time: tau + delay (s)")]
         for name, fit, delayed, paper, unit, scale in (
             ("roll", self.roll_fit, self.roll_fit_delayed, PAPER_ALPHA_ROLL_S, "deg", math.degrees(1)),

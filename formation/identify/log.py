@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formation.identify.first_order_fit import simulate_first_order
+from formation.identify.first_order_fit import fit_quality, golden_section_tau, simulate_first_order
 from formation.logs.log_series import read_flight
 from mavlink.modes import FIXED_WING_AUTO_MODES
 
@@ -29,51 +29,52 @@ _MAX_GAP_S = 1.0
 
 @dataclass(frozen=True)
 class Segment:
+    """A stretch of flight used for the fit, on the vehicle's clock (time_boot_ms in seconds)."""
+
     start_s: float
     end_s: float
     mode: str
+    """ArduPlane's name of the mode flown (GUIDED, AUTO, ...)."""
 
 
 @dataclass(frozen=True)
 class LogFit:
+    """One loop's fitted time constant (all None when no segment could be used)."""
+
     tau_s: float | None
+    """Time constant, s."""
     rmse: float | None
+    """Root-mean-square error of the fitted response, in the response's unit (rad or m/s)."""
     r2: float | None
+    """1 - SSE / SST over all segments: 1 is a perfect fit."""
     segments: tuple[Segment, ...]
+    """The segments fitted (all candidate segments when none could be)."""
     samples: int
+    """Samples fitted, on the 10 Hz grid."""
     command_source: str
+    """Where the command came from (the message and field)."""
 
 
 @dataclass(frozen=True)
 class LogIdentification:
+    """The roll and airspeed fits of one vehicle of a log."""
+
     system_id: int
     roll: LogFit
     airspeed: LogFit
     skipped: str
+    """The log reader's summary: what was decoded and what was skipped."""
 
 
 def _joint_fit(pieces: list[tuple[np.ndarray, np.ndarray]], dt: float) -> tuple[float, float, float]:
+    """(tau_s, rmse, R^2) of one time constant fitted to all (command, response) pieces, each from its first sample."""
     def sse(tau: float) -> float:
+        """Squared error of the model with ``tau`` summed over the pieces."""
         return sum(float(np.sum((simulate_first_order(u, y[0], dt, tau) - y) ** 2)) for u, y in pieces)
 
-    lo, hi = math.log(0.05), math.log(30.0)
-    g = (math.sqrt(5) - 1) / 2
-    c, d = hi - g * (hi - lo), lo + g * (hi - lo)
-    fc, fd = sse(math.exp(c)), sse(math.exp(d))
-    for _ in range(50):
-        if fc < fd:
-            hi, d, fd = d, c, fc
-            c = hi - g * (hi - lo)
-            fc = sse(math.exp(c))
-        else:
-            lo, c, fc = c, d, fd
-            d = lo + g * (hi - lo)
-            fd = sse(math.exp(d))
-    tau = math.exp((lo + hi) / 2)
-    total = sse(tau)
-    y_all = np.concatenate([y for _, y in pieces])
-    sst = float(np.sum((y_all - y_all.mean()) ** 2))
-    return tau, math.sqrt(total / len(y_all)), (1 - total / sst) if sst > 0 else float("nan")
+    tau = golden_section_tau(sse, (0.05, 30.0), 50)
+    rmse, r2 = fit_quality(sse(tau), np.concatenate([y for _, y in pieces]))
+    return tau, rmse, r2
 
 
 def _segments(modes: list[tuple[float, int]], times: np.ndarray) -> list[Segment]:
@@ -102,6 +103,10 @@ def _segments(modes: list[tuple[float, int]], times: np.ndarray) -> list[Segment
 
 
 def _fit(segments, command: list[tuple[float, float]], response: list[tuple[float, float]], source: str) -> LogFit:
+    """Fit one time constant to the (time_s, value) ``command`` and ``response`` over ``segments``, on a 10 Hz grid.
+
+    Segments with fewer than 20 commanded samples, or in which nothing changes, are left out.
+    """
     if not segments or len(command) < 2 or len(response) < 2:
         return LogFit(None, None, None, tuple(segments), 0, source)
     ct = np.array([c[0] for c in command])
@@ -129,6 +134,10 @@ def _fit(segments, command: list[tuple[float, float]], response: list[tuple[floa
 
 
 def identify_log(path, system_id: int | None = None) -> LogIdentification:
+    """Fit the roll and airspeed time constants of ``system_id`` (default: the first autopilot) in the tlog ``path``.
+
+    Raises TlogError for a file without MAVLink and ValueError for a log without a flight.
+    """
     flight = read_flight(path, system_id)
     segments = _segments(flight.modes, np.array([t for t, _ in flight.roll]))
     roll_cmd, roll_src = flight.roll_command()

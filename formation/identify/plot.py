@@ -7,17 +7,14 @@ from pathlib import Path
 
 from formation.identify.airframe import PAPER_ALPHA_ROLL_S, PAPER_ALPHA_V_S, AirframeIdentification
 from formation.identify.first_order_fit import simulate_first_order
+from formation.results.plots import pyplot, save_figure
 
 __all__ = ["write_identification_plot"]
 
 
 def write_identification_plot(out_dir: Path, ident: AirframeIdentification) -> Path:
-    """Write ``step_response.png`` into ``out_dir``: flown, fitted and paper responses."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """Write ``step_response.png`` into ``out_dir``: flown, fitted and paper responses; return its path."""
+    plt = pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(2, 1, figsize=(8, 7))
     for ax, step, fit, paper, scale, unit, name in (
@@ -39,6 +36,5 @@ def write_identification_plot(out_dir: Path, ident: AirframeIdentification) -> P
     axes[0].set_title(f"{ident.airframe.spec} at {ident.airspeed_m_s:g} m/s, {ident.altitude_m:g} m: inner-loop steps")
     fig.tight_layout()
     path = out_dir / "step_response.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
     return path

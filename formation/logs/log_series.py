@@ -20,17 +20,25 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mavlink.attitude import quaternion_to_euler
-from mavlink.dialect import mavlink
+from mavlink.dialect import AUTOPILOT_COMPONENT, mavlink
 from mavlink.modes import FIXED_WING_AUTO_MODES
 from mavlink.tlog import read_tlog
 
-__all__ = ["LOG_TYPES", "FIXED_WING_AUTO_MODES", "SPEED_COMMANDS", "FlightSeries", "read_flight"]
+__all__ = ["LOG_TYPES", "FIXED_WING_AUTO_MODES", "SPEED_COMMANDS", "FlightSeries", "read_flight",
+           "is_airspeed_command"]
 
 LOG_TYPES = {"HEARTBEAT", "ATTITUDE", "VFR_HUD", "NAV_CONTROLLER_OUTPUT", "SET_ATTITUDE_TARGET", "COMMAND_INT",
              "COMMAND_LONG", "GLOBAL_POSITION_INT", "SYSTEM_TIME"}
+"""The message types ``read_flight`` reads (the others are not decoded)."""
 SPEED_COMMANDS = (mavlink.MAV_CMD_GUIDED_CHANGE_SPEED, mavlink.MAV_CMD_DO_CHANGE_SPEED)
-_AUTOPILOT = mavlink.MAV_COMP_ID_AUTOPILOT1
+"""The COMMAND_INT / COMMAND_LONG commands that set the airspeed."""
 _TIMED = ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME")
+
+
+def is_airspeed_command(m) -> bool:
+    """Whether a COMMAND_INT / COMMAND_LONG ``m`` sets a usable airspeed: a speed command of type airspeed, > 0 m/s."""
+    return (m.command in SPEED_COMMANDS and m.param1 == mavlink.SPEED_TYPE_AIRSPEED and math.isfinite(m.param2)
+            and m.param2 > 0)
 
 
 @dataclass
@@ -39,15 +47,25 @@ class FlightSeries:
 
     system_id: int
     summary: str
+    """``TlogStats.summary()`` of the log."""
     modes: list = field(default_factory=list)
+    """HEARTBEAT.custom_mode (ArduPlane's mode number)."""
     roll: list = field(default_factory=list)
+    """ATTITUDE.roll, rad."""
     airspeed: list = field(default_factory=list)
+    """VFR_HUD.airspeed, m/s."""
     gpi: list = field(default_factory=list)
+    """GLOBAL_POSITION_INT messages."""
     attitude: list = field(default_factory=list)
+    """ATTITUDE messages."""
     nav_roll: list = field(default_factory=list)
+    """NAV_CONTROLLER_OUTPUT.nav_roll, rad: the roll ArduPilot's own navigation asked for."""
     nav_airspeed: list = field(default_factory=list)
+    """VFR_HUD.airspeed + NAV_CONTROLLER_OUTPUT.aspd_error (cm/s), m/s: the airspeed it asked for."""
     cmd_roll: list = field(default_factory=list)
+    """Roll of the SET_ATTITUDE_TARGET sent to the vehicle, rad; timed by the message's own time_boot_ms."""
     cmd_airspeed: list = field(default_factory=list)
+    """Airspeed of the speed commands sent to the vehicle, m/s."""
 
     def roll_command(self) -> tuple[list, str]:
         """The commanded roll and where it came from: what was sent to the vehicle, else its own navigation."""
@@ -56,16 +74,21 @@ class FlightSeries:
         return self.nav_roll, "NAV_CONTROLLER_OUTPUT.nav_roll"
 
     def airspeed_command(self) -> tuple[list, str]:
+        """The commanded airspeed and where it came from: what was sent to the vehicle, else its own navigation."""
         if self.cmd_airspeed:
             return self.cmd_airspeed, "MAV_CMD_GUIDED_CHANGE_SPEED"
         return self.nav_airspeed, "VFR_HUD.airspeed + NAV_CONTROLLER_OUTPUT.aspd_error"
 
 
 def read_flight(path: Path, system_id: int | None = None) -> FlightSeries:
-    """The series of ``system_id`` (default: the first autopilot that sends ATTITUDE)."""
+    """The series of ``system_id`` (default: the first autopilot that sends ATTITUDE).
+
+    Messages before the vehicle's first timed message are dropped. Raises TlogError for a file
+    without MAVLink, ValueError for a log without ATTITUDE from any autopilot.
+    """
     records, stats = read_tlog(path, LOG_TYPES)
     if system_id is None:
-        system_id = next((r.message.get_srcSystem() for r in records if r.message.get_srcComponent() == _AUTOPILOT
+        system_id = next((r.message.get_srcSystem() for r in records if r.message.get_srcComponent() == AUTOPILOT_COMPONENT
                           and r.message.get_type() == "ATTITUDE"), None)
         if system_id is None:
             raise ValueError(f"{path}: no ATTITUDE from any autopilot: no flight in this log")
@@ -75,7 +98,7 @@ def read_flight(path: Path, system_id: int | None = None) -> FlightSeries:
     for r in records:
         m = r.message
         kind, src, comp = m.get_type(), m.get_srcSystem(), m.get_srcComponent()
-        own = src == system_id and comp == _AUTOPILOT
+        own = src == system_id and comp == AUTOPILOT_COMPONENT
         if own and kind in _TIMED:
             clock = m.time_boot_ms * 1e-3
         if clock is None:
@@ -95,10 +118,9 @@ def read_flight(path: Path, system_id: int | None = None) -> FlightSeries:
                 out.nav_roll.append((clock, math.radians(m.nav_roll)))
                 if last_airspeed is not None:
                     out.nav_airspeed.append((clock, last_airspeed + 0.01 * m.aspd_error))
-        elif comp != _AUTOPILOT and getattr(m, "target_system", None) == system_id:
+        elif comp != AUTOPILOT_COMPONENT and getattr(m, "target_system", None) == system_id:
             if kind == "SET_ATTITUDE_TARGET":
                 out.cmd_roll.append((m.time_boot_ms * 1e-3, quaternion_to_euler(m.q)[0]))
-            elif kind in ("COMMAND_INT", "COMMAND_LONG") and m.command in SPEED_COMMANDS:
-                if m.param1 == mavlink.SPEED_TYPE_AIRSPEED and math.isfinite(m.param2) and m.param2 > 0:
-                    out.cmd_airspeed.append((clock, float(m.param2)))
+            elif kind in ("COMMAND_INT", "COMMAND_LONG") and is_airspeed_command(m):
+                out.cmd_airspeed.append((clock, float(m.param2)))
     return out

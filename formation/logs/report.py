@@ -29,13 +29,13 @@ from typing import TextIO
 
 import numpy as np
 
-from formation.logs.log_series import SPEED_COMMANDS
+from formation.logs.log_series import is_airspeed_command
 from formation.results.metrics import compute_metrics
-from formation.results.record import RunRecord
+from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary
-from formation.scenario.loader import Scenario, ScenarioError, load_scenario, scenario_path
+from formation.scenario import Scenario, ScenarioError, load_scenario, scenario_path
 from mavlink.attitude import quaternion_to_euler
-from mavlink.dialect import mavlink
+from mavlink.dialect import AUTOPILOT_COMPONENT
 from mavlink.tlog import TlogError, TlogStats, read_tlog
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 from sim.truth import TruthMonitor
@@ -44,20 +44,29 @@ __all__ = ["VehicleLog", "collect_logs", "report", "REPORT_TYPES"]
 
 REPORT_TYPES = {"HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "NAV_CONTROLLER_OUTPUT",
                 "SET_ATTITUDE_TARGET", "COMMAND_INT", "COMMAND_LONG", "HOME_POSITION", "COMMAND_ACK"}
-_AUTOPILOT = mavlink.MAV_COMP_ID_AUTOPILOT1
+"""The message types a report reads (the others are not decoded)."""
 _FINE_HZ = 100.0
 
 
 @dataclass
 class VehicleLog:
+    """One vehicle's messages from the tlogs, each list of (time_boot_ms, value) in file order."""
+
     system_id: int
-    gpi: list = field(default_factory=list)        # (time_boot_ms, msg)
+    gpi: list = field(default_factory=list)
+    """(time_boot_ms, GLOBAL_POSITION_INT) of its autopilot."""
     attitude: list = field(default_factory=list)
-    vfr: list = field(default_factory=list)         # (order, msg) - VFR_HUD has no time field
+    """(time_boot_ms, ATTITUDE) of its autopilot."""
+    vfr: list = field(default_factory=list)
+    """(time_boot_ms of the last GLOBAL_POSITION_INT before it, VFR_HUD): VFR_HUD has no time field."""
     nav: list = field(default_factory=list)
-    roll_cmd: list = field(default_factory=list)    # (time_boot_ms of the answered state, roll)
-    speed_cmd: list = field(default_factory=list)   # (time_boot_ms of the last state seen, m/s)
+    """(time_boot_ms of the last GLOBAL_POSITION_INT before it, NAV_CONTROLLER_OUTPUT)."""
+    roll_cmd: list = field(default_factory=list)
+    """(time_boot_ms of the answered state, roll in rad) of the SET_ATTITUDE_TARGET sent to it."""
+    speed_cmd: list = field(default_factory=list)
+    """(time_boot_ms of the last state seen, airspeed in m/s) of the speed commands sent to it."""
     home: object = None
+    """Its last HOME_POSITION, if any."""
 
 
 def collect_logs(paths: list[Path]) -> tuple[dict[int, VehicleLog], list[TlogStats]]:
@@ -71,8 +80,8 @@ def collect_logs(paths: list[Path]) -> tuple[dict[int, VehicleLog], list[TlogSta
         for rec in records:
             m = rec.message
             kind, sysid, comp = m.get_type(), m.get_srcSystem(), m.get_srcComponent()
-            if comp == _AUTOPILOT and kind in ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "NAV_CONTROLLER_OUTPUT",
-                                               "HOME_POSITION"):
+            if comp == AUTOPILOT_COMPONENT and kind in ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD",
+                                                        "NAV_CONTROLLER_OUTPUT", "HOME_POSITION"):
                 log = logs.setdefault(sysid, VehicleLog(sysid))
                 if kind == "GLOBAL_POSITION_INT":
                     log.gpi.append((m.time_boot_ms, m))
@@ -85,13 +94,12 @@ def collect_logs(paths: list[Path]) -> tuple[dict[int, VehicleLog], list[TlogSta
                     log.nav.append((last_ms.get(sysid, 0), m))
                 else:
                     log.home = m
-            elif comp != _AUTOPILOT and kind == "SET_ATTITUDE_TARGET":
+            elif comp != AUTOPILOT_COMPONENT and kind == "SET_ATTITUDE_TARGET":
                 log = logs.setdefault(m.target_system, VehicleLog(m.target_system))
                 log.roll_cmd.append((m.time_boot_ms, quaternion_to_euler(m.q)[0]))
-            elif comp != _AUTOPILOT and kind in ("COMMAND_INT", "COMMAND_LONG") and m.command in SPEED_COMMANDS:
-                if m.param1 == mavlink.SPEED_TYPE_AIRSPEED and math.isfinite(m.param2) and m.param2 > 0:
-                    log = logs.setdefault(m.target_system, VehicleLog(m.target_system))
-                    log.speed_cmd.append((last_ms.get(m.target_system, 0), float(m.param2)))
+            elif comp != AUTOPILOT_COMPONENT and kind in ("COMMAND_INT", "COMMAND_LONG") and is_airspeed_command(m):
+                log = logs.setdefault(m.target_system, VehicleLog(m.target_system))
+                log.speed_cmd.append((last_ms.get(m.target_system, 0), float(m.param2)))
     vehicles = {s: log for s, log in logs.items() if log.gpi}
     return dict(sorted(vehicles.items())), all_stats
 
@@ -119,27 +127,29 @@ def _held(samples: list, ms: np.ndarray) -> np.ndarray:
 
 
 def _hermite(p0, v0, p1, v1, dt, n):
+    """``n`` points of the cubic Hermite path from (p0, v0) to (p1, v1) over ``dt`` seconds, ends included."""
     s = np.linspace(0.0, 1.0, n)[:, None]
     h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
     return h00 * p0 + h10 * dt * v0 + h01 * p1 + h11 * dt * v1
 
 
-def report(inputs: list[Path], scenario: Scenario | None, out_dir: Path, stream: TextIO | None = None,
-           sample_time_s: float | None = None) -> dict:
-    """Rebuild the run directory of RESULTS.md in ``out_dir`` from the tlogs ``inputs``."""
-    from formation.results.run_dir import write_run_dir
-
-    logs, stats = collect_logs(inputs)
-    if stream is not None:
-        for s in stats:
-            print(f"  {s.summary()}", file=stream)
+def _vehicle_ids(logs: dict[int, VehicleLog], scenario: Scenario | None) -> list[int]:
+    """The system ids of the vehicles in the logs; TlogError for none, ScenarioError if the scenario has another count."""
     if not logs:
         raise TlogError("no vehicle in the logs: no system sent GLOBAL_POSITION_INT from its autopilot")
     ids = list(logs)
     if scenario is not None and len(ids) != scenario.vehicles:
         raise ScenarioError(f"the logs hold {len(ids)} vehicles (system ids {ids}) but {scenario.name} has "
                             f"{scenario.vehicles}")
-    ts = sample_time_s or (scenario.nmpc.sample_time_s if scenario else 0.5)
+    return ids
+
+
+def _control_times(logs: dict[int, VehicleLog], scenario: Scenario | None, ts: float) -> tuple[np.ndarray, float]:
+    """The control steps every vehicle's positions cover, as time_boot_ms, and the first time all are in the logs.
+
+    With a scenario the steps are those of the scenario's clock (k * Ts from 0, at most its
+    steps); without, they start at that first common time. TlogError if not one step is covered.
+    """
     first = max(log.gpi[0][0] for log in logs.values())  # every vehicle is in the logs from here
     last = min(log.gpi[-1][0] for log in logs.values())
     step_ms = ts * 1000.0
@@ -150,63 +160,116 @@ def report(inputs: list[Path], scenario: Scenario | None, out_dir: Path, stream:
         k1 = min(k1, scenario.steps - 1)
     if k1 < k0:
         raise TlogError("the logs cover less than one control step")
-    ms = start_ms + np.arange(k0, k1 + 1) * step_ms
-    steps, nv = len(ms), len(ids)
-    if scenario is not None:
-        origin = scenario.origin
+    return start_ms + np.arange(k0, k1 + 1) * step_ms, first
+
+
+def _origin_of_logs(logs: dict[int, VehicleLog], ids: list[int]) -> GeodeticOrigin:
+    """The NED origin of logs flown without a scenario: a HOME_POSITION if any, else the first vehicle's first fix."""
+    home = next((log.home for log in logs.values() if log.home is not None), None)
+    g0 = logs[ids[0]].gpi[0][1]
+    return (GeodeticOrigin(home.latitude * 1e-7, home.longitude * 1e-7, home.altitude * 1e-3) if home
+            else GeodeticOrigin(g0.lat * 1e-7, g0.lon * 1e-7, g0.alt * 1e-3 - g0.relative_alt * 1e-3))
+
+
+def _vehicle_states(log: VehicleLog, ms: np.ndarray, origin: GeodeticOrigin) -> tuple[np.ndarray, np.ndarray]:
+    """One vehicle's states (north_m, east_m, psi_rad, v_m_s, roll_rad) and NE velocities (m/s) at ``ms``.
+
+    Without ATTITUDE the heading is the course of the velocity and the roll is 0.
+    """
+    lat = _series(log.gpi, ms, lambda m: m.lat * 1e-7)
+    lon = _series(log.gpi, ms, lambda m: m.lon * 1e-7)
+    north, east, _ = ned_from_geodetic(origin, lat, lon, 0.0)
+    vn = _series(log.gpi, ms, lambda m: m.vx * 0.01)
+    ve = _series(log.gpi, ms, lambda m: m.vy * 0.01)
+    if log.attitude:  # unwrap the samples first: interpolating across +-pi would swing through 0
+        yaw_samples = np.unwrap([m.yaw for _, m in sorted(log.attitude, key=lambda s: s[0])])
+        att_times = sorted(t for t, _ in log.attitude)
+        yaw = np.interp(ms, att_times, yaw_samples)
+        roll = _series(log.attitude, ms, lambda m: m.roll)
     else:
-        home = next((log.home for log in logs.values() if log.home is not None), None)
-        g0 = logs[ids[0]].gpi[0][1]
-        origin = (GeodeticOrigin(home.latitude * 1e-7, home.longitude * 1e-7, home.altitude * 1e-3) if home
-                  else GeodeticOrigin(g0.lat * 1e-7, g0.lon * 1e-7, g0.alt * 1e-3 - g0.relative_alt * 1e-3))
+        yaw, roll = np.unwrap(np.arctan2(ve, vn)), np.zeros(len(ms))
+    return np.column_stack([north, east, yaw, np.hypot(vn, ve), roll]), np.column_stack([vn, ve])
+
+
+def _vehicle_commands(log: VehicleLog, ms: np.ndarray) -> np.ndarray:
+    """One vehicle's (airspeed m/s, roll rad) commands in force at ``ms``: NaN where the logs hold none.
+
+    What it was sent (SET_ATTITUDE_TARGET, speed commands) if anything, else what its own
+    navigation asked its loops for (NAV_CONTROLLER_OUTPUT).
+    """
+    command = np.full((len(ms), 2), np.nan)
+    if log.roll_cmd:
+        command[:, 1] = _held(log.roll_cmd, ms)
+        command[:, 0] = _held(log.speed_cmd, ms) if log.speed_cmd else np.nan
+    elif log.nav:  # ArduPilot's own navigation: what its attitude and speed loops were asked for
+        command[:, 1] = np.radians(_held([(t, m.nav_roll) for t, m in log.nav], ms))
+        vfr = _held([(t, m.airspeed) for t, m in log.vfr], ms) if log.vfr else np.nan
+        # ArduPlane fills aspd_error in cm/s (GCS_Mavlink.cpp: airspeed_error * 100), not the m/s of the spec
+        command[:, 0] = vfr + 0.01 * _held([(t, m.aspd_error) for t, m in log.nav], ms)
+    return command
+
+
+def _flown(logs: dict[int, VehicleLog], ids: list[int], ms: np.ndarray,
+           origin: GeodeticOrigin) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """States (K, V, 5), NE velocities (K, V, 2) and commands (K, V, 2, NaN where unknown) of every vehicle at ``ms``."""
+    steps, nv = len(ms), len(ids)
     state = np.zeros((steps, nv, 5))
     velocity = np.zeros((steps, nv, 2))
     command = np.full((steps, nv, 2), np.nan)
     for v, sysid in enumerate(ids):
-        log = logs[sysid]
-        lat = _series(log.gpi, ms, lambda m: m.lat * 1e-7)
-        lon = _series(log.gpi, ms, lambda m: m.lon * 1e-7)
-        north, east, _ = ned_from_geodetic(origin, lat, lon, 0.0)
-        vn = _series(log.gpi, ms, lambda m: m.vx * 0.01)
-        ve = _series(log.gpi, ms, lambda m: m.vy * 0.01)
-        if log.attitude:  # unwrap the samples first: interpolating across +-pi would swing through 0
-            yaw_samples = np.unwrap([m.yaw for _, m in sorted(log.attitude, key=lambda s: s[0])])
-            att_times = sorted(t for t, _ in log.attitude)
-            yaw = np.interp(ms, att_times, yaw_samples)
-            roll = _series(log.attitude, ms, lambda m: m.roll)
-        else:
-            yaw, roll = np.unwrap(np.arctan2(ve, vn)), np.zeros(steps)
-        state[:, v] = np.column_stack([north, east, yaw, np.hypot(vn, ve), roll])
-        velocity[:, v] = np.column_stack([vn, ve])
-        if log.roll_cmd:
-            command[:, v, 1] = _held(log.roll_cmd, ms)
-            command[:, v, 0] = _held(log.speed_cmd, ms) if log.speed_cmd else np.nan
-        elif log.nav:  # ArduPilot's own navigation: what its attitude and speed loops were asked for
-            command[:, v, 1] = np.radians(_held([(t, m.nav_roll) for t, m in log.nav], ms))
-            vfr = _held([(t, m.airspeed) for t, m in log.vfr], ms) if log.vfr else np.nan
-            # ArduPlane fills aspd_error in cm/s (GCS_Mavlink.cpp: airspeed_error * 100), not the m/s of the spec
-            command[:, v, 0] = vfr + 0.01 * _held([(t, m.aspd_error) for t, m in log.nav], ms)
-    time_s = ms / 1000.0 - (0.0 if scenario is not None else first / 1000.0)
+        state[:, v], velocity[:, v] = _vehicle_states(logs[sysid], ms, origin)
+        command[:, v] = _vehicle_commands(logs[sysid], ms)
+    return state, velocity, command
+
+
+def _desired_slots(scenario: Scenario | None, time_s: np.ndarray, vehicles: int) -> np.ndarray:
+    """(K, V, 2) north and east of every vehicle's slot in the scenario at ``time_s``; NaN without a scenario."""
     if scenario is not None:
-        desired = np.stack([scenario.mission(v).slot_track(time_s)[:, :2] for v in range(nv)], axis=1)
-    else:
-        desired = np.full((steps, nv, 2), np.nan)
-    err = np.linalg.norm(state[:, :, :2] - desired, axis=2)
+        return np.stack([scenario.mission(v).slot_track(time_s)[:, :2] for v in range(vehicles)], axis=1)
+    return np.full((len(time_s), vehicles, 2), np.nan)
+
+
+def _priorities(err: np.ndarray) -> np.ndarray:
+    """(K, V) ranks by distance error at each step, as the agents rank (centimetres, smaller first; NaN as 0)."""
+    steps, nv = err.shape
     priority = np.zeros((steps, nv), dtype=int)
     for k in range(steps):
-        order = sorted(range(nv), key=lambda v: (round(float(err[k, v]) * 100) if np.isfinite(err[k, v]) else 0, v))
-        priority[k, order] = np.arange(1, nv + 1)
+        priority[k] = priority_ranks([(round(float(err[k, v]) * 100) if np.isfinite(err[k, v]) else 0, v)
+                                      for v in range(nv)])
+    return priority
+
+
+def _commands_in_force(command: np.ndarray, state: np.ndarray) -> np.ndarray:
+    """``command`` with its gaps filled: before the first command, the state's speed and roll are in force."""
     held_command = command.copy()
-    for v in range(nv):  # before the first command: the state's speed and roll (the command in force)
+    for v in range(command.shape[1]):
         for c, col in ((0, 3), (1, 4)):
             missing = ~np.isfinite(held_command[:, v, c])
             held_command[missing, v, c] = state[missing, v, col]
-    record = RunRecord(
+    return held_command
+
+
+def _replay_record(ts: float, time_s: np.ndarray, state: np.ndarray, command: np.ndarray,
+                   desired: np.ndarray) -> RunRecord:
+    """The RunRecord of a replay: no solves (NaN, all ok), no avoidance; a vehicle without a slot is its own slot."""
+    steps, nv = state.shape[:2]
+    err = np.linalg.norm(state[:, :, :2] - desired, axis=2)
+    held_command = _commands_in_force(command, state)
+    return RunRecord(
         sample_time_s=ts, vehicle_ids=tuple(range(nv)), time_s=time_s, state=state, command=held_command,
         initial_command=held_command[0].copy(), desired_ne=np.where(np.isfinite(desired), desired, state[:, :, :2]),
-        priority=priority, solve_time_ms=np.full((steps, nv), np.nan), solver_ok=np.ones((steps, nv), dtype=bool),
+        priority=_priorities(err), solve_time_ms=np.full((steps, nv), np.nan), solver_ok=np.ones((steps, nv), dtype=bool),
         obstacle_avoidance=np.zeros((steps, nv), dtype=bool), collision_avoidance=np.zeros((steps, nv), dtype=bool),
     )
+
+
+def _truth_between_samples(state: np.ndarray, velocity: np.ndarray, scenario: Scenario | None,
+                           ts: float) -> TruthSummary:
+    """Separations and incursions on the Hermite paths between the steps' samples, at ``_FINE_HZ``.
+
+    Without a scenario: no obstacles, and 2 x 20 m as the collision distance.
+    """
+    steps, nv = state.shape[:2]
     obstacles = scenario.obstacles if scenario else ()
     d_m = scenario.nmpc.safety.collision_radius_m if scenario else 20.0
     truth = TruthMonitor(nv, obstacles, 2 * d_m)
@@ -215,20 +278,28 @@ def report(inputs: list[Path], scenario: Scenario | None, out_dir: Path, stream:
         paths = np.stack([_hermite(state[k, v, :2], velocity[k, v], state[k + 1, v, :2], velocity[k + 1, v], ts, n_fine)
                           for v in range(nv)], axis=1)
         truth.observe_step(paths)
-    summary = TruthSummary.from_monitor(truth)
-    if scenario is not None:
-        metrics = compute_metrics(record, summary, scenario=scenario.name, plant=scenario.plant_spec, transport="replay",
-                                  seed=scenario.seed, limits=scenario.nmpc.limits, solver_name="none", wall_time_s=0.0)
-    else:
-        from controller.settings import CommandLimits
+    return TruthSummary.from_monitor(truth)
 
-        metrics = compute_metrics(record, summary, scenario="tlog", plant="unknown", transport="replay", seed=0,
-                                  limits=CommandLimits(), solver_name="none", wall_time_s=0.0)
-        for key in ("rendezvous_time_s", "formation_error_rms_m", "formation_error_max_m",
-                    "formation_error_max_settled_m", "command_violations"):
-            metrics[key] = None
-        for pv in metrics["per_vehicle"]:
-            pv.update(rendezvous_time_s=None, error_rms_m=None, error_max_m=None)
+
+def _replay_metrics(record: RunRecord, summary: TruthSummary, scenario: Scenario | None) -> dict:
+    """metrics.json of a replay; without a scenario, everything measured against slots or limits is None."""
+    if scenario is not None:
+        return compute_metrics(record, summary, scenario=scenario.name, plant=scenario.plant_spec, transport="replay",
+                               seed=scenario.seed, limits=scenario.nmpc.limits, solver_name="none", wall_time_s=0.0)
+    from controller.settings import CommandLimits
+
+    metrics = compute_metrics(record, summary, scenario="tlog", plant="unknown", transport="replay", seed=0,
+                              limits=CommandLimits(), solver_name="none", wall_time_s=0.0)
+    for key in ("rendezvous_time_s", "formation_error_rms_m", "formation_error_max_m",
+                "formation_error_max_settled_m", "command_violations"):
+        metrics[key] = None
+    for pv in metrics["per_vehicle"]:
+        pv.update(rendezvous_time_s=None, error_rms_m=None, error_max_m=None)
+    return metrics
+
+
+def _add_log_facts(metrics: dict, ids: list[int], stats: list[TlogStats]) -> None:
+    """Null what no tlog holds (solves, avoidance, deadlines); add the system ids and what each tlog gave."""
     metrics["solver"] = {"name": None, "solves": None, "failures": None, "median_ms": None, "p99_ms": None,
                          "max_ms": None}
     metrics["obstacle_avoidance_steps"] = None
@@ -238,6 +309,32 @@ def report(inputs: list[Path], scenario: Scenario | None, out_dir: Path, stream:
     metrics["tlogs"] = [{"path": s.path, "decoded": s.decoded, "unknown_ids": s.unknown_ids, "bad_crc": s.bad_crc,
                          "skipped_bytes": s.skipped_bytes, "truncated_tail_bytes": s.truncated_tail_bytes}
                         for s in stats]
+
+
+def report(inputs: list[Path], scenario: Scenario | None, out_dir: Path, stream: TextIO | None = None,
+           sample_time_s: float | None = None) -> dict:
+    """Rebuild the run directory of RESULTS.md in ``out_dir`` from the tlogs ``inputs``; return its metrics.
+
+    The control step is ``sample_time_s``, else the scenario's, else 0.5 s. Without a scenario,
+    time starts when every vehicle is in the logs. Each tlog's summary line goes to ``stream``
+    if given. Raises TlogError for logs without a vehicle or a whole control step, and
+    ScenarioError when the logs and the scenario have different numbers of vehicles.
+    """
+    from formation.results.run_dir import write_run_dir
+
+    logs, stats = collect_logs(inputs)
+    if stream is not None:
+        for s in stats:
+            print(f"  {s.summary()}", file=stream)
+    ids = _vehicle_ids(logs, scenario)
+    ts = sample_time_s or (scenario.nmpc.sample_time_s if scenario else 0.5)
+    ms, first = _control_times(logs, scenario, ts)
+    origin = scenario.origin if scenario is not None else _origin_of_logs(logs, ids)
+    state, velocity, command = _flown(logs, ids, ms, origin)
+    time_s = ms / 1000.0 - (0.0 if scenario is not None else first / 1000.0)
+    record = _replay_record(ts, time_s, state, command, _desired_slots(scenario, time_s, len(ids)))
+    metrics = _replay_metrics(record, _truth_between_samples(state, velocity, scenario, ts), scenario)
+    _add_log_facts(metrics, ids, stats)
     write_run_dir(out_dir, scenario, record, metrics)
     return metrics
 
@@ -255,6 +352,7 @@ def inputs_of(target: list[str]) -> tuple[list[Path], Path | None]:
 
 
 def scenario_for(metrics_path: Path | None) -> Scenario | None:
+    """The scenario a run's metrics.json names, with its seed and plant; None if there is none or it cannot be found."""
     if metrics_path is None:
         return None
     try:

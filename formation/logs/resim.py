@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from formation.logs.log_series import read_flight
+from formation.results.plots import pyplot, save_figure
 from mavlink.modes import FIXED_WING_AUTO_MODES
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 
@@ -26,13 +27,21 @@ _STEP_S = 0.1
 
 @dataclass(frozen=True)
 class ResimResult:
+    """The logged and the simulated flight on one time grid (10 Hz, from the replay's start)."""
+
     time_s: np.ndarray
-    logged: np.ndarray      # (K, 5) north, east, psi, v, roll
-    simulated: np.ndarray   # (K, 5)
-    command: np.ndarray     # (K, 2) airspeed, roll
+    """(K,) seconds since the start of the replay."""
+    logged: np.ndarray
+    """(K, 5) north_m, east_m, psi_rad, v_m_s, roll_rad of the log."""
+    simulated: np.ndarray
+    """(K, 5) the same of the plant (heading unwrapped next to the logged one)."""
+    command: np.ndarray
+    """(K, 2) airspeed (m/s) and roll (rad) commanded."""
     plant: str
+    """The plant's spec (kinematic, jsbsim:AIRCRAFT)."""
 
     def errors(self) -> dict:
+        """RMS roll (deg) and airspeed (m/s) errors, final and largest position errors (m), simulated - logged."""
         d = self.simulated - self.logged
         return {"roll_rms_deg": float(np.degrees(np.sqrt(np.mean(d[:, 4] ** 2)))),
                 "airspeed_rms_m_s": float(np.sqrt(np.mean(d[:, 3] ** 2))),
@@ -41,6 +50,7 @@ class ResimResult:
 
 
 def _held(samples, times):
+    """The last sample value at or before each of ``times`` (the first one before it)."""
     t = np.array([s[0] for s in samples])
     v = np.array([s[1] for s in samples])
     idx = np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 1)
@@ -49,7 +59,13 @@ def _held(samples, times):
 
 def resim(path: Path, make_aircraft, plant_name: str, system_id: int | None = None,
           origin: GeodeticOrigin | None = None) -> ResimResult:
-    """Replay the log's commands into ``make_aircraft(initial_state, altitude_m)``; compare with the log."""
+    """Replay the log's commands into ``make_aircraft(initial_state, altitude_m)``; compare with the log.
+
+    The replay starts when there are commands and, if the log has them, in an automatic
+    fixed-wing mode; it ends at the last position or at the first switch out of those modes.
+    The NED origin is ``origin``, else the log's first position at its home altitude. Raises
+    ValueError for a log without positions, attitudes, commands or 1 s to replay.
+    """
     flight = read_flight(path, system_id)
     rows = {"gpi": flight.gpi, "att": flight.attitude, "vfr": flight.airspeed}
     if not rows["gpi"] or not rows["att"]:
@@ -96,11 +112,11 @@ def resim(path: Path, make_aircraft, plant_name: str, system_id: int | None = No
 
 
 def write_resim(out_dir: Path, result: ResimResult, title: str) -> Path:
-    import matplotlib
+    """Write resim.png (roll, airspeed, their errors and the position error against time) and resim.json.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    resim.json holds ``errors()``, the plant and the duration (s). Returns the PNG's path.
+    """
+    plt = pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)
     t = result.time_s
     fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
@@ -124,8 +140,7 @@ def write_resim(out_dir: Path, result: ResimResult, title: str) -> Path:
     axes[0].set_title(title)
     fig.tight_layout()
     path = out_dir / "resim.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
     (out_dir / "resim.json").write_text(json.dumps(result.errors() | {"plant": result.plant,
                                                                       "duration_s": float(t[-1])}, indent=2) + "\n")
     return path

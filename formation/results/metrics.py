@@ -10,10 +10,13 @@ from controller.settings import CommandLimits
 from formation.results.record import RunRecord
 from formation.results.truth import TruthSummary
 
-__all__ = ["RENDEZVOUS_ERROR_M", "RENDEZVOUS_HOLD_S", "rendezvous_index", "command_violations", "compute_metrics"]
+__all__ = ["RENDEZVOUS_ERROR_M", "RENDEZVOUS_HOLD_S", "rendezvous_index", "command_violations", "compute_metrics",
+           "format_metric"]
 
 RENDEZVOUS_ERROR_M = 50.0
+"""Distance error (m) under which a vehicle counts as in its slot, for the rendezvous time."""
 RENDEZVOUS_HOLD_S = 10.0
+"""How long (s) the errors must stay under RENDEZVOUS_ERROR_M from the rendezvous time on."""
 _TOL = 1e-6
 _FLOAT32_EPS = 2.0**-23  # MAVLink carries commands as float32
 
@@ -49,12 +52,38 @@ def command_violations(record: RunRecord, limits: CommandLimits, sample_time_s: 
     return int(bad.sum())
 
 
+def format_metric(value, digits: int = 1) -> str:
+    """A metric as a table shows it: ``-`` for None, a float with ``digits`` decimals, anything else as ``str``."""
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def _rms_or_none(x: np.ndarray) -> float | None:
+    """Root mean square of ``x``; None if it is empty."""
+    return float(np.sqrt(np.mean(x**2))) if x.size else None
+
+
+def _max_or_none(x: np.ndarray) -> float | None:
+    """Largest value of ``x``; None if it is empty."""
+    return float(x.max()) if x.size else None
+
+
 def _none_if_nan(x: float) -> float | None:
+    """None for None, NaN or an infinity (JSON has no such numbers); else ``x`` as a float."""
     return None if x is None or not math.isfinite(x) else float(x)
 
 
 def compute_metrics(record: RunRecord, truth: TruthSummary, *, scenario: str, plant: str, transport: str, seed: int,
                     limits: CommandLimits, solver_name: str, wall_time_s: float) -> dict:
+    """The metrics.json dict of RESULTS.md for a flown ``record`` and what the ``truth`` monitor saw.
+
+    Formation errors are taken from the rendezvous time on (None without a rendezvous); the
+    keyword arguments are recorded as they are, except ``limits``, against which the commands
+    are checked. Minimum distances with nothing measured are None.
+    """
     ts = record.sample_time_s
     hold = int(round(RENDEZVOUS_HOLD_S / ts))
     err = record.distance_error_m
@@ -68,8 +97,8 @@ def compute_metrics(record: RunRecord, truth: TruthSummary, *, scenario: str, pl
         per_vehicle.append({
             "id": vid,
             "rendezvous_time_s": None if kv is None else float(record.time_s[kv]),
-            "error_rms_m": float(np.sqrt(np.mean(ev**2))) if ev.size else None,
-            "error_max_m": float(ev.max()) if ev.size else None,
+            "error_rms_m": _rms_or_none(ev),
+            "error_max_m": _max_or_none(ev),
             "min_obstacle_clearance_m": _none_if_nan(float(truth.per_vehicle_min_clearance_m[v])),
         })
     return {
@@ -81,10 +110,10 @@ def compute_metrics(record: RunRecord, truth: TruthSummary, *, scenario: str, pl
         "sim_time_s": float(len(record.time_s) * ts),
         "wall_time_s": float(wall_time_s),
         "rendezvous_time_s": None if k_r is None else float(record.time_s[k_r]),
-        "formation_error_rms_m": float(np.sqrt(np.mean(after**2))) if after.size else None,
-        "formation_error_max_m": float(after.max()) if after.size else None,
+        "formation_error_rms_m": _rms_or_none(after),
+        "formation_error_max_m": _max_or_none(after),
         # the same after the hold window: without the arrival tail (just under 50 m) at rendezvous
-        "formation_error_max_settled_m": float(after[hold:].max()) if after[hold:].size else None,
+        "formation_error_max_settled_m": _max_or_none(after[hold:]),
         "min_separation_m": _none_if_nan(truth.min_separation_m),
         "min_obstacle_clearance_m": _none_if_nan(truth.min_obstacle_clearance_m),
         "collisions": int(truth.collisions),
@@ -98,7 +127,7 @@ def compute_metrics(record: RunRecord, truth: TruthSummary, *, scenario: str, pl
             "failures": int((~record.solver_ok).sum()),
             "median_ms": float(np.median(solve)) if solve.size else None,
             "p99_ms": float(np.percentile(solve, 99)) if solve.size else None,
-            "max_ms": float(solve.max()) if solve.size else None,
+            "max_ms": _max_or_none(solve),
         },
         "missed_deadlines": int(sum(truth.missed_deadlines)),
         "per_vehicle": per_vehicle,

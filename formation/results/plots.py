@@ -16,29 +16,49 @@ from typing import Any
 
 import numpy as np
 
+from formation.results.metrics import RENDEZVOUS_ERROR_M
 from formation.results.record import RunRecord
 
-__all__ = ["write_plots", "PLOT_NAMES"]
+__all__ = ["write_plots", "PLOT_NAMES", "pyplot", "save_figure"]
 
 PLOT_NAMES = ("trajectories.png", "controls.png", "distance_error.png", "separation.png")
+"""The files ``write_plots`` writes, in order."""
 
 TABLE1_LIMITS = (100.0, 200.0, 30.0)  # Table 1: airspeed bounds (m/s) and roll bound (deg)
-RENDEZVOUS_M = 50.0                   # distance-error threshold of rendezvous_time_s
 ARROW_PERIOD_S = 25.0
 DPI = 110
 LEGEND_INSIDE_MAX = 11  # legend entries drawn inside the axes; more go beside them
 CLOSEST_PAIRS = 8      # pairs named on separation.png when there are too many to name all
 
 
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (files only, no display), imported on first use."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path: pathlib.Path) -> None:
+    """Write ``fig`` to ``path`` at ``DPI`` dots per inch, and close it."""
+    fig.savefig(path, dpi=DPI)
+    pyplot().close(fig)
+
+
 def _label(record: RunRecord, v: int) -> str:
+    """The name of vehicle index ``v`` on the plots: UAV1 for id 0."""
     return f"UAV{record.vehicle_ids[v] + 1}"
 
 
 def _title(name: str, title: str) -> str:
+    """A figure's title: its own ``name``, after the run's ``title`` if there is one."""
     return f"{title}: {name}" if title else name
 
 
 def _default_focus(record: RunRecord) -> int:
+    """The vehicle index with the most obstacle-avoidance steps (ties: the lowest)."""
     counts = np.asarray(record.obstacle_avoidance, dtype=bool).sum(axis=0)
     return int(np.argmax(counts)) if counts.size else 0   # argmax: ties -> lowest index
 
@@ -53,6 +73,7 @@ def _arrow_steps(time_s: np.ndarray) -> np.ndarray:
 
 
 def _trajectories(ax: Any, record: RunRecord, obstacles: Sequence[tuple[float, float, float]]) -> None:
+    """The map (km): obstacles, each vehicle's path, its desired slot's path, its start and heading arrows."""
     from matplotlib.patches import Circle
 
     north, east = record.state[:, :, 0] / 1e3, record.state[:, :, 1] / 1e3
@@ -86,6 +107,7 @@ def _trajectories(ax: Any, record: RunRecord, obstacles: Sequence[tuple[float, f
 
 
 def _controls(axes: Any, record: RunRecord, v: int, limits: tuple[float, float, float]) -> None:
+    """Vehicle ``v``'s airspeed and roll against their commands and bounds, and its distance error, on three axes."""
     t = record.time_s
     ax_v, ax_r, ax_e = axes
     ax_v.plot(t, record.command[:, v, 0], lw=1.0, label="airspeed command")
@@ -116,10 +138,11 @@ def _legend(ax: Any, entries: int, inside: str = "upper right") -> None:
 
 
 def _distance_errors(ax: Any, record: RunRecord) -> None:
+    """Every vehicle's distance error against time, with the rendezvous threshold."""
     t, err = record.time_s, record.distance_error_m
     for v in range(len(record.vehicle_ids)):
         ax.plot(t, err[:, v], lw=1.0, label=_label(record, v))
-    ax.axhline(RENDEZVOUS_M, color="k", ls="--", lw=1.0, label=f"{RENDEZVOUS_M:g} m")
+    ax.axhline(RENDEZVOUS_ERROR_M, color="k", ls="--", lw=1.0, label=f"{RENDEZVOUS_ERROR_M:g} m")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("distance error (m)")
     ax.grid(True, alpha=0.3)
@@ -152,6 +175,7 @@ def _separations(ax: Any, record: RunRecord, collision_distance_m: float, protec
 
 
 def _focus_index(record: RunRecord, focus_vehicle: int | None) -> int:
+    """The vehicle index of controls.png: ``focus_vehicle`` or the default; ValueError if out of range or no vehicle."""
     n_vehicles = len(record.vehicle_ids)
     if n_vehicles == 0:
         raise ValueError("record has no vehicles to plot")
@@ -187,23 +211,18 @@ def write_plots(
     aircraft go beside the axes instead of over them.
     """
     focus = _focus_index(record, focus_vehicle)
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / name for name in PLOT_NAMES]
     wide = 2.5 if len(record.vehicle_ids) + 1 > LEGEND_INSIDE_MAX else 0.0  # room for a legend beside the axes
 
     def draw(path: pathlib.Path, size: tuple[float, float], name: str, plot, rows: int = 1) -> None:
+        """One figure of ``rows`` axes (inches ``size``, wider for a legend beside), drawn by ``plot(axes)``."""
         fig, axes = plt.subplots(rows, 1, sharex=rows > 1, figsize=(size[0] + wide, size[1]), layout="constrained")
         plot(axes)
         (axes[0] if rows > 1 else axes).set_title(_title(name, title))
-        fig.savefig(path, dpi=DPI)
-        plt.close(fig)
+        save_figure(fig, path)
 
     draw(paths[0], (8, 7), "trajectories (arrows every 25 s)", lambda ax: _trajectories(ax, record, obstacles))
     draw(paths[1], (8, 8), f"commands and tracking of {_label(record, focus)}",

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from formation.results.plots import write_plots
 from formation.results.record import TRAJECTORY_COLUMNS, RunRecord
-from formation.scenario.loader import Scenario
+from formation.scenario import Scenario
 
 __all__ = ["write_run_dir"]
 

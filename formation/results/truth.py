@@ -13,6 +13,7 @@ __all__ = ["TruthSummary"]
 
 
 def _finite_or_inf(x: float | None) -> float:
+    """``x`` as a float; inf for None (how truth.json writes "nothing measured")."""
     return math.inf if x is None else float(x)
 
 

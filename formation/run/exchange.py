@@ -16,6 +16,12 @@ __all__ = ["DelayedExchange"]
 
 
 class DelayedExchange:
+    """The messages in flight between ``vehicle_ids``, each due at the step its delay says.
+
+    ``sent`` counts deliveries scheduled (one per receiver) and ``delays`` lists their d, in
+    the order they were drawn. ``max_delay_steps`` < 0 is refused (ValueError).
+    """
+
     def __init__(self, vehicle_ids: tuple[int, ...], max_delay_steps: int, seed: int) -> None:
         if max_delay_steps < 0:
             raise ValueError(f"max_delay_steps must be >= 0, got {max_delay_steps}")
@@ -27,6 +33,7 @@ class DelayedExchange:
         self.delays: list[int] = []
 
     def publish(self, step: int, sender: int, message) -> None:
+        """Send ``message`` from ``sender`` at ``step`` to every other vehicle, each due at step + 1 + d."""
         for receiver in self.vehicle_ids:
             if receiver == sender:
                 continue

@@ -18,28 +18,23 @@ import numpy as np
 from controller.neighbours import NeighbourTable
 from controller.nmpc import FormationNmpc
 from formation.results.metrics import compute_metrics
-from formation.results.record import RunRecord
+from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary
 from formation.run.exchange import DelayedExchange
 from formation.run.plants import build_aircraft
 from formation.run.result import RunResult
-from formation.scenario.loader import Scenario, initial_states
+from formation.scenario import Scenario, initial_states
 from sim.truth import TruthMonitor
 
 __all__ = ["RunResult", "fly_inprocess"]
 
 
-def _ranks(keys: list) -> np.ndarray:
-    """Rank 1 = highest priority, from every vehicle's own broadcast key."""
-    order = sorted(range(len(keys)), key=lambda v: keys[v])
-    ranks = np.empty(len(keys), dtype=int)
-    for rank, v in enumerate(order, start=1):
-        ranks[v] = rank
-    return ranks
-
-
 def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None] | None = None) -> RunResult:
-    """Fly ``scenario`` (its seed, penalty, solver and plant) in this process."""
+    """Fly ``scenario`` (its seed, penalty, solver and plant) in this process; return its record and metrics.
+
+    ``progress(done_steps, total_steps, info)`` is called after every control step, with ``info``
+    holding ``t_s`` (the time reached) and ``max_error_m`` (the largest distance error then).
+    """
     wall_start = time.perf_counter()
     ts = scenario.nmpc.sample_time_s
     ids = tuple(range(scenario.vehicles))
@@ -50,21 +45,9 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
     exchange = DelayedExchange(ids, scenario.delay_max_steps, scenario.seed)
     truth = TruthMonitor(len(ids), scenario.obstacles, 2 * scenario.nmpc.safety.collision_radius_m)
 
-    steps, nv = scenario.steps, len(ids)
-    rec = RunRecord(
-        sample_time_s=ts,
-        vehicle_ids=ids,
-        time_s=np.arange(steps) * ts,
-        state=np.zeros((steps, nv, 5)),
-        command=np.zeros((steps, nv, 2)),
-        initial_command=np.array([c.initial_command(a.state) for c, a in zip(controllers, aircraft)]),
-        desired_ne=np.zeros((steps, nv, 2)),
-        priority=np.zeros((steps, nv), dtype=int),
-        solve_time_ms=np.zeros((steps, nv)),
-        solver_ok=np.zeros((steps, nv), dtype=bool),
-        obstacle_avoidance=np.zeros((steps, nv), dtype=bool),
-        collision_avoidance=np.zeros((steps, nv), dtype=bool),
-    )
+    steps = scenario.steps
+    rec = RunRecord.blank(ts, len(ids), steps, 0.0, initial_command=np.array(
+        [c.initial_command(a.state) for c, a in zip(controllers, aircraft)]))
     for k in range(steps):
         t = k * ts
         results = []
@@ -81,7 +64,7 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
             rec.solver_ok[k, v] = result.ok
             rec.obstacle_avoidance[k, v] = result.avoiding_obstacle
             rec.collision_avoidance[k, v] = result.avoiding_collision
-        rec.priority[k] = _ranks([r.priority for r in results])
+        rec.priority[k] = priority_ranks([r.priority for r in results])
         for v in ids:
             exchange.publish(k, v, controllers[v].prediction_message(t, results[v]))
         paths = np.stack([aircraft[v].advance_positions(results[v].command, ts) for v in ids], axis=1)

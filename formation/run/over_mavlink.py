@@ -32,17 +32,15 @@ import numpy as np
 
 from agent.client import state_from_telemetry
 from formation.results.metrics import compute_metrics
-from formation.results.record import RunRecord
+from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary
 from formation.run.result import RunResult
-from formation.scenario.loader import Scenario
+from formation.scenario import Scenario
 from mavlink.attitude import quaternion_to_euler
-from mavlink.dialect import mavlink
+from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, mavlink
 from mavlink.tlog import read_tlog
 
 __all__ = ["RunFailure", "MavlinkRunOptions", "fly_mavlink", "free_udp_base", "records_from_tlogs"]
-
-AUTOPILOT, ONBOARD = 1, 191
 
 
 class RunFailure(RuntimeError):
@@ -51,10 +49,14 @@ class RunFailure(RuntimeError):
 
 @dataclass(frozen=True)
 class MavlinkRunOptions:
+    """How ``fly_mavlink`` runs the bridge and the agents."""
+
     speedup: float | None = None
-    """None: lockstep."""
+    """Free run at this many times real time; None: lockstep."""
     deadline_s: float = 2.0
+    """Lockstep: wall seconds the bridge waits for every vehicle to answer a step."""
     startup_timeout_s: float = 120.0
+    """Wall seconds the bridge may take to say ``ready``; also a margin on the whole run's time limit."""
 
 
 def free_udp_base(count: int, spacing: int) -> int:
@@ -82,6 +84,11 @@ def free_udp_base(count: int, spacing: int) -> int:
 
 
 class _Process:
+    """A child process of the run, in a session of its own; its output goes to ``log_path`` and is kept in ``lines``.
+
+    ``ready`` is set when the process prints a line ``ready``.
+    """
+
     def __init__(self, name: str, argv: list[str], log_path: Path) -> None:
         self.name = name
         self.log_path = log_path
@@ -94,6 +101,7 @@ class _Process:
         self._reader.start()
 
     def _read(self) -> None:
+        """Copy the output to the log line by line, until the process closes it."""
         for line in self.proc.stdout:
             self._log.write(line)
             self._log.flush()
@@ -102,10 +110,12 @@ class _Process:
                 self.ready.set()
 
     def last_words(self) -> str:
+        """The last non-empty line the process printed (solver banners aside), to say why it stopped."""
         useful = [line for line in self.lines if line.strip() and "qpOASES" not in line]
         return useful[-1] if useful else "(no output)"
 
     def stop(self) -> None:
+        """SIGTERM to the process group, SIGKILL after 5 s if it still runs; then close the log."""
         if self.proc.poll() is None:
             try:
                 os.killpg(self.proc.pid, signal.SIGTERM)
@@ -121,12 +131,18 @@ class _Process:
 
 
 def _formation() -> str:
+    """The ``formation`` command of this interpreter's environment."""
     return str(Path(sys.executable).parent / "formation")
 
 
 def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions = MavlinkRunOptions(),
                 stream: TextIO | None = None):
-    """Fly ``scenario`` with the bridge and N agent processes; tlogs and logs go to ``work_dir``."""
+    """Fly ``scenario`` with the bridge and N agent processes; tlogs and logs go to ``work_dir``.
+
+    Returns the RunResult (record, metrics, truth, ``work_dir``). Raises RunFailure when a
+    process fails to start, exits non-zero or the run exceeds its time limit; every process
+    started is stopped in all cases. Progress lines go to ``stream`` if given.
+    """
     wall_start = time.perf_counter()
     work_dir.mkdir(parents=True, exist_ok=True)
     n = scenario.vehicles
@@ -170,6 +186,11 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
 
 
 def _wait(processes: list[_Process], scenario: Scenario, options: MavlinkRunOptions, stream) -> None:
+    """Until the agents exit 0 and the bridge has exited; RunFailure on a non-zero exit or past the time limit.
+
+    The limit is the start-up timeout plus 2 / speedup times the scenario's duration in a free
+    run, 3 times it in lockstep.
+    """
     speed = options.speedup or 1.0
     limit = time.monotonic() + options.startup_timeout_s + scenario.duration_s * (2.0 / speed if options.speedup else 3.0)
     agents = processes[1:]
@@ -190,12 +211,13 @@ _RUN_TYPES = {"GLOBAL_POSITION_INT", "ATTITUDE", "COMMAND_INT", "SET_ATTITUDE_TA
 
 
 def _read_tlog(path: Path, system_id: int) -> list:
-    """The messages of ``system_id`` that a run's record needs, in file order (formation.tlog_reader)."""
+    """The messages of ``system_id`` that a run's record needs, in file order."""
     records, _ = read_tlog(path, _RUN_TYPES)
     return [r.message for r in records if r.message.get_srcSystem() == system_id]
 
 
 def _agent_rows(path: Path) -> dict[int, dict]:
+    """An agent's step log (``formation agent --log``): its CSV rows, keyed by ``time_boot_ms``."""
     rows = {}
     with open(path, newline="", encoding="utf-8") as fh:
         for row in csv.DictReader(fh):
@@ -203,77 +225,109 @@ def _agent_rows(path: Path) -> dict[int, dict]:
     return rows
 
 
-def records_from_tlogs(scenario: Scenario, tlog_dir: Path, log_dir: Path) -> RunRecord:
-    """The RunRecord of a MAVLink run: states and commands from the tlogs, the rest from the agents' logs."""
-    ts = scenario.nmpc.sample_time_s
-    steps, nv = scenario.steps, scenario.vehicles
-    step_ms = int(round(ts * 1000))
-    rec = RunRecord(
-        sample_time_s=ts, vehicle_ids=tuple(range(nv)), time_s=np.arange(steps) * ts,
-        state=np.full((steps, nv, 5), np.nan), command=np.full((steps, nv, 2), np.nan),
-        initial_command=np.zeros((nv, 2)), desired_ne=np.full((steps, nv, 2), np.nan),
-        priority=np.zeros((steps, nv), dtype=int), solve_time_ms=np.full((steps, nv), np.nan),
-        solver_ok=np.zeros((steps, nv), dtype=bool), obstacle_avoidance=np.zeros((steps, nv), dtype=bool),
-        collision_avoidance=np.zeros((steps, nv), dtype=bool),
-    )
-    keys = np.zeros((steps, nv, 3), dtype=np.int64)
-    lim = scenario.nmpc.limits
-    for v in range(nv):
-        msgs = _read_tlog(tlog_dir / f"vehicle{v + 1}.tlog", v + 1)
-        gpi, att, roll_cmd = {}, {}, {}
-        speed_at = {}
-        airspeed = None
-        for m in msgs:
-            kind, comp = m.get_type(), m.get_srcComponent()
-            if comp == AUTOPILOT and kind == "GLOBAL_POSITION_INT" and m.time_boot_ms % step_ms == 0:
-                gpi.setdefault(m.time_boot_ms, m)
-            elif comp == AUTOPILOT and kind == "ATTITUDE" and m.time_boot_ms % step_ms == 0:
-                att.setdefault(m.time_boot_ms, m)
-            elif comp == ONBOARD and kind == "COMMAND_INT" and m.command == mavlink.MAV_CMD_GUIDED_CHANGE_SPEED:
-                airspeed = float(m.param2)
-            elif comp == ONBOARD and kind == "SET_ATTITUDE_TARGET":
-                roll_cmd[m.time_boot_ms] = quaternion_to_euler(m.q)[0]
-                speed_at[m.time_boot_ms] = airspeed
-        rows = _agent_rows(log_dir / f"agent{v + 1}.csv")
-        psi = None
-        last_cmd = None
-        for k in range(steps):
-            ms = k * step_ms
-            if ms in gpi and ms in att:
-                rec.state[k, v] = state_from_telemetry(scenario.origin, gpi[ms], att[ms], psi)
-                psi = rec.state[k, v, 2]
-            elif k > 0:
-                rec.state[k, v] = rec.state[k - 1, v]
-            if ms in roll_cmd and speed_at.get(ms) is not None:
-                last_cmd = (speed_at[ms], roll_cmd[ms])
-            if last_cmd is not None:
-                rec.command[k, v] = last_cmd
-            row = rows.get(ms)
-            if row is not None:
-                rec.desired_ne[k, v] = (float(row["north_des_m"]), float(row["east_des_m"]))
-                rec.solve_time_ms[k, v] = float(row["solve_time_ms"])
-                rec.solver_ok[k, v] = row["solver_ok"] == "1"
-                rec.obstacle_avoidance[k, v] = row["avoiding_obstacle"] == "1"
-                rec.collision_avoidance[k, v] = row["avoiding_collision"] == "1"
-                keys[k, v] = (int(row["not_avoiding_obstacle"]), int(row["error_cm"]), v)
-            elif k > 0:
-                rec.desired_ne[k, v] = rec.desired_ne[k - 1, v]
-                keys[k, v] = keys[k - 1, v]
-        s0 = rec.state[0, v]
-        rec.initial_command[v] = (np.clip(s0[3], lim.speed_min_m_s, lim.speed_max_m_s),
-                                  np.clip(s0[4], -lim.roll_max_rad, lim.roll_max_rad))
-    for k in range(steps):
-        order = sorted(range(nv), key=lambda v: tuple(keys[k, v]))
-        for rank, v in enumerate(order, start=1):
-            rec.priority[k, v] = rank
+def _telemetry_at_steps(messages: list, step_ms: int) -> tuple[dict, dict, dict, dict]:
+    """What one vehicle's tlog says at the control boundaries, each keyed by time_boot_ms.
+
+    Returns the first GLOBAL_POSITION_INT and ATTITUDE its autopilot sent at each boundary, the
+    roll (rad) of each SET_ATTITUDE_TARGET its agent sent, and the airspeed (m/s) the agent had
+    asked for last when it sent that roll (None before its first airspeed command).
+    """
+    gpi, att, roll_cmd, speed_at = {}, {}, {}, {}
+    airspeed = None
+    for m in messages:
+        kind, comp = m.get_type(), m.get_srcComponent()
+        if comp == AUTOPILOT_COMPONENT and kind == "GLOBAL_POSITION_INT" and m.time_boot_ms % step_ms == 0:
+            gpi.setdefault(m.time_boot_ms, m)
+        elif comp == AUTOPILOT_COMPONENT and kind == "ATTITUDE" and m.time_boot_ms % step_ms == 0:
+            att.setdefault(m.time_boot_ms, m)
+        elif comp == ONBOARD_COMPONENT and kind == "COMMAND_INT" and m.command == mavlink.MAV_CMD_GUIDED_CHANGE_SPEED:
+            airspeed = float(m.param2)
+        elif comp == ONBOARD_COMPONENT and kind == "SET_ATTITUDE_TARGET":
+            roll_cmd[m.time_boot_ms] = quaternion_to_euler(m.q)[0]
+            speed_at[m.time_boot_ms] = airspeed
+    return gpi, att, roll_cmd, speed_at
+
+
+def _fill_flown(rec: RunRecord, v: int, origin, telemetry: tuple[dict, dict, dict, dict], step_ms: int) -> None:
+    """Vehicle ``v``'s states and commands at every step, from ``_telemetry_at_steps``.
+
+    A step without telemetry keeps the state of the step before; the command in force is the
+    last complete one (a roll with an airspeed), NaN until there is one.
+    """
+    gpi, att, roll_cmd, speed_at = telemetry
+    psi = None
+    last_cmd = None
+    for k in range(len(rec.time_s)):
+        ms = k * step_ms
+        if ms in gpi and ms in att:
+            rec.state[k, v] = state_from_telemetry(origin, gpi[ms], att[ms], psi)
+            psi = rec.state[k, v, 2]
+        elif k > 0:
+            rec.state[k, v] = rec.state[k - 1, v]
+        if ms in roll_cmd and speed_at.get(ms) is not None:
+            last_cmd = (speed_at[ms], roll_cmd[ms])
+        if last_cmd is not None:
+            rec.command[k, v] = last_cmd
+
+
+def _fill_agent_steps(rec: RunRecord, keys: np.ndarray, v: int, rows: dict[int, dict], step_ms: int) -> None:
+    """Vehicle ``v``'s desired slots, solves, avoidance flags and priority ``keys`` at every step, from its step log.
+
+    A step the agent did not log keeps the desired slot and the key of the step before.
+    """
+    for k in range(len(rec.time_s)):
+        row = rows.get(k * step_ms)
+        if row is not None:
+            rec.desired_ne[k, v] = (float(row["north_des_m"]), float(row["east_des_m"]))
+            rec.solve_time_ms[k, v] = float(row["solve_time_ms"])
+            rec.solver_ok[k, v] = row["solver_ok"] == "1"
+            rec.obstacle_avoidance[k, v] = row["avoiding_obstacle"] == "1"
+            rec.collision_avoidance[k, v] = row["avoiding_collision"] == "1"
+            keys[k, v] = (int(row["not_avoiding_obstacle"]), int(row["error_cm"]), v)
+        elif k > 0:
+            rec.desired_ne[k, v] = rec.desired_ne[k - 1, v]
+            keys[k, v] = keys[k - 1, v]
+
+
+def _initial_command(state0: np.ndarray, limits) -> tuple:
+    """The command in force before the first step: the first state's airspeed and roll, clipped to the limits."""
+    return (np.clip(state0[3], limits.speed_min_m_s, limits.speed_max_m_s),
+            np.clip(state0[4], -limits.roll_max_rad, limits.roll_max_rad))
+
+
+def _check_complete(rec: RunRecord) -> None:
+    """RunFailure naming the first (step, vehicle) without a state, a command or a desired slot, if any."""
     missing = np.isnan(rec.state).any(axis=2) | np.isnan(rec.command).any(axis=2) | np.isnan(rec.desired_ne).any(axis=2)
     if missing.any():
         k, v = np.argwhere(missing)[0]
-        raise RunFailure(f"the logs of vehicle {v + 1} have no state, command or step at t = {k * ts:g} s "
+        raise RunFailure(f"the logs of vehicle {v + 1} have no state, command or step at t = {k * rec.sample_time_s:g} s "
                          f"({int(missing.sum())} (step, vehicle) pairs missing)")
+
+
+def records_from_tlogs(scenario: Scenario, tlog_dir: Path, log_dir: Path) -> RunRecord:
+    """The RunRecord of a MAVLink run: states and commands from the tlogs, the rest from the agents' logs.
+
+    Reads ``tlog_dir/vehicle<i>.tlog`` and ``log_dir/agent<i>.csv`` for i = 1..N. Raises
+    RunFailure if any step of any vehicle is left without a state, a command or a desired slot.
+    """
+    ts = scenario.nmpc.sample_time_s
+    steps, nv = scenario.steps, scenario.vehicles
+    step_ms = int(round(ts * 1000))
+    rec = RunRecord.blank(ts, nv, steps, np.nan)
+    keys = np.zeros((steps, nv, 3), dtype=np.int64)
+    for v in range(nv):
+        telemetry = _telemetry_at_steps(_read_tlog(tlog_dir / f"vehicle{v + 1}.tlog", v + 1), step_ms)
+        rows = _agent_rows(log_dir / f"agent{v + 1}.csv")
+        _fill_flown(rec, v, scenario.origin, telemetry, step_ms)
+        _fill_agent_steps(rec, keys, v, rows, step_ms)
+        rec.initial_command[v] = _initial_command(rec.state[0, v], scenario.nmpc.limits)
+    for k in range(steps):
+        rec.priority[k] = priority_ranks([tuple(keys[k, v]) for v in range(nv)])
+    _check_complete(rec)
     return rec
 
 
 def new_work_dir(parent: Path) -> Path:
+    """A new hidden directory ``.mavlink-run.*`` in ``parent`` (created if need be) for one run's logs and tlogs."""
     parent.mkdir(parents=True, exist_ok=True)
     return Path(tempfile.mkdtemp(prefix=".mavlink-run.", dir=parent))

@@ -19,20 +19,22 @@ from bridge.endpoint import UdpEndpoint
 from bridge.tunables import tunables_for
 from bridge.vehicle import SimulatedPlane, VehicleLimits
 from bridge.world import World, WorldSettings
-from formation.run.plants import build_aircraft
-from formation.scenario.loader import KINEMATIC, Scenario, initial_states
+from formation.run.plants import build_aircraft, scenario_airframe
+from formation.scenario import KINEMATIC, Scenario, initial_states
 from mavlink.dialect import AUTOPILOT_COMPONENT, new_codec
 from mavlink.signing import enable_signing
-from sim.airframes import get_airframe
 from sim.truth import TruthMonitor
 
 __all__ = ["SitlOptions", "build_world", "run_sitl", "vehicle_limits", "truth_summary"]
 
 DEFAULT_BASE_PORT = 14550
+"""Vehicle i sends to udp:127.0.0.1:(DEFAULT_BASE_PORT + 10 i) unless told otherwise."""
 
 
 @dataclass(frozen=True)
 class SitlOptions:
+    """How ``formation sitl`` serves a scenario: ports, lockstep or free run, deadlines, signing, where to write."""
+
     out_dir: Path
     base_port: int = DEFAULT_BASE_PORT
     lockstep: bool = True
@@ -56,7 +58,7 @@ def vehicle_limits(scenario: Scenario) -> VehicleLimits:
     if scenario.plant_spec == KINEMATIC:
         return VehicleLimits(limits.speed_min_m_s, limits.speed_max_m_s, math.degrees(limits.roll_max_rad),
                              -500.0, 30000.0)
-    a = get_airframe(scenario.plant_spec.partition(":")[2])
+    a = scenario_airframe(scenario)
     return VehicleLimits(a.airspeed_min_m_s, a.airspeed_max_m_s, a.roll_max_deg, a.altitude_min_m, a.altitude_max_m)
 
 
@@ -90,6 +92,7 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
 
 
 def truth_summary(world: World) -> dict:
+    """What the world flew and how its links did, as JSON-ready values (None for an infinite distance)."""
     t = world.truth
     finite = lambda x: float(x) if math.isfinite(x) else None  # noqa: E731
     return {

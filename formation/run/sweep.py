@@ -8,15 +8,18 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Iterable, TextIO
 
+from formation.results.metrics import format_metric
+
 __all__ = ["SUCCESS_RENDEZVOUS_S", "fly_seed", "run_sweep", "summarise", "markdown_table"]
 
 SUCCESS_RENDEZVOUS_S = 150.0
+"""A run succeeds if it meets its formation within this many seconds, without collision or incursion."""
 
 
 def fly_seed(scenario_path: str, seed: int, penalty: str, solver: str | None) -> dict:
     """One run (in a worker process); returns its metrics.json dict."""
     from formation.run.inprocess import fly_inprocess
-    from formation.scenario.loader import load_scenario
+    from formation.scenario import load_scenario
 
     scenario = load_scenario(scenario_path).with_overrides(seed=seed, penalty=penalty, solver=solver)
     metrics = fly_inprocess(scenario).metrics
@@ -25,12 +28,16 @@ def fly_seed(scenario_path: str, seed: int, penalty: str, solver: str | None) ->
 
 
 def _success(m: dict) -> bool:
+    """Whether the run of metrics ``m`` is a success: no collision, no incursion, rendezvous in time."""
     r = m["rendezvous_time_s"]
     return m["collisions"] == 0 and m["obstacle_incursions"] == 0 and r is not None and r <= SUCCESS_RENDEZVOUS_S
 
 
 def summarise(runs: list[dict]) -> dict:
-    """Per seed rows and, per penalty mode, the overall figures."""
+    """Per seed rows and, per penalty mode, the overall figures (the summary.json of a sweep).
+
+    Medians are upper medians of the runs that have the figure; ``worst_*`` are minima over the runs.
+    """
     rows = []
     for m in sorted(runs, key=lambda m: (m["penalty"], m["seed"])):
         rows.append({
@@ -43,14 +50,13 @@ def summarise(runs: list[dict]) -> dict:
     overall = {}
     for penalty in sorted({r["penalty"] for r in rows}):
         mine = [r for r in rows if r["penalty"] == penalty]
-        times = sorted(r["rendezvous_time_s"] for r in mine if r["rendezvous_time_s"] is not None)
         overall[penalty] = {
             "seeds": len(mine),
             "successes": sum(r["success"] for r in mine),
             "runs_with_collision": sum(r["collisions"] > 0 for r in mine),
             "runs_with_incursion": sum(r["obstacle_incursions"] > 0 for r in mine),
             "runs_without_rendezvous": sum(r["rendezvous_time_s"] is None for r in mine),
-            "median_rendezvous_time_s": times[len(times) // 2] if times else None,
+            "median_rendezvous_time_s": _median([r["rendezvous_time_s"] for r in mine]),
             "worst_min_separation_m": min(r["min_separation_m"] for r in mine),
             "worst_min_obstacle_clearance_m": min(r["min_obstacle_clearance_m"] for r in mine),
             "median_formation_error_max_m": _median([r["formation_error_max_m"] for r in mine]),
@@ -60,35 +66,44 @@ def summarise(runs: list[dict]) -> dict:
 
 
 def _median(values):
+    """The upper median of the values that are not None (None if there are none)."""
     vals = sorted(v for v in values if v is not None)
     return vals[len(vals) // 2] if vals else None
 
 
-def _f(v, d=1):
-    return "-" if v is None else (f"{v:.{d}f}" if isinstance(v, float) else str(v))
+def _row(cells: list) -> str:
+    """One row of a Markdown table."""
+    return "| " + " | ".join(str(c) for c in cells) + " |"
 
 
 def markdown_table(summary: dict) -> str:
+    """summary.md: a Markdown table of the overall figures per penalty mode, then one of every run."""
     lines = ["| penalty | seeds | successes | with collision | with incursion | no rendezvous | median rendezvous (s) "
              "| median error max (m) | worst min separation (m) | worst min clearance (m) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for penalty, o in summary["overall"].items():
-        lines.append(f"| {penalty} | {o['seeds']} | {o['successes']} | {o['runs_with_collision']} | "
-                     f"{o['runs_with_incursion']} | {o['runs_without_rendezvous']} | {_f(o['median_rendezvous_time_s'])} | "
-                     f"{_f(o['median_formation_error_max_m'])} | {_f(o['worst_min_separation_m'])} | "
-                     f"{_f(o['worst_min_obstacle_clearance_m'])} |")
+        lines.append(_row([penalty, o["seeds"], o["successes"], o["runs_with_collision"], o["runs_with_incursion"],
+                           o["runs_without_rendezvous"], format_metric(o["median_rendezvous_time_s"]),
+                           format_metric(o["median_formation_error_max_m"]), format_metric(o["worst_min_separation_m"]),
+                           format_metric(o["worst_min_obstacle_clearance_m"])]))
     lines += ["", "| penalty | seed | collisions | incursions | rendezvous (s) | error max (m) | min separation (m) "
               "| min clearance (m) | solver failures | success |",
               "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in summary["runs"]:
-        lines.append(f"| {r['penalty']} | {r['seed']} | {r['collisions']} | {r['obstacle_incursions']} | "
-                     f"{_f(r['rendezvous_time_s'])} | {_f(r['formation_error_max_m'])} | {_f(r['min_separation_m'])} | "
-                     f"{_f(r['min_obstacle_clearance_m'])} | {r['solver_failures']} | {'yes' if r['success'] else 'no'} |")
+        lines.append(_row([r["penalty"], r["seed"], r["collisions"], r["obstacle_incursions"],
+                           format_metric(r["rendezvous_time_s"]), format_metric(r["formation_error_max_m"]),
+                           format_metric(r["min_separation_m"]), format_metric(r["min_obstacle_clearance_m"]),
+                           r["solver_failures"], "yes" if r["success"] else "no"]))
     return "\n".join(lines) + "\n"
 
 
 def run_sweep(scenario_path: Path, *, seeds: Iterable[int], penalties: list[str], solver: str | None,
               out_dir: Path, jobs: int | None, stream: TextIO) -> dict:
+    """Fly every seed with every penalty mode on ``jobs`` processes (default: the CPU count); return the summary.
+
+    Prints a line per finished run and the table to ``stream``; writes summary.json and
+    summary.md into ``out_dir``. A run that raises makes the sweep raise.
+    """
     seeds = list(seeds)
     jobs = jobs or os.cpu_count() or 1
     tasks = [(str(scenario_path), s, p, solver) for p in penalties for s in seeds]
@@ -101,9 +116,10 @@ def run_sweep(scenario_path: Path, *, seeds: Iterable[int], penalties: list[str]
             _, seed, penalty, _ = futures[fut]
             m = fut.result()
             runs.append(m)
-            print(f"  [{done:3d}/{len(tasks)}] {penalty:6s} seed {seed:3d}: rendezvous {_f(m['rendezvous_time_s'])} s, "
+            print(f"  [{done:3d}/{len(tasks)}] {penalty:6s} seed {seed:3d}: "
+                  f"rendezvous {format_metric(m['rendezvous_time_s'])} s, "
                   f"collisions {m['collisions']}, incursions {m['obstacle_incursions']}, "
-                  f"min separation {_f(m['min_separation_m'])} m", file=stream, flush=True)
+                  f"min separation {format_metric(m['min_separation_m'])} m", file=stream, flush=True)
     summary = summarise(runs)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")

@@ -1,5 +1,13 @@
-"""Scenario files: what is flown (aircraft, mission, controller settings), read and validated once."""
+"""Scenario files: what is flown (aircraft, mission, controller settings), read and validated once.
 
-from formation.scenario.loader import Scenario, ScenarioError, builtin_scenarios, initial_states, load_scenario
+``model`` holds what a scenario is (validated on construction), ``keys`` which file key sets
+which field, ``reader`` the walk of the TOML tables, ``loader`` the files (by path or built-in
+name) and ``initial_states`` the seeded start.
+"""
 
-__all__ = ["Scenario", "ScenarioError", "builtin_scenarios", "initial_states", "load_scenario"]
+from formation.scenario.initial_states import initial_states
+from formation.scenario.loader import BUILTIN_SCENARIOS, builtin_scenarios, load_scenario, scenario_path
+from formation.scenario.model import KINEMATIC, GivenState, Scenario, ScenarioError, StartBox, check_plant, normalise_plant_spec
+
+__all__ = ["Scenario", "ScenarioError", "StartBox", "GivenState", "KINEMATIC", "BUILTIN_SCENARIOS", "builtin_scenarios",
+           "check_plant", "initial_states", "load_scenario", "normalise_plant_spec", "scenario_path"]

@@ -4,7 +4,6 @@ import math
 import os
 import subprocess
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,8 +12,8 @@ import pytest
 
 from agent.neighbour_link import LinkFaults, NeighbourLink
 from controller.neighbours import NeighbourPrediction
-from controller.nmpc import FormationNmpc, VehicleMission
-from formation.run.inprocess import fly_inprocess
+from controller.nmpc import FormationNmpc
+from controller.vehicle_mission import VehicleMission
 from formation.run.over_mavlink import RunFailure, _Process, fly_mavlink
 from formation.scenario.loader import load_scenario
 from mission.delays import delay_steps
@@ -22,6 +21,9 @@ from mission.geometry import SlotOffset
 from mission.reference import ReferenceTrajectory
 from sim.kinematic_plant import KinematicAircraft
 from tests.bridge.bridge_harness import SCENARIOS, free_base_port, served
+from tests.waiting import wait_until
+
+pytestmark = pytest.mark.mavlink  # every test here opens sockets; the slow ones also spawn the bridge and agents
 
 ARROW = SCENARIOS / "paper_arrow.toml"
 
@@ -29,6 +31,12 @@ ARROW = SCENARIOS / "paper_arrow.toml"
 def _links(n, base, seed=3, d_max=2, **kw):
     return [NeighbourLink(i, listen_port=base + i, peers=[("127.0.0.1", base + j) for j in range(n) if j != i],
                           seed=seed, max_delay_steps=d_max, timeout_s=3.0, **kw) for i in range(n)]
+
+
+def _received(link, now_s, ts):
+    """Take in what has arrived (releasing only what is due at ``now_s``); how many predictions came so far."""
+    link.poll(now_s, ts)
+    return link.stats.received
 
 
 def _prediction(vid, k, ts=0.5):
@@ -41,7 +49,8 @@ def test_a_prediction_arrives_exactly_d_k_steps_late_over_udp():
     try:
         for k in range(20):
             a.publish(_prediction(0, k))
-        time.sleep(0.2)
+        # at t = 0 nothing is due yet (the first release is at 0.5 s): this only takes the datagrams in
+        wait_until(lambda: _received(b, 0.0, 0.5) == 20, 5.0, what="the 20 predictions on loopback")
         first_seen, heard_at_10_s = {}, None
         for m in range(0, 30):
             heard = b.poll(m * 0.5, 0.5)
@@ -71,11 +80,8 @@ def test_loss_and_duplication_are_injected_and_counted():
     try:
         for k in range(200):
             sender.publish(_prediction(0, k))
-            if k % 20 == 19:
-                time.sleep(0.02)
-                lossy.poll(1000.0, 0.5)
-        time.sleep(0.1)
-        lossy.poll(1000.0, 0.5)
+            if k % 20 == 19:  # taken in by 20s, as an agent polls between publications
+                wait_until(lambda: _received(lossy, 1000.0, 0.5) == k + 1, 5.0, what=f"predictions 0..{k} on loopback")
         s = lossy.stats
         assert s.received == 200 and 30 < s.lost < 90 and 20 < s.duplicated < 80
         assert s.released == s.received - s.lost + s.duplicated
@@ -111,7 +117,9 @@ def test_two_agents_head_on_avoid_each_other_by_the_priority_rule_over_udp():
                 results.append(nmpcs[i].step(t, planes[i].state.copy(), links[i].poll(t, ts)))
                 links[i].publish(nmpcs[i].prediction_message(t, results[i]))
                 yielded[i] += bool(results[i].yielding_to)
-            time.sleep(0.002)  # loopback delivery before the next step
+            # loopback delivery before the next step (taking them in at t releases nothing: they are due at t + Ts)
+            wait_until(lambda: all(_received(link, t, ts) >= k + 1 for link in links), 5.0, interval_s=0.001,
+                       what=f"both predictions of step {k} on loopback")
             paths = [planes[i].advance(results[i].command, ts)[:, :2] for i in range(2)]
             closest = min(closest, float(np.linalg.norm(paths[0] - paths[1], axis=1).min()))
     finally:
@@ -129,15 +137,10 @@ def _short_scenario(tmp_path: Path, duration_s: float, extra: str = "") -> Path:
     return path
 
 
-@pytest.fixture(scope="module")
-def mavlink_kinematic(tmp_path_factory):
-    work = tmp_path_factory.mktemp("mk")
-    scenario = load_scenario(ARROW)
-    return scenario, fly_mavlink(scenario, work / "a"), fly_mavlink(scenario, work / "b")
-
-
-def test_mavlink_run_meets_the_paper_bars_and_is_deterministic(mavlink_kinematic):
-    _, first, second = mavlink_kinematic
+@pytest.mark.slow
+def test_mavlink_run_meets_the_paper_bars_and_is_deterministic(paper_arrow_mavlink, tmp_path):
+    scenario, _, first = paper_arrow_mavlink  # shared with tests/formation/test_logs.py
+    second = fly_mavlink(scenario, tmp_path / "again")
     m = first.metrics
     assert m["transport"] == "mavlink" and m["missed_deadlines"] == 0
     assert m["collisions"] == 0 and m["obstacle_incursions"] == 0 and m["command_violations"] == 0
@@ -147,20 +150,25 @@ def test_mavlink_run_meets_the_paper_bars_and_is_deterministic(mavlink_kinematic
     assert np.array_equal(first.record.state, second.record.state)
 
 
-def test_mavlink_and_inprocess_fly_within_a_metre_of_each_other(mavlink_kinematic):
-    scenario, first, _ = mavlink_kinematic
-    inproc = fly_inprocess(scenario)
+@pytest.mark.slow
+def test_mavlink_and_inprocess_fly_within_a_metre_of_each_other(paper_arrow_mavlink, paper_arrow_inprocess):
+    _, _, first = paper_arrow_mavlink
+    inproc = paper_arrow_inprocess  # the same paper_arrow.toml, shared with tests/formation/test_paper_scenarios.py
+    assert first.record.state.shape == inproc.record.state.shape
     gap = np.linalg.norm(first.record.state[:, :, :2] - inproc.record.state[:, :, :2], axis=2)
     assert gap.max() < 1.0, f"largest gap {gap.max():.3f} m at step {np.unravel_index(gap.argmax(), gap.shape)}"
 
 
+@pytest.mark.slow
 def test_runs_with_d_max_0_and_4_differ(tmp_path):
     path = _short_scenario(tmp_path, 60.0)
     runs = [fly_mavlink(load_scenario(path).with_overrides(delay_max_steps=d), tmp_path / f"d{d}") for d in (0, 4)]
+    assert runs[0].record.state.shape == runs[1].record.state.shape  # same steps: they differ in what was flown
     assert not np.array_equal(runs[0].record.state, runs[1].record.state)
     assert all(r.metrics["missed_deadlines"] == 0 for r in runs)
 
 
+@pytest.mark.slow
 def test_a_failed_agent_stops_the_run_with_its_name_and_leaves_no_process(tmp_path, monkeypatch):
     started = []
     real_init = _Process.__init__
@@ -181,6 +189,7 @@ def test_a_failed_agent_stops_the_run_with_its_name_and_leaves_no_process(tmp_pa
             os.killpg(p.proc.pid, 0)
 
 
+@pytest.mark.slow
 def test_an_agent_whose_vehicle_goes_silent_stops_commanding_and_says_so(tmp_path):
     with served(tmp_path, plant="kinematic", deadline_s=0.2) as (world, base):
         exchange = free_base_port()
@@ -188,9 +197,18 @@ def test_an_agent_whose_vehicle_goes_silent_stops_commanding_and_says_so(tmp_pat
                                   "--mavlink", f"udpin:127.0.0.1:{base}", "--exchange-port", str(exchange),
                                   "--telemetry-timeout", "1.5"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                  text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
-        deadline = time.monotonic() + 60
-        while world.time_s < 5.0 and time.monotonic() < deadline:
-            time.sleep(0.05)
+
+        def flown_5_s():
+            if agent.poll() is not None:
+                raise AssertionError(f"the agent exited early with {agent.returncode}: {agent.stdout.read()}")
+            return world.time_s >= 5.0
+
+        try:
+            wait_until(flown_5_s, 60.0, interval_s=0.05, what="5 s of flight with the agent commanding")
+        except AssertionError:
+            agent.kill()
+            agent.communicate()
+            raise
         world.stop_serving()  # the vehicle falls silent
         out, _ = agent.communicate(timeout=30)
     assert agent.returncode == 3, out

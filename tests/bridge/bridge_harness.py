@@ -37,6 +37,7 @@ def served(tmp_path: Path, plant: str = "jsbsim", scenario: str = "paper_arrow",
     thread = threading.Thread(target=serve, daemon=True)
     thread.start()
     world.stop_serving = stop.set  # the test can silence every vehicle, sockets kept open
+    world.serving_thread = thread  # not alive once stop_serving has taken effect
     try:
         yield world, base
     finally:
@@ -57,10 +58,10 @@ def client(port: int, **kwargs):
 
 
 def wait_for(conn, predicate, timeout_s: float = 10.0, types=None):
-    """The first message (of ``types``) for which ``predicate`` holds, or None."""
+    """The first message (of ``types``) for which ``predicate`` holds; AssertionError after ``timeout_s``."""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         msg = conn.recv_match(type=types, blocking=True, timeout=0.2)
         if msg is not None and predicate(msg):
             return msg
-    return None
+    raise AssertionError(f"no {types or 'message'} matching {predicate!r} within {timeout_s:g} s")

@@ -3,7 +3,6 @@
 import math
 import random
 import socket
-import time
 
 import pytest
 
@@ -12,6 +11,9 @@ from mavlink.dialect import mavlink, new_codec
 from mavlink.modes import GUIDED
 from mavlink.signing import enable_signing
 from tests.bridge.bridge_harness import client, served, wait_for
+from tests.waiting import wait_until
+
+pytestmark = pytest.mark.mavlink  # every test serves the world on loopback UDP
 
 MASK_ROLL_ONLY = 0b01000111  # ignore body rates and throttle: attitude (roll) only
 
@@ -36,6 +38,8 @@ def _fly_roll(conn, roll_rad: float, until_ms: int, on_state=None) -> None:
                                               euler_to_quaternion(roll_rad, 0, 0), 0, 0, 0, 0)
 
 
+@pytest.mark.jsbsim
+@pytest.mark.slow
 def test_roll_command_banks_the_jet_within_the_inner_loop_response(tmp_path):
     with served(tmp_path) as (world, base):
         conn = client(base)
@@ -47,6 +51,8 @@ def test_roll_command_banks_the_jet_within_the_inner_loop_response(tmp_path):
         assert world.stats.missed_deadlines[0] == 0
 
 
+@pytest.mark.jsbsim
+@pytest.mark.slow  # 20 s of JSBSim flight in lockstep
 def test_airspeed_command_changes_airspeed(tmp_path):
     with served(tmp_path) as (world, base):
         conn = client(base)
@@ -60,6 +66,8 @@ def test_airspeed_command_changes_airspeed(tmp_path):
         assert hud.airspeed == pytest.approx(165.0, abs=1.5)
 
 
+@pytest.mark.jsbsim
+@pytest.mark.slow
 def test_silent_client_triggers_the_guided_timeout(tmp_path):
     with served(tmp_path, deadline_s=0.05) as (world, base):
         conn = client(base)
@@ -108,9 +116,8 @@ def test_garbage_never_crashes_the_bridge_and_is_counted(tmp_path):
                        .pack(gcs), target)
             ack = wait_for(conn, lambda m: m.command == mavlink.MAV_CMD_GUIDED_CHANGE_SPEED, types="COMMAND_ACK")
             assert ack.result == mavlink.MAV_RESULT_DENIED
-        time.sleep(0.2)
-        assert endpoint.counters.bad_data >= 1
-        assert endpoint.plane.counters.invalid_fields >= 3
+        wait_until(lambda: endpoint.counters.bad_data >= 1 and endpoint.plane.counters.invalid_fields >= 3, 5.0,
+                   what="the garbage counted as bad data and the 3 speeds as invalid fields")
         plane = endpoint.plane
         assert plane.param("AIRSPEED_MIN") <= plane.target_airspeed_m_s <= plane.param("AIRSPEED_MAX")
         raw.close()
@@ -131,22 +138,23 @@ def test_signed_endpoint_refuses_unsigned_wrong_and_replayed_frames(tmp_path):
         wrong = new_codec(255, 190)
         enable_signing(wrong, bytes(32))
         raw.sendto(set_mode(wrong), target)  # signed with another key
-        time.sleep(0.3)
+        refused = endpoint.counters.refused
+        wait_until(lambda: refused["unsigned"] + refused["bad_signature"] >= 2, 5.0, what="both frames refused")
         assert endpoint.plane.mode == 0
-        assert endpoint.counters.refused["unsigned"] == 1 and endpoint.counters.refused["bad_signature"] == 1
+        assert refused["unsigned"] == 1 and refused["bad_signature"] == 1
         right = new_codec(255, 190)
         enable_signing(right, key)
         frame = set_mode(right)
         raw.sendto(frame, target)
-        time.sleep(0.3)
-        assert endpoint.plane.mode == GUIDED
+        wait_until(lambda: endpoint.plane.mode == GUIDED, 5.0, what="the signed SET_MODE to take the vehicle to GUIDED")
         raw.sendto(frame, target)  # the same signed frame again
-        time.sleep(0.3)
-        assert endpoint.counters.refused["replay"] == 1
+        wait_until(lambda: refused["replay"] >= 1, 5.0, what="the replayed frame refused")
+        assert refused == {"unsigned": 1, "bad_signature": 1, "replay": 1}
         # what the endpoint sends is signed (sampled with the world stopped: no race on its codec)
         world.stop_serving()
-        time.sleep(0.2)
-        assert all(f[0] == 0xFD and f[2] & mavlink.MAVLINK_IFLAG_SIGNED for f in _frames_sent(endpoint))
+        wait_until(lambda: not world.serving_thread.is_alive(), 10.0, what="the world to stop serving")
+        frames = _frames_sent(endpoint)
+        assert frames and all(f[0] == 0xFD and f[2] & mavlink.MAVLINK_IFLAG_SIGNED for f in frames)
         raw.close()
 
 
@@ -180,6 +188,8 @@ def _scripted_flight(tmp_path, run: int) -> list[tuple[int, bytes]]:
     return seen
 
 
+@pytest.mark.jsbsim
+@pytest.mark.slow
 def test_lockstep_is_deterministic_bit_for_bit(tmp_path):
     first, second = _scripted_flight(tmp_path, 1), _scripted_flight(tmp_path, 2)
     assert len(first) > 150  # 10 s at 4 Hz and 1 Hz

@@ -5,12 +5,16 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 import pytest
 
 from tests.bridge.bridge_harness import SCENARIOS, free_base_port, mavutil
+from tests.waiting import wait_until
+
+pytestmark = pytest.mark.mavlink  # `formation sitl` as a process, on loopback UDP
 
 BIN = Path(sys.executable).parent
 MAVPROXY = BIN / "mavproxy.py"
@@ -55,6 +59,7 @@ def test_sitl_announces_every_endpoint_and_stops_cleanly(tmp_path, sig):
     assert all((tmp_path / "tlogs" / f"vehicle{i + 1}.tlog").stat().st_size > 0 for i in range(5))
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not MAVPROXY.exists(), reason=f"MAVProxy is not installed at {MAVPROXY} (make test installs it)")
 def test_mavproxy_sees_an_arduplane_switches_it_to_guided_and_arms_it(tmp_path):
     base = free_base_port()
@@ -66,13 +71,29 @@ def test_mavproxy_sees_an_arduplane_switches_it_to_guided_and_arms_it(tmp_path):
                                f"--state-basedir={tmp_path / 'mavproxy'}"],
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
                               env={**os.environ, "PYTHONUNBUFFERED": "1"})
-        time.sleep(8)
-        mp.send_signal(signal.SIGINT)
+        lines = []
+        reader = threading.Thread(target=lambda: lines.extend(mp.stdout), daemon=True)
+        reader.start()
+        # both commands acknowledged, and heartbeats since that say GUIDED and armed (MAVProxy's own lines
+        # "Mode GUIDED" and "ARMED", not the vehicle's STATUSTEXT "AP: Mode GUIDED")
+        wanted = ("Got COMMAND_ACK: DO_SET_MODE: ACCEPTED", "Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED",
+                  "ARMED", "Mode GUIDED")
+
+        def seen_all():
+            said = {line.strip() for line in lines}
+            return mp.poll() is not None or all(w in said for w in wanted)
+
         try:
-            output, _ = mp.communicate(timeout=20)
-        except subprocess.TimeoutExpired:
-            mp.kill()
-            output, _ = mp.communicate()
+            wait_until(seen_all, 30.0, interval_s=0.1, what=f"MAVProxy to print {wanted}")
+        finally:
+            mp.send_signal(signal.SIGINT)
+            try:
+                mp.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                mp.kill()
+                mp.wait()
+            reader.join(timeout=5)
+        output = "".join(lines)
     finally:
         code, _, err = _stop(proc)
     assert code == 0, err

@@ -186,7 +186,10 @@ def test_messages_for_another_system_are_counted_and_ignored():
 
 def test_message_intervals_and_one_off_requests():
     plane = _plane()
-    ids = lambda msgs: [m.get_msgId() for m in msgs]
+
+    def ids(msgs):
+        return [m.get_msgId() for m in msgs]
+
     first = plane.telemetry(0.0, _snapshot())
     assert mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT in ids(first) and mavlink.MAVLINK_MSG_ID_HEARTBEAT in ids(first)
     assert _command(plane, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, 100000) \

@@ -1,6 +1,7 @@
 """Logs: report, identify, playback and resim, on the project's own tlogs and on a real ArduPlane log."""
 
 import json
+import shutil
 import socket
 import threading
 import time
@@ -12,12 +13,10 @@ import pytest
 from formation.cli.main import main
 from formation.logs.report import report
 from formation.results.run_dir import write_run_dir
-from formation.run.over_mavlink import fly_mavlink
-from formation.scenario.loader import load_scenario
 from mavlink.dialect import mavlink as mavlink2
 from mavlink.dialect import new_codec
 from mavlink.tlog import TlogError, read_tlog
-from tests.bridge.bridge_harness import SCENARIOS, free_base_port, mavutil
+from tests.bridge.bridge_harness import free_base_port, mavutil
 from tests.paths import SHARED_DATA
 
 REAL = SHARED_DATA / "tlogs" / "arduplane_vtol_sitl.tlog"
@@ -25,30 +24,43 @@ needs_real_log = pytest.mark.skipif(not REAL.exists(), reason=f"the real ArduPla
 
 
 @pytest.fixture(scope="module")
-def own_run(tmp_path_factory):
-    """A fresh 80 s MAVLink run of paper_arrow (kinematic), its run directory written."""
+def own_run(paper_arrow_mavlink, tmp_path_factory):
+    """A fresh MAVLink run of paper_arrow (kinematic, the full 200 s: it forms up), its run directory written.
+
+    The run is the session's (tests/conftest.py, also checked by tests/agent/test_agents.py); its tlogs
+    are copied, since write_run_dir moves them into the run directory.
+    """
+    scenario, work, result = paper_arrow_mavlink
     tmp = tmp_path_factory.mktemp("own")
-    text = (SCENARIOS / "paper_arrow.toml").read_text(encoding="utf-8").replace("duration_s = 200.0", "duration_s = 80.0")
-    path = tmp / "paper_arrow.toml"
-    path.write_text(text, encoding="utf-8")
-    scenario = load_scenario(path)
-    result = fly_mavlink(scenario, tmp / "work")
+    shutil.copytree(work / "tlogs", tmp / "tlogs")
     run_dir = tmp / "run"
-    write_run_dir(run_dir, scenario, result.record, result.metrics, tlog_dir=tmp / "work" / "tlogs")
+    write_run_dir(run_dir, scenario, result.record, result.metrics, tlog_dir=tmp / "tlogs")
     return scenario, run_dir, result.metrics
 
 
+@pytest.mark.slow
+@pytest.mark.mavlink
 def test_report_on_a_fresh_run_reproduces_its_metrics(own_run, tmp_path):
     scenario, run_dir, original = own_run
+    assert json.loads((run_dir / "metrics.json").read_text()) == original
     rebuilt = report(sorted((run_dir / "tlogs").glob("*.tlog")), scenario, tmp_path / "report")
-    for key in ("collisions", "obstacle_incursions", "command_violations", "vehicles"):
+    for key in ("collisions", "obstacle_incursions", "command_violations", "vehicles", "sim_time_s"):
         assert rebuilt[key] == original[key], key
-    for key in ("min_separation_m", "min_obstacle_clearance_m", "formation_error_rms_m", "formation_error_max_m"):
-        assert rebuilt[key] == pytest.approx(original[key], abs=0.5), key
+    # the formation metrics exist only once the formation has formed: the run must get that far, or this compares nothing
     ts = scenario.nmpc.sample_time_s
-    assert (rebuilt["rendezvous_time_s"] is None) == (original["rendezvous_time_s"] is None)
-    if original["rendezvous_time_s"] is not None:
-        assert abs(rebuilt["rendezvous_time_s"] - original["rendezvous_time_s"]) <= ts
+    assert original["rendezvous_time_s"] is not None and rebuilt["rendezvous_time_s"] is not None
+    assert abs(rebuilt["rendezvous_time_s"] - original["rendezvous_time_s"]) <= ts
+    for key in ("min_separation_m", "min_obstacle_clearance_m", "formation_error_rms_m", "formation_error_max_m",
+                "formation_error_max_settled_m"):
+        assert original[key] is not None and rebuilt[key] is not None, key
+        assert rebuilt[key] == pytest.approx(original[key], abs=0.5), key
+    assert len(rebuilt["per_vehicle"]) == len(original["per_vehicle"]) == scenario.vehicles
+    for mine, theirs in zip(rebuilt["per_vehicle"], original["per_vehicle"]):
+        assert mine["id"] == theirs["id"]
+        for key in ("rendezvous_time_s", "error_max_m"):
+            assert theirs[key] is not None and mine[key] is not None, (theirs["id"], key)
+        assert abs(mine["rendezvous_time_s"] - theirs["rendezvous_time_s"]) <= ts, theirs["id"]
+        assert mine["error_max_m"] == pytest.approx(theirs["error_max_m"], abs=0.5), theirs["id"]
     assert rebuilt["transport"] == "replay" and rebuilt["solver"]["solves"] is None
     for name in ("metrics.json", "trajectory.csv", "trajectories.png", "controls.png", "distance_error.png",
                  "separation.png"):
@@ -56,6 +68,7 @@ def test_report_on_a_fresh_run_reproduces_its_metrics(own_run, tmp_path):
 
 
 @needs_real_log
+@pytest.mark.slow  # reads the whole 208 s log and draws its four figures
 def test_report_on_the_real_arduplane_log_draws_path_and_commands(tmp_path, capsys):
     assert main(["report", str(REAL), "--out", str(tmp_path / "r")]) == 0
     metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
@@ -78,6 +91,8 @@ def test_identify_on_the_real_log_fits_roll_on_its_fixed_wing_segments(capsys):
 
 
 @needs_real_log
+@pytest.mark.slow  # the log's 208 s played at 40x: 5 s of paced sending, which is what it checks
+@pytest.mark.mavlink
 def test_playback_serves_every_frame_with_the_timing_scaled(tmp_path):
     from formation.logs.playback import playback
 
@@ -125,7 +140,8 @@ def _write(path: Path, data: bytes) -> Path:
 
 
 @needs_real_log
-@pytest.mark.parametrize("damage", ["cut", "spliced", "empty"])
+@pytest.mark.parametrize("damage", [pytest.param("cut", marks=pytest.mark.slow),  # reports and identifies most of the log
+                                    pytest.param("spliced", marks=pytest.mark.slow), "empty"])
 def test_damaged_logs_give_clear_messages_and_partial_results(tmp_path, capsys, damage):
     data = REAL.read_bytes()
     if damage == "cut":
@@ -172,6 +188,7 @@ def test_reader_handles_mavlink_1_and_2_several_systems_and_unknown_ids(tmp_path
 
 
 @needs_real_log
+@pytest.mark.slow  # flies the whole log open loop and draws the comparison
 def test_resim_replays_the_commands_open_loop_and_compares(tmp_path, capsys):
     assert main(["resim", str(REAL), "--alpha-roll", "0.25", "--alpha-v", "3.9", "--out", str(tmp_path / "rs")]) == 0
     errors = json.loads((tmp_path / "rs" / "resim.json").read_text())

@@ -9,10 +9,12 @@ from formation.run.inprocess import fly_inprocess
 from formation.scenario.loader import load_scenario
 from tests.paths import SCENARIOS
 
+pytestmark = pytest.mark.slow  # each flies a whole 200 s scenario
+
 
 @pytest.fixture(scope="module")
-def arrow():
-    return fly_inprocess(load_scenario(SCENARIOS / "paper_arrow.toml"))
+def arrow(paper_arrow_inprocess):
+    return paper_arrow_inprocess  # tests/conftest.py: the same flight tests/agent/test_agents.py compares with MAVLink
 
 
 @pytest.fixture(scope="module")

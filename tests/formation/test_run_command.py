@@ -4,6 +4,8 @@ import csv
 import json
 from pathlib import Path
 
+import pytest
+
 from formation.cli.main import main
 from formation.results.record import TRAJECTORY_COLUMNS
 from tests.paths import ROOT
@@ -24,6 +26,7 @@ def short_scenario(tmp_path: Path, seconds: float) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_run_writes_the_run_directory(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["run", str(short_scenario(tmp_path, 10.0)), "--out", str(out), "--seed", "3"]) == 0
@@ -50,6 +53,7 @@ def test_run_writes_the_run_directory(tmp_path, capsys):
     assert abs((dx * dx + dy * dy) ** 0.5 - float(first["distance_error_m"])) < 1e-3 * float(first["distance_error_m"])
 
 
+@pytest.mark.slow
 def test_same_seed_same_flight_other_seed_other_flight(tmp_path):
     from formation.run.inprocess import fly_inprocess
     from formation.scenario.loader import load_scenario

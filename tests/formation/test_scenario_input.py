@@ -14,7 +14,7 @@ import pytest
 
 from controller.settings import CommandLimits
 from formation.cli.main import main
-from formation.scenario.loader import ScenarioError, initial_states, load_scenario
+from formation.scenario import ScenarioError, initial_states, load_scenario
 from mission.obstacles import Obstacle
 from tests.paths import SCENARIOS, TEST_DATA
 
@@ -101,29 +101,79 @@ def _after(line_pattern: str, added: str):
     return _sub(rf"^({line_pattern}.*)$", rf"\1\n{added}")
 
 
-# (id, edit of the text, dotted key expected in the message, bad value as printed, or None)
+# (id, edit of the text, dotted key expected in the message, bad value as printed or None, reason). The message is
+# "<file>: <key> = <value>: <reason>", or "<file>: <key> <reason>" for a key that is missing or unknown.
+_STATES = ", ".join(f"{{ north_m = {n}.0, east_m = 0.0, course_deg = 90.0, speed_m_s = {v} }}"
+                    for n, v in ((0, "150.0"), (500, "150.0"), (1000, "0.0"), (1500, "150.0"), (2000, "150.0")))
 BAD_CASES = [
-    ("missing_duration", _sub(r"^duration_s = .*\n", ""), "duration_s", None),
-    ("unknown_top_level", _after(r"seed = ", "speling = 1"), "speling", None),
-    ("unknown_in_safety", _after(r"\[safety\]", "speling = 1"), "safety.speling", None),
-    ("duration_string", _sub(r"^duration_s = \S+", 'duration_s = "long"'), "duration_s", "'long'"),
-    ("horizon_float", _sub(r"^horizon_steps = \S+", "horizon_steps = 2.5"), "controller.horizon_steps", "2.5"),
-    ("seed_bool", _sub(r"^seed = \S+", "seed = true"), "seed", "True"),
-    ("negative_radius", _sub(r"^radius_km = 1\.0", "radius_km = -1.0"), "obstacles[0].radius_km", "-1.0"),
+    ("missing_duration", _sub(r"^duration_s = .*\n", ""), "duration_s", None, "is missing"),
+    ("unknown_top_level", _after(r"seed = ", "speling = 1"), "speling", None, "is not a known key"),
+    ("unknown_in_safety", _after(r"\[safety\]", "speling = 1"), "safety.speling", None, "is not a known key"),
+    ("duration_string", _sub(r"^duration_s = \S+", 'duration_s = "long"'), "duration_s", "'long'", "expected a number"),
+    ("horizon_float", _sub(r"^horizon_steps = \S+", "horizon_steps = 2.5"), "controller.horizon_steps", "2.5",
+     "expected an integer"),
+    ("seed_bool", _sub(r"^seed = \S+", "seed = true"), "seed", "True", "expected an integer"),
+    ("negative_radius", _sub(r"^radius_km = 1\.0", "radius_km = -1.0"), "obstacles[0].radius_km", "-1.0", "must be > 0"),
     ("speed_min_above_max", _sub(r"^speed_min_m_s = \S+", "speed_min_m_s = 250.0"),
-     "aircraft.speed_min_m_s", "250.0"),
-    ("horizon_zero", _sub(r"^horizon_steps = \S+", "horizon_steps = 0"), "controller.horizon_steps", "0"),
-    ("roll_max_95", _sub(r"^roll_max_deg = \S+", "roll_max_deg = 95"), "aircraft.roll_max_deg", "95"),
-    ("negative_delay", _sub(r"^max_steps = \S+", "max_steps = -1"), "delay.max_steps", "-1"),
+     "aircraft.speed_min_m_s", "250.0", "must be below aircraft.speed_max_m_s = 200.0"),
+    ("horizon_zero", _sub(r"^horizon_steps = \S+", "horizon_steps = 0"), "controller.horizon_steps", "0",
+     "N must be an integer >= 1"),
+    ("roll_max_95", _sub(r"^roll_max_deg = \S+", "roll_max_deg = 95"), "aircraft.roll_max_deg", "95",
+     "must be below pi/2 (90 deg)"),
+    ("negative_delay", _sub(r"^max_steps = \S+", "max_steps = -1"), "delay.max_steps", "-1", "d_max must be an integer >= 0"),
     ("turn_rate_above_max", _sub(r"rate_rad_s = 0\.02", "rate_rad_s = 0.05"),
-     "reference.turns[0].rate_rad_s", "0.05"),
-    ("turn_ends_before_start", _sub(r"end_s = 175\.0", "end_s = 50.0"), "reference.turns[0].end_s", "50.0"),
-    ("reference_speed_outside", _sub(r"^speed_m_s = 150\.0", "speed_m_s = 250.0"), "reference.speed_m_s", "250.0"),
-    ("unknown_plant_kind", _sub(r'^plant = "kinematic"', 'plant = "warp"'), "aircraft.plant", "'warp'"),
-    ("unknown_aircraft", _sub(r'^plant = "kinematic"', 'plant = "jsbsim:B52"'), "aircraft.plant", "'jsbsim:B52'"),
-    ("origin_latitude_95", _sub(r"^latitude_deg = \S+", "latitude_deg = 95.0"), "origin.latitude_deg", "95.0"),
-    ("origin_missing", _sub(r"^\[origin\].*\n", "[origin_typo]\n"), "origin", None),
-    ("altitude_string", _sub(r"^altitude_m = 3000\.0", 'altitude_m = "high"'), "start.altitude_m", "'high'"),
+     "reference.turns[0].rate_rad_s", "0.05", "turn rate 0.05 rad/s exceeds w_max=0.035 rad/s (2.3)"),
+    ("turn_ends_before_start", _sub(r"end_s = 175\.0", "end_s = 50.0"), "reference.turns[0].end_s", "50.0",
+     "must be after start_s=100.0"),
+    ("reference_speed_outside", _sub(r"^speed_m_s = 150\.0", "speed_m_s = 250.0"), "reference.speed_m_s", "250.0",
+     "must lie within [aircraft.speed_min_m_s, aircraft.speed_max_m_s] = [100.0, 200.0] m/s"),
+    ("unknown_plant_kind", _sub(r'^plant = "kinematic"', 'plant = "warp"'), "aircraft.plant", "'warp'",
+     "unknown plant 'warp': expected 'kinematic', 'jsbsim' or 'jsbsim:<aircraft>'"),
+    ("unknown_aircraft", _sub(r'^plant = "kinematic"', 'plant = "jsbsim:B52"'), "aircraft.plant", "'jsbsim:B52'",
+     "unknown aircraft 'B52'"),
+    ("origin_latitude_95", _sub(r"^latitude_deg = \S+", "latitude_deg = 95.0"), "origin.latitude_deg", "95.0",
+     "must be within [-85, 85]"),
+    ("origin_missing", _sub(r"^\[origin\].*\n", "[origin_typo]\n"), "origin", None, "is missing"),
+    ("altitude_string", _sub(r"^altitude_m = 3000\.0", 'altitude_m = "high"'), "start.altitude_m", "'high'",
+     "expected a number"),
+    # checks of the settings dataclasses, reported against the key that sets the field
+    ("lookahead_negative", _after(r"obstacle_clearance_m = ", "obstacle_lookahead_s = -1.0"),
+     "safety.obstacle_lookahead_s", "-1.0", "must be >= 0"),
+    ("substeps_zero", _after(r"sample_time_s = ", "model_substeps = 0"), "controller.model_substeps", "0",
+     "must be an integer >= 1"),
+    ("neighbours_negative", _after(r"sample_time_s = ", "max_neighbours = -1"), "controller.max_neighbours", "-1",
+     "must be an integer >= 0"),
+    ("weight_negative", _after(r"solver = ", "[controller.weights]\nheading = -0.5"), "controller.weights.heading",
+     "-0.5", "must be >= 0"),
+    ("speed_rate_nan", _sub(r"^speed_rate_max_m_s2 = \S+", "speed_rate_max_m_s2 = nan"), "aircraft.speed_rate_max_m_s2",
+     "nan", "must be finite"),
+    ("protected_inside_collision", _sub(r"^protected_radius_m = \S+", "protected_radius_m = 10.0"),
+     "safety.protected_radius_m", "10.0", "must exceed safety.collision_radius_m = 20.0"),
+    ("unknown_solver", _sub(r'^solver = "sqpmethod"', 'solver = "cplex"'), "controller.solver", "'cplex'",
+     "must be one of ('sqpmethod', 'ipopt', 'uno')"),
+    ("unknown_penalty", _sub(r'^penalty = "smooth"', 'penalty = "soft"'), "controller.penalty", "'soft'",
+     "must be one of ('smooth', 'paper')"),
+    ("plant_step_above_sample", _sub(r"^plant_step_s = \S+", "plant_step_s = 1.0"), "aircraft.plant_step_s", "1.0",
+     "must not exceed controller.sample_time_s = 0.5"),
+    # checks of the scenario's own parts
+    ("start_box_reversed", _sub(r"^east_km = .*", "east_km = [2.0, 0.0]"), "start.east_km", "[2.0, 0.0]",
+     "expected [low, high] with low <= high"),
+    ("start_altitude_too_high", _sub(r"^altitude_m = 3000\.0", "altitude_m = 40000.0"), "start.altitude_m", "40000.0",
+     "must be within [-500, 30000] m"),
+    ("given_states_one_short", _after(r"altitude_m = 3000\.0", "states = [{ north_m = 0.0, east_m = 0.0, course_deg = 90.0,"
+                                      " speed_m_s = 150.0 }]"), "start.states", "[1 table]", "needs one per UAV (5)"),
+    ("given_state_speed_zero", _after(r"altitude_m = 3000\.0", f"states = [{_STATES}]"), "start.states[2].speed_m_s",
+     "0.0", "must be > 0"),
+    ("turns_overlap", _sub(r"^turns = .*", "turns = [{ start_s = 100.0, end_s = 175.0, rate_rad_s = 0.02 }, "
+                                           "{ start_s = 150.0, end_s = 160.0, rate_rad_s = 0.01 }]"),
+     "reference.turns[1].start_s", "150.0", "turn segments overlap"),
+    ("slot_not_a_pair", _sub(r"^slots_paper_km = .*", "slots_paper_km = [[0.0, 0.577], [1.0]]"),
+     "formation.slots_paper_km[1]", "[1.0]", "expected [lateral_right_km, forward_km]"),
+    ("no_slots", _sub(r"^slots_paper_km = .*", "slots_paper_km = []"), "formation.slots_paper_km", "[]",
+     "needs at least one slot"),
+    ("empty_signing_key", _after(r"altitude_m = 584", '[mavlink]\nsigning_key = ""'), "mavlink.signing_key", "''",
+     "empty signing key"),
+    ("table_is_a_number", _after(r"solver = ", "weights = 2"), "controller.weights", "2", "expected a table"),
 ]
 
 
@@ -149,8 +199,8 @@ def _check_cli(path: pathlib.Path, out: pathlib.Path, capsys) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize("edit, key, value", [c[1:] for c in BAD_CASES], ids=[c[0] for c in BAD_CASES])
-def test_bad_scenario_is_refused(tmp_path: pathlib.Path, capsys, edit, key: str, value: str | None) -> None:
+@pytest.mark.parametrize("edit, key, value, reason", [c[1:] for c in BAD_CASES], ids=[c[0] for c in BAD_CASES])
+def test_bad_scenario_is_refused(tmp_path: pathlib.Path, capsys, edit, key: str, value: str | None, reason: str) -> None:
     path = tmp_path / "bad.toml"
     path.write_text(edit(ARROW.read_text(encoding="utf-8")), encoding="utf-8")
 
@@ -163,6 +213,7 @@ def test_bad_scenario_is_refused(tmp_path: pathlib.Path, capsys, edit, key: str,
     assert re.search(rf"(?<![\w.\[]){re.escape(key)}(?![\w\[])", rest), (key, message)
     if value is not None:
         assert _value_follows_key(rest, key, value), (value, message)
+    assert rest.startswith(f"{key} {reason}" if value is None else f"{key} = {value}: {reason}"), message
 
     line = _check_cli(path, tmp_path / "out", capsys)
     assert line == f"formation: error: {message}"

@@ -23,6 +23,7 @@ def _aircraft(model: str, speed: float | None = None, course_rad: float = math.p
                           JsbsimPlantParams(airframe, ORIGIN, ALTITUDE_M[model]), record_detail=True)
 
 
+@pytest.mark.jsbsim
 @pytest.mark.parametrize("model", sorted(AIRFRAMES))
 def test_inner_loop_loads_and_trim_holds_for_10_s(model):
     fdm = load_with_inner_loop(model)
@@ -46,6 +47,8 @@ def default_jet():
     return identify_airframe(get_airframe(DEFAULT_AIRFRAME), altitude_m=3000.0, origin=ORIGIN)
 
 
+@pytest.mark.jsbsim
+@pytest.mark.slow  # identify_airframe flies the step responses it fits
 def test_default_jet_roll_and_airspeed_time_constants_are_in_the_band(default_jet):
     assert 0.4 <= default_jet.roll_fit.tau_s <= 0.9
     assert default_jet.roll_fit.r2 > 0.95
@@ -53,6 +56,7 @@ def test_default_jet_roll_and_airspeed_time_constants_are_in_the_band(default_je
     assert default_jet.airspeed_fit.r2 > 0.9
 
 
+@pytest.mark.jsbsim
 @pytest.mark.parametrize("step", [10.0, -10.0])
 def test_default_jet_airspeed_step_settles(step):
     aircraft = _aircraft(DEFAULT_AIRFRAME)
@@ -66,6 +70,7 @@ def test_default_jet_airspeed_step_settles(step):
     assert np.abs(aircraft.last_detail.altitude_m - 3000.0).max() < 15.0
 
 
+@pytest.mark.jsbsim
 @pytest.mark.parametrize("speed", [100.0, 150.0, 200.0])
 def test_default_jet_30_deg_turn_is_coordinated_level_and_analytic(speed):
     aircraft = _aircraft(DEFAULT_AIRFRAME, speed)
@@ -88,6 +93,7 @@ def test_default_jet_30_deg_turn_is_coordinated_level_and_analytic(speed):
     assert abs(math.degrees(steady[:, 4].mean()) - 30.0) < 1.0
 
 
+@pytest.mark.jsbsim
 def test_heading_is_continuous_through_north():
     aircraft = _aircraft(DEFAULT_AIRFRAME, course_rad=math.radians(-20.0))
     path = aircraft.advance(np.array([150.0, math.radians(30.0)]), 15.0)
@@ -95,6 +101,7 @@ def test_heading_is_continuous_through_north():
     assert path[0, 2] < 0.0 < path[-1, 2]
 
 
+@pytest.mark.jsbsim
 def test_roll_command_is_clamped_to_the_aircraft_limit():
     aircraft = _aircraft(DEFAULT_AIRFRAME)
     path = aircraft.advance(np.array([150.0, math.radians(80.0)]), 15.0)
@@ -128,6 +135,7 @@ def test_first_order_fit_recovers_tau_and_dead_time():
         fit_first_order(np.ones(50), np.ones(50), dt)
 
 
+@pytest.mark.jsbsim
 def test_altitude_command_is_flown_and_clamped_to_the_airframe_band():
     airframe = get_airframe("c172x")
     aircraft = JsbsimAircraft(np.array([0.0, 0.0, 0.0, 45.0, 0.0]),

@@ -19,6 +19,8 @@ def arrow_jet():
     return _fly("paper_arrow", "jsbsim")
 
 
+@pytest.mark.jsbsim
+@pytest.mark.slow
 def test_paper_arrow_with_the_default_jet_meets_the_bars(arrow_jet):
     m = arrow_jet
     assert m["plant"] == "jsbsim:A4"
@@ -28,11 +30,15 @@ def test_paper_arrow_with_the_default_jet_meets_the_bars(arrow_jet):
     assert m["obstacle_avoidance_steps"] > 0 and m["collision_avoidance_steps"] > 0
 
 
+@pytest.mark.jsbsim
+@pytest.mark.slow
 def test_paper_sharp_turn_with_the_default_jet_is_safe():
     m = _fly("paper_sharp_turn", "jsbsim")
     assert m["collisions"] == 0 and m["obstacle_incursions"] == 0 and m["command_violations"] == 0
 
 
+@pytest.mark.jsbsim
+@pytest.mark.slow
 def test_light_arrow_with_the_cessna_forms_up_safely():
     m = _fly("light_arrow")
     assert m["plant"] == "jsbsim:c172x"

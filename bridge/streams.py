@@ -1,0 +1,75 @@
+"""Which telemetry a vehicle streams, and when each message is due next.
+
+Rates start at ``DEFAULT_RATES_HZ`` and change by SET_MESSAGE_INTERVAL (``bridge.commands``) or
+by the older REQUEST_DATA_STREAM, whose groups map to messages as ArduPilot maps them. Every
+schedule stays on its own grid (k * interval), so that rates which divide the control period
+send at every control boundary.
+"""
+
+from __future__ import annotations
+
+import math
+from types import MappingProxyType
+
+from mavlink.dialect import mavlink
+
+__all__ = ["DEFAULT_RATES_HZ", "STREAMABLE", "DATA_STREAMS", "StreamSchedule"]
+
+DEFAULT_RATES_HZ = MappingProxyType({
+    mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 4.0,
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 4.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: 4.0,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: 4.0,
+})
+"""What a vehicle streams from the start, and how often."""
+STREAMABLE = frozenset(DEFAULT_RATES_HZ) | {mavlink.MAVLINK_MSG_ID_HOME_POSITION}
+"""The messages a client may ask to be streamed."""
+DATA_STREAMS = MappingProxyType({
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: (mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME),
+    mavlink.MAV_DATA_STREAM_POSITION: (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
+    mavlink.MAV_DATA_STREAM_EXTRA1: (mavlink.MAVLINK_MSG_ID_ATTITUDE,),
+    mavlink.MAV_DATA_STREAM_EXTRA2: (mavlink.MAVLINK_MSG_ID_VFR_HUD,),
+})
+"""REQUEST_DATA_STREAM groups, as ArduPilot maps them."""
+
+
+class StreamSchedule:
+    """One interval and one next-due time (simulated seconds) per streamed message id."""
+
+    def __init__(self) -> None:
+        self._intervals_s = {mid: 1.0 / hz for mid, hz in DEFAULT_RATES_HZ.items()}
+        self._next_due_s = {mid: 0.0 for mid in self._intervals_s}
+
+    def set_interval(self, msg_id: int, interval_s: float | None, now_s: float) -> None:
+        """Stream ``msg_id`` every ``interval_s`` from ``now_s`` on (None: stop streaming it)."""
+        if interval_s is None:
+            self._intervals_s.pop(msg_id, None)
+            self._next_due_s.pop(msg_id, None)
+        else:
+            self._intervals_s[msg_id] = interval_s
+            self._next_due_s[msg_id] = now_s
+
+    def interval_s(self, msg_id: int) -> float | None:
+        """The streaming interval of ``msg_id``, None when it is not streamed."""
+        return self._intervals_s.get(msg_id)
+
+    def request_data_stream(self, stream_id: int, rate_hz: float, start: bool, now_s: float) -> None:
+        """REQUEST_DATA_STREAM: start (at ``rate_hz``) or stop a group's messages, or every group's."""
+        groups = list(DATA_STREAMS) if stream_id == mavlink.MAV_DATA_STREAM_ALL else [stream_id]
+        for g in groups:
+            for mid in DATA_STREAMS.get(g, ()):
+                self.set_interval(mid, 1.0 / rate_hz if start and rate_hz > 0 else None, now_s)
+
+    def due(self, now_s: float, force: tuple[int, ...] = ()) -> list[int]:
+        """The ids due at ``now_s`` (plus the ``force``d ones that are streamed at all); moves their schedules on."""
+        out = []
+        for mid, interval in self._intervals_s.items():
+            due = self._next_due_s[mid]
+            if now_s + 1e-9 >= due or (mid in force):
+                out.append(mid)
+                # keep the schedule on its grid (k * interval), so that rates divide the control period
+                self._next_due_s[mid] = (math.floor(now_s / interval + 1e-6) + 1) * interval
+        return out

@@ -1,0 +1,237 @@
+"""The scenario file's reader: walks the TOML tables along ``keys.SCENARIO`` and builds the dataclasses.
+
+The reader checks only what a file alone can get wrong: a missing or unknown key, and a value
+of the wrong TOML type (a string for a number, 2.5 for an integer, ``inf``). Every other check
+is the dataclasses' (``__post_init__``); the ``ValueError`` one of them raises is reported as the
+one line ``file: key = value: why``, with the key the schema gives for the refused field and
+the value as the file wrote it.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+from controller.settings import SettingError
+from formation.scenario.keys import SCENARIO, SCENARIO_UNCHECKED_PLANT, Fields, Items, Key, key_path
+from formation.scenario.model import Scenario, ScenarioError
+
+__all__ = ["Document", "build", "read_scenario"]
+
+ABSENT = object()
+"""A key the file does not give."""
+
+_SEGMENT = re.compile(r"(\w+)((?:\[\d+\])*)")
+
+
+def _segments(path: str) -> list[str | int]:
+    """``start.states[1].speed_m_s`` -> ``["start", "states", 1, "speed_m_s"]``."""
+    out: list[str | int] = []
+    for part in path.split("."):
+        match = _SEGMENT.fullmatch(part)
+        out.append(match.group(1))
+        out.extend(int(i) for i in re.findall(r"\d+", match.group(2)))
+    return out
+
+
+def _join(segments: list[str | int]) -> str:
+    return "".join(f"[{s}]" if isinstance(s, int) else f".{s}" for s in segments).lstrip(".")
+
+
+def shown(value: Any) -> str:
+    """A value as the message shows it: Python's repr, inline tables as in TOML, arrays of tables counted."""
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {shown(v)}" for k, v in value.items()) + " }" if value else "{}"
+    if isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+        return f"[{len(value)} table{'' if len(value) == 1 else 's'}]"
+    return repr(value)
+
+
+class Document:
+    """A parsed scenario file, read key by key, so that every error names its key and no key goes unread."""
+
+    def __init__(self, file: Path, data: dict) -> None:
+        self.file, self.data, self.used = file, data, set()
+
+    def fail(self, path: str, value: Any, why: str) -> ScenarioError:
+        """The one-line refusal of ``path``'s ``value``."""
+        return ScenarioError(f"{self.file}: {path} = {shown(value)}: {why}")
+
+    def raw(self, path: str) -> Any:
+        """The value at ``path`` as the file holds it, or ``ABSENT``."""
+        node: Any = self.data
+        for segment in _segments(path):
+            if isinstance(segment, int):
+                if not (isinstance(node, list) and segment < len(node)):
+                    return ABSENT
+            elif not (isinstance(node, dict) and segment in node):
+                return ABSENT
+            node = node[segment]
+        return node
+
+    def table(self, path: str, required: bool) -> dict | None:
+        """The table at ``path`` (``""``: the top), marked as read; ``None`` if absent and not ``required``."""
+        node, done = self.data, []
+        segments = _segments(path) if path else []
+        for i, segment in enumerate(segments):
+            if segment not in (range(len(node)) if isinstance(segment, int) else node):
+                if required:
+                    raise ScenarioError(f"{self.file}: {_join(done + [segment])} is missing")
+                return None
+            node = node[segment]
+            done.append(segment)
+            self.used.add(_join(done))
+            array = i + 1 < len(segments) and isinstance(segments[i + 1], int)  # checked by ``items``
+            if not isinstance(node, list if array else dict):
+                raise self.fail(_join(done), node, "expected a table")
+        return node
+
+    def value(self, path: str, key: Key) -> Any:
+        """The value of ``key`` at ``path``, type-checked and in the field's units, or ``ABSENT``."""
+        table_path, _, name = path.rpartition(".")
+        table = self.table(table_path, key.required)
+        if table is None or name not in table:
+            if key.required:
+                raise ScenarioError(f"{self.file}: {path} is missing")
+            return ABSENT
+        self.used.add(path)
+        raw = table[name]
+        problem = key.kind.check(raw)
+        if problem is not None:
+            suffix, bad, why = problem
+            raise self.fail(path + suffix, bad, why)
+        value = key.kind.coerce(raw)
+        if key.convert is None:
+            return value
+        try:
+            return key.convert(value)
+        except ValueError as exc:
+            raise self.fail(path, raw, str(exc)) from None
+
+    def items(self, path: str) -> list[str]:
+        """The paths (``obstacles[0]``, ...) of the array of tables at ``path`` (none if absent)."""
+        table_path, _, name = path.rpartition(".")
+        table = self.table(table_path, False)
+        if table is None or name not in table:
+            return []
+        self.used.add(path)
+        value = table[name]
+        if not isinstance(value, list):
+            raise self.fail(path, value, "expected a list")
+        for i, item in enumerate(value):
+            if not isinstance(item, dict):
+                raise self.fail(f"{path}[{i}]", item, "expected a table")
+        return [f"{path}[{i}]" for i in range(len(value))]
+
+    def finish(self) -> None:
+        """Refuse the first key of the file that no schema entry read."""
+        def walk(node: Any, path: str) -> None:
+            children = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+            for name, child in children:
+                child_path = f"{path}[{name}]" if isinstance(name, int) else f"{path}.{name}".lstrip(".")
+                if child_path not in self.used:
+                    raise ScenarioError(f"{self.file}: {child_path} is not a known key")
+                if isinstance(child, dict) or (isinstance(child, list) and all(isinstance(c, dict) for c in child)):
+                    walk(child, child_path)
+
+        walk(self.data, "")
+
+
+def build(doc: Document, spec: Fields, prefix: str = "", defaults: dict | None = None, given: dict | None = None):
+    """``spec.cls`` from the file: each field from its key (``given`` ones as they are; ``defaults`` if absent)."""
+    values = dict(given or {})
+    for name, entry in spec.keys.items():
+        if name in values:
+            continue
+        if isinstance(entry, Fields):
+            values[name] = build(doc, entry, prefix)
+        elif isinstance(entry, Items):
+            values[name] = tuple(build(doc, entry.fields, f"{item}.") for item in doc.items(prefix + entry.path))
+        else:
+            value = doc.value(prefix + entry.path, entry)
+            if value is not ABSENT:
+                values[name] = value
+            elif defaults and name in defaults:
+                values[name] = defaults[name]
+    try:
+        return spec.cls(**values)
+    except SettingError as exc:
+        why = exc.reason(lambda ref: key_path(spec, ref, prefix) or ref)
+        raise _refusal(doc, spec, prefix, exc.field, exc.value, why) from None
+    except ValueError as exc:
+        raise _foreign_refusal(doc, spec, prefix, values, str(exc)) from None
+
+
+def _refusal(doc: Document, spec: Fields, prefix: str, field_path: str, value: Any, why: str) -> ScenarioError:
+    """``why`` reported against the key of ``field_path`` (its value as the file wrote it)."""
+    path = key_path(spec, field_path, prefix)
+    if path is None:
+        return ScenarioError(f"{doc.file}: {spec.cls.__name__}.{field_path} = {shown(value)}: {why}")
+    raw = doc.raw(path)
+    if raw is ABSENT:  # a default the file left in place
+        return ScenarioError(f"{doc.file}: {path} = {shown(value)} (the default): {why}")
+    return doc.fail(path, raw, why)
+
+
+def _named(message: str, names) -> str | None:
+    """The name that ``message`` mentions first, if any."""
+    found = [(m.start(), name) for name in names if (m := re.search(rf"(?<!\w){re.escape(name)}(?!\w)", message))]
+    return min(found)[1] if found else None
+
+
+def _reason(message: str, name: str) -> str:
+    """``must ...`` after ``name`` in ``message`` (``radius_m must be > 0, got -1`` -> ``must be > 0``), else all of it."""
+    match = re.search(rf"(?<!\w){re.escape(name)}(?:\s*=\s*[^\s,]+)?\s+(must\b.+?)(?:,\s*got\s.*)?$", message)
+    return match.group(1) if match else message
+
+
+def _foreign_refusal(doc: Document, spec: Fields, prefix: str, values: dict, message: str) -> ScenarioError:
+    """A plain ``ValueError`` (mission/'s dataclasses): the field it names, else the item of an array it refuses."""
+    name = _named(message, spec.keys)
+    if name is not None:
+        return _refusal(doc, spec, prefix, name, values.get(name), _reason(message, name))
+    for name, entry in spec.keys.items():
+        if isinstance(entry, Items) and (i := _first_refused_item(spec.cls, values, name)) is not None:
+            item = values[name][i]
+            field = _named(message, entry.fields.keys) or _shown_field(message, item, entry.fields.keys)
+            field_path = f"{name}[{i}]" + (f".{field}" if field else "")
+            return _refusal(doc, spec, prefix, field_path, item, _reason(message, field) if field else message)
+    return ScenarioError(f"{doc.file}: {message}")
+
+
+def _shown_field(message: str, item: object, names) -> str | None:
+    """The first field of ``item`` whose value ``message`` shows (``turn rate 0.05 rad/s exceeds ...``), if any."""
+    for name in names:
+        if re.search(rf"(?<![\w.]){re.escape(repr(getattr(item, name)))}(?![\w.])", message):
+            return name
+    return None
+
+
+def _first_refused_item(cls: type, values: dict, name: str) -> int | None:
+    """The first item of ``values[name]`` whose addition makes ``cls`` refuse (``None``: the items are not the cause)."""
+    items = values[name]
+    for i in range(len(items) + 1):
+        try:
+            cls(**{**values, name: items[:i]})
+        except ValueError:
+            return i - 1 if i > 0 else None
+    return None
+
+
+def read_scenario(file: Path, data: dict, check_plant_spec: bool = True) -> Scenario:
+    """The scenario of a parsed file; ``ScenarioError`` naming the key for anything wrong in it."""
+    doc = Document(file, data)
+    spec = SCENARIO if check_plant_spec else SCENARIO_UNCHECKED_PLANT
+    slots = doc.value(spec.keys["slots"].path, spec.keys["slots"])
+    start = build(doc, spec.keys["start"])
+    given = {
+        "path": file,
+        "slots": slots,
+        "start": start,
+        "nmpc": build(doc, spec.keys["nmpc"], defaults={"max_neighbours": max(len(slots) - 1, 0)}),  # every other UAV
+        "origin": build(doc, spec.keys["origin"], defaults={"altitude_m": start.altitude_m}),
+    }
+    scenario = build(doc, spec, given=given)
+    doc.finish()
+    return scenario

@@ -22,11 +22,15 @@ run: $(STAMP)
 	$(BIN)/formation run paper_arrow --plant jsbsim --transport mavlink --out runs/paper_arrow
 
 test: $(STAMP)
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest tests
 
 # The tests not marked slow (each under ~1 s), under 30 s in all; the markers are in pyproject.toml.
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow" tests
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
 
 sweep: $(STAMP)
 	$(BIN)/formation sweep paper_arrow --seeds 20 --penalty smooth --penalty paper --out runs/paper_arrow_sweep

@@ -11,7 +11,7 @@ from formation.results.plots import CLOSEST_PAIRS, PLOT_NAMES, _separations, wri
 from tests.formation.test_plots import OBSTACLES, _record
 
 
-@pytest.mark.parametrize("vehicles", [12, 50])
+@pytest.mark.parametrize("vehicles", [12, pytest.param(50, marks=pytest.mark.slow)])
 def test_many_aircraft_plot_without_warnings(tmp_path, vehicles):
     record = _record(n_vehicles=vehicles, duration_s=20.0)
     with warnings.catch_warnings():

@@ -26,7 +26,7 @@ def _make(kind: str, state: np.ndarray = START) -> Plant:
     return JsbsimAircraft(state, JsbsimPlantParams(get_airframe(DEFAULT_AIRFRAME), ORIGIN, ALTITUDE_M))
 
 
-@pytest.fixture(params=["kinematic", "jsbsim"])
+@pytest.fixture(params=["kinematic", pytest.param("jsbsim", marks=pytest.mark.jsbsim)])
 def kind(request):
     return request.param
 

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mission.setting_error import SettingError
+
 __all__ = ["WGS84_A_M", "WGS84_F", "GeodeticOrigin", "ned_from_geodetic", "geodetic_from_ned"]
 
 WGS84_A_M = 6378137.0
@@ -49,13 +51,14 @@ class GeodeticOrigin:
     def __post_init__(self) -> None:
         for name in ("latitude_deg", "longitude_deg", "altitude_m"):
             if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"GeodeticOrigin.{name} must be finite, got {getattr(self, name)!r}")
+                raise SettingError("GeodeticOrigin", name, getattr(self, name), "must be finite")
         if not -85.0 <= self.latitude_deg <= 85.0:
-            raise ValueError(f"GeodeticOrigin.latitude_deg must be within [-85, 85] (flat-earth frame), got {self.latitude_deg}")
+            raise SettingError("GeodeticOrigin", "latitude_deg", self.latitude_deg,
+                               "must be within [-85, 85] (flat-earth frame)")
         if not -180.0 <= self.longitude_deg <= 180.0:
-            raise ValueError(f"GeodeticOrigin.longitude_deg must be within [-180, 180], got {self.longitude_deg}")
+            raise SettingError("GeodeticOrigin", "longitude_deg", self.longitude_deg, "must be within [-180, 180]")
         if not -500.0 <= self.altitude_m <= 30000.0:
-            raise ValueError(f"GeodeticOrigin.altitude_m must be within [-500, 30000], got {self.altitude_m}")
+            raise SettingError("GeodeticOrigin", "altitude_m", self.altitude_m, "must be within [-500, 30000]")
 
     @property
     def metres_per_rad(self) -> tuple[float, float]:

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from mission.setting_error import SettingError
+
 __all__ = ["SlotOffset", "slot_position"]
 
 
@@ -23,8 +25,9 @@ class SlotOffset:
     """Metres ahead of the reference point, along its course (negative: behind)."""
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.right_m) and math.isfinite(self.forward_m)):
-            raise ValueError(f"slot offset must be finite, got ({self.right_m}, {self.forward_m})")
+        for name in ("right_m", "forward_m"):
+            if not math.isfinite(getattr(self, name)):
+                raise SettingError("SlotOffset", name, getattr(self, name), "must be finite")
 
 
 def slot_position(ref_north_m, ref_east_m, cos_psi, sin_psi, offset: SlotOffset):

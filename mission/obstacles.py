@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mission.setting_error import SettingError
+
 __all__ = ["Obstacle", "clearances"]
 
 
@@ -19,10 +21,11 @@ class Obstacle:
     radius_m: float
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.north_m) and math.isfinite(self.east_m)):
-            raise ValueError(f"obstacle centre must be finite, got ({self.north_m}, {self.east_m})")
+        for name in ("north_m", "east_m"):
+            if not math.isfinite(getattr(self, name)):
+                raise SettingError("Obstacle", name, getattr(self, name), "must be finite")
         if not (math.isfinite(self.radius_m) and self.radius_m > 0):
-            raise ValueError(f"obstacle radius_m must be > 0, got {self.radius_m}")
+            raise SettingError("Obstacle", "radius_m", self.radius_m, "must be > 0")
 
     def clearance(self, north_m: float, east_m: float) -> float:
         """l^s of eq. (3.4): distance to the circle, negative inside."""

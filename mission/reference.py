@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mission.setting_error import SettingError
+
 __all__ = ["TurnSegment", "ReferenceTrajectory", "ReferenceState"]
 
 
@@ -23,12 +25,12 @@ class TurnSegment:
     rate_rad_s: float
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.start_s) and math.isfinite(self.end_s)):
-            raise ValueError(f"turn segment times must be finite, got {self.start_s}, {self.end_s}")
+        for name in ("start_s", "end_s", "rate_rad_s"):
+            if not math.isfinite(getattr(self, name)):
+                raise SettingError("TurnSegment", name, getattr(self, name), "must be finite")
         if self.end_s <= self.start_s:
-            raise ValueError(f"turn segment end_s={self.end_s} must be after start_s={self.start_s}")
-        if not math.isfinite(self.rate_rad_s):
-            raise ValueError(f"turn segment rate_rad_s must be finite, got {self.rate_rad_s}")
+            raise SettingError("TurnSegment", "end_s", self.end_s, "must be after {0} = " + f"{self.start_s!r}",
+                               ("start_s",))
 
 
 @dataclass(frozen=True)
@@ -61,18 +63,20 @@ class ReferenceTrajectory:
     """w_max of (2.3): a turn faster than this is refused."""
 
     def __post_init__(self) -> None:
-        if not self.speed_m_s > 0:
-            raise ValueError(f"reference speed_m_s must be > 0, got {self.speed_m_s}")
-        ordered = sorted(self.turns, key=lambda seg: seg.start_s)
-        for a, b in zip(ordered, ordered[1:]):
-            if b.start_s < a.end_s:
-                raise ValueError(f"turn segments overlap: {a} and {b}")
-        for seg in ordered:
+        if not (math.isfinite(self.speed_m_s) and self.speed_m_s > 0):
+            raise SettingError("ReferenceTrajectory", "speed_m_s", self.speed_m_s, "must be > 0")
+        order = sorted(range(len(self.turns)), key=lambda i: self.turns[i].start_s)  # indices as given
+        for i, j in zip(order, order[1:]):
+            if self.turns[j].start_s < self.turns[i].end_s:
+                raise SettingError("ReferenceTrajectory", f"turns[{j}].start_s", self.turns[j].start_s,
+                                   "must not be before {0} = " + f"{self.turns[i].end_s!r} (turns must not overlap)",
+                                   (f"turns[{i}].end_s",))
+        for i, seg in enumerate(self.turns):
             if abs(seg.rate_rad_s) > self.max_turn_rate_rad_s:
-                raise ValueError(
-                    f"turn rate {seg.rate_rad_s} rad/s exceeds w_max={self.max_turn_rate_rad_s} rad/s (2.3)"
-                )
-        object.__setattr__(self, "turns", tuple(ordered))
+                raise SettingError("ReferenceTrajectory", f"turns[{i}].rate_rad_s", seg.rate_rad_s,
+                                   "must not exceed {0} = " + f"{self.max_turn_rate_rad_s!r} rad/s (2.3)",
+                                   ("max_turn_rate_rad_s",))
+        object.__setattr__(self, "turns", tuple(self.turns[i] for i in order))
 
     def turn_rate(self, t_s: float) -> float:
         """w_r(t): the rate of the segment with ``start < t <= end``, else 0."""

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mission.physics import GRAVITY_M_S2
+from mission.setting_error import SettingError
 from sim.plant import checked_altitude, checked_initial_state
 from sim.snapshot import AircraftSnapshot
 
@@ -36,7 +37,7 @@ class KinematicPlantParams:
         for name in ("alpha_v_s", "alpha_roll_s", "step_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"KinematicPlantParams.{name} must be > 0, got {value!r}")
+                raise SettingError("KinematicPlantParams", name, value, "must be > 0")
 
 
 def kinematics(t_s: float, state: np.ndarray, command: np.ndarray, params: KinematicPlantParams) -> np.ndarray:

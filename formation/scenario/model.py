@@ -11,11 +11,12 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from controller import VehicleMission
-from controller.settings import NmpcSettings, SettingError, check_integer, check_non_negative, check_positive
+from controller.settings import NmpcSettings, check_integer, check_non_negative, check_positive
 from mission.geodetic import GeodeticOrigin
 from mission.geometry import SlotOffset
 from mission.obstacles import Obstacle
 from mission.reference import ReferenceTrajectory
+from mission.setting_error import SettingError
 
 __all__ = ["ScenarioError", "GivenState", "StartBox", "Scenario", "KINEMATIC", "normalise_plant_spec", "check_plant"]
 

@@ -13,9 +13,9 @@ import re
 from pathlib import Path
 from typing import Any
 
-from controller.settings import SettingError
 from formation.scenario.keys import SCENARIO, SCENARIO_UNCHECKED_PLANT, Fields, Items, Key, key_path
 from formation.scenario.model import Scenario, ScenarioError
+from mission.setting_error import SettingError
 
 __all__ = ["Document", "build", "read_scenario"]
 
@@ -159,8 +159,8 @@ def build(doc: Document, spec: Fields, prefix: str = "", defaults: dict | None =
     except SettingError as exc:
         why = exc.reason(lambda ref: key_path(spec, ref, prefix) or ref)
         raise _refusal(doc, spec, prefix, exc.field, exc.value, why) from None
-    except ValueError as exc:
-        raise _foreign_refusal(doc, spec, prefix, values, str(exc)) from None
+    except ValueError as exc:  # not a SettingError: no field to blame, so the message as it is
+        raise ScenarioError(f"{doc.file}: {exc}") from None
 
 
 def _refusal(doc: Document, spec: Fields, prefix: str, field_path: str, value: Any, why: str) -> ScenarioError:
@@ -174,49 +174,9 @@ def _refusal(doc: Document, spec: Fields, prefix: str, field_path: str, value: A
     return doc.fail(path, raw, why)
 
 
-def _named(message: str, names) -> str | None:
-    """The name that ``message`` mentions first, if any."""
-    found = [(m.start(), name) for name in names if (m := re.search(rf"(?<!\w){re.escape(name)}(?!\w)", message))]
-    return min(found)[1] if found else None
 
 
-def _reason(message: str, name: str) -> str:
-    """``must ...`` after ``name`` in ``message`` (``radius_m must be > 0, got -1`` -> ``must be > 0``), else all of it."""
-    match = re.search(rf"(?<!\w){re.escape(name)}(?:\s*=\s*[^\s,]+)?\s+(must\b.+?)(?:,\s*got\s.*)?$", message)
-    return match.group(1) if match else message
 
-
-def _foreign_refusal(doc: Document, spec: Fields, prefix: str, values: dict, message: str) -> ScenarioError:
-    """A plain ``ValueError`` (mission/'s dataclasses): the field it names, else the item of an array it refuses."""
-    name = _named(message, spec.keys)
-    if name is not None:
-        return _refusal(doc, spec, prefix, name, values.get(name), _reason(message, name))
-    for name, entry in spec.keys.items():
-        if isinstance(entry, Items) and (i := _first_refused_item(spec.cls, values, name)) is not None:
-            item = values[name][i]
-            field = _named(message, entry.fields.keys) or _shown_field(message, item, entry.fields.keys)
-            field_path = f"{name}[{i}]" + (f".{field}" if field else "")
-            return _refusal(doc, spec, prefix, field_path, item, _reason(message, field) if field else message)
-    return ScenarioError(f"{doc.file}: {message}")
-
-
-def _shown_field(message: str, item: object, names) -> str | None:
-    """The first field of ``item`` whose value ``message`` shows (``turn rate 0.05 rad/s exceeds ...``), if any."""
-    for name in names:
-        if re.search(rf"(?<![\w.]){re.escape(repr(getattr(item, name)))}(?![\w.])", message):
-            return name
-    return None
-
-
-def _first_refused_item(cls: type, values: dict, name: str) -> int | None:
-    """The first item of ``values[name]`` whose addition makes ``cls`` refuse (``None``: the items are not the cause)."""
-    items = values[name]
-    for i in range(len(items) + 1):
-        try:
-            cls(**{**values, name: items[:i]})
-        except ValueError:
-            return i - 1 if i > 0 else None
-    return None
 
 
 def read_scenario(file: Path, data: dict, check_plant_spec: bool = True) -> Scenario:

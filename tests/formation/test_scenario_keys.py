@@ -14,10 +14,11 @@ import re
 
 import pytest
 
-from controller.settings import PENALTY_MODES, CommandLimits, CostWeights, NmpcSettings, SafetySettings, SettingError
+from controller.settings import PENALTY_MODES, CommandLimits, CostWeights, NmpcSettings, SafetySettings
 from controller.solvers import SOLVERS
 from formation.scenario import ScenarioError, load_scenario
 from formation.scenario.keys import SCENARIO, SETTINGS, Fields, Key, key_path
+from mission.setting_error import SettingError
 from sim.kinematic_plant import KinematicPlantParams
 from tests.paths import SCENARIOS
 

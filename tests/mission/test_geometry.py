@@ -41,5 +41,5 @@ def test_reference_arc_matches_numerical_integration():
 
 
 def test_reference_rejects_a_turn_beyond_w_max():
-    with pytest.raises(ValueError, match="w_max"):
+    with pytest.raises(ValueError, match=r"turns\[0\]\.rate_rad_s = 0\.05: must not exceed max_turn_rate_rad_s = 0\.035"):
         ReferenceTrajectory(0, 0, 0, 150, (TurnSegment(0, 10, 0.05),), 0.035)

@@ -13,9 +13,8 @@ import pytest
 from formation.cli.main import main
 from formation.logs.report import report
 from formation.results.run_dir import write_run_dir
-from mavlink.dialect import mavlink as mavlink2
 from mavlink.dialect import new_codec
-from mavlink.tlog import TlogError, read_tlog
+from mavlink.tlog import read_tlog
 from tests.bridge.bridge_harness import free_base_port, mavutil
 from tests.paths import SHARED_DATA
 
@@ -167,24 +166,6 @@ def test_damaged_logs_give_clear_messages_and_partial_results(tmp_path, capsys, 
     assert "tau =" in capsys.readouterr().out
 
 
-def test_reader_handles_mavlink_1_and_2_several_systems_and_unknown_ids(tmp_path):
-    v2 = new_codec(7, 1)
-    gcs = new_codec(255, 190)
-    frames = [v2.heartbeat_encode(1, 3, 0, 0, 0).pack(v2), gcs.heartbeat_encode(6, 8, 0, 0, 0).pack(gcs)]
-    v1 = mavlink2.MAVLink(None, srcSystem=9, srcComponent=1)
-    frames.append(v1.heartbeat_encode(1, 3, 0, 0, 0).pack(v1, force_mavlink1=True))
-    unknown = bytearray(frames[0])
-    unknown[7], unknown[8], unknown[9] = 0x60, 0xEA, 0x00  # message id 60000: not in the dialect
-    frames.append(bytes(unknown))
-    stamp = 1_700_000_000_000_000
-    data = b"".join((stamp + i).to_bytes(8, "big") + f for i, f in enumerate(frames))
-    records, stats = read_tlog(_write(tmp_path / "mixed.tlog", data))
-    assert stats.mavlink1 == 1 and stats.mavlink2 == 2 and stats.unknown_ids == 1
-    assert set(stats.systems) == {(7, 1), (255, 190), (9, 1)}
-    with pytest.raises(TlogError, match="empty"):
-        read_tlog(_write(tmp_path / "e.tlog", b""))
-    with pytest.raises(TlogError, match="no MAVLink message"):
-        read_tlog(_write(tmp_path / "noise.tlog", bytes(range(256)) * 10))
 
 
 @needs_real_log

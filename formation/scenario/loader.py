@@ -46,7 +46,9 @@ def load_scenario(path: str | Path, *, check_plant_spec: bool = True) -> Scenari
         text = file.read_text(encoding="utf-8")
     except OSError as exc:
         known = ", ".join(builtin_scenarios())
-        raise ScenarioError(f"{file}: cannot read: {exc.strerror} (built-in scenarios by name: {known})") from None
+        if file.parent == BUILTIN_SCENARIOS and not Path(path).suffix:
+            raise ScenarioError(f"{path}: no such file, and no shipped scenario of that name (shipped: {known})") from None
+        raise ScenarioError(f"{file}: cannot read: {exc.strerror} (shipped scenarios, by name: {known})") from None
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{file}: cannot read: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     try:

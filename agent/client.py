@@ -34,7 +34,7 @@ import numpy as np
 from agent.neighbour_link import NeighbourLink
 from controller.nmpc import FormationNmpc
 from mavlink.connection import mavutil
-from mavlink.dialect import ONBOARD_COMPONENT, mavlink
+from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, mavlink
 from mavlink.modes import GUIDED
 from mavlink.signing import enable_signing
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
@@ -206,7 +206,7 @@ class _Pilot:
         self.log = log
         self.stream = stream
         self.ts = nmpc.settings.sample_time_s
-        self.target = (config.system_id, mavlink.MAV_COMP_ID_AUTOPILOT1)
+        self.target = (config.system_id, AUTOPILOT_COMPONENT)
         self.telemetry = _Telemetry()
         self.next_step_ms: int | None = None
         self.last_state_wall = 0.0

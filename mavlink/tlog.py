@@ -86,7 +86,7 @@ class TlogStats:
     bytes: int = 0
     """Size of the file."""
     records: int = 0
-    """Intact records: a plausible time stamp and a whole frame (decoded or not)."""
+    """Records with a plausible time stamp and a whole frame, whether or not the frame then decoded."""
     decoded: int = 0
     """Frames decoded into a message of a known id."""
     mavlink1: int = 0

@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-fast sweep bench clean
+.PHONY: run test test-fast lint sweep bench clean
 
 PACKAGES := mission mavlink controller agent sim bridge formation
 SOURCES := pyproject.toml $(shell find $(PACKAGES) -name '*.py' -o -name '*.toml' -o -name '*.xml')
@@ -21,8 +21,7 @@ $(STAMP): $(SOURCES)
 run: $(STAMP)
 	$(BIN)/formation run paper_arrow --plant jsbsim --transport mavlink --out runs/paper_arrow
 
-test: $(STAMP)
-	$(BIN)/ruff check .
+test: lint
 	$(BIN)/python -m pytest tests
 
 # The tests not marked slow (each under ~1 s), under 30 s in all; the markers are in pyproject.toml.

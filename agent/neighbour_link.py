@@ -1,7 +1,7 @@
 """Neighbour predictions over UDP: publish to every neighbour, receive with the paper's delay.
 
 Each agent listens on its own UDP port and sends each prediction (one MAVLink 2 frame,
-``controller/prediction_wire.py``, signed when a key is set) to every neighbour's port.
+``agent/prediction_message.py``, signed when a key is set) to every neighbour's port.
 The receiving side applies the artificial delay of PAPER_NOTES before the NMPC sees a
 message: d in [0, d_max] control steps from ``mission.delays.delay_steps`` (seeded, keyed by
 sender, receiver and step), so a prediction stamped at step k becomes visible at step

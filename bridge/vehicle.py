@@ -93,7 +93,7 @@ class SimulatedPlane:
         self.codec = codec
         self.origin = origin
         self.limits = limits
-        self.mode = MODES["MANUAL"]
+        self.mode = MANUAL
         self.armed = False
         self.counters = Counters()
         self.parameters = ParameterTable()
@@ -156,7 +156,7 @@ class SimulatedPlane:
     @property
     def guided(self) -> bool:
         """Whether the vehicle is in GUIDED."""
-        return self.mode == MODES["GUIDED"]
+        return self.mode == GUIDED
 
     def statustext(self, severity: int, text: str) -> None:
         """Queue a STATUSTEXT (cut to MAVLink's 50 characters)."""
@@ -295,10 +295,6 @@ class SimulatedPlane:
         return [self._ack(msg.command, run_command(self, msg.command, params, msg.frame, now_s), msg)] + self.take_outbox()
 
     # ---------------------------------------------------------------- telemetry
-    def interval_s(self, msg_id: int) -> float | None:
-        """The streaming interval of ``msg_id``, None when it is not streamed."""
-        return self.streams.interval_s(msg_id)
-
     def telemetry(self, now_s: float, snapshot: AircraftSnapshot, force: tuple[int, ...] = ()) -> list:
         """The streamed messages due at ``now_s`` (plus ``force``d ones that are streamed at all)."""
         self.last_snapshot = snapshot
@@ -309,9 +305,9 @@ class SimulatedPlane:
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         if self.guided:
             base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
-        elif self.mode == MODES["FBWA"]:
+        elif self.mode == FBWA:
             base |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
-        elif self.mode == MODES["MANUAL"]:
+        elif self.mode == MANUAL:
             base |= mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
         if self.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED

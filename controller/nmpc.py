@@ -117,10 +117,7 @@ class FormationNmpc:
     def initial_command(self, state: StateLike) -> np.ndarray:
         """The command taken as in force before the first step: the state's speed and roll, clipped."""
         state = state_vector(state)
-        lim = self.settings.limits
-        return np.array(
-            [np.clip(state[3], lim.speed_min_m_s, lim.speed_max_m_s), np.clip(state[4], -lim.roll_max_rad, lim.roll_max_rad)]
-        )
+        return self.settings.limits.clip(state[3], state[4])
 
     def _project(self, command: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
         """Remove round-off outside Table 1 (the solver meets the constraints to ~1e-9)."""

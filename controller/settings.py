@@ -13,58 +13,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from controller.solvers import SOLVERS
-from mission.setting_error import SettingError
+import numpy as np
 
-__all__ = ["CommandLimits", "CostWeights", "SafetySettings", "NmpcSettings", "PENALTY_MODES",
-           "check_positive", "check_non_negative", "check_integer", "check_choice", "check_above"]
+from controller.solvers import SOLVERS
+from mission.setting_error import SettingError, check_above, check_choice, check_integer, check_non_negative, check_positive
+
+__all__ = ["CommandLimits", "CostWeights", "SafetySettings", "NmpcSettings", "PENALTY_MODES"]
 
 PENALTY_MODES = ("smooth", "paper")
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def check_positive(owner: object, *names: str) -> None:
-    """Each named field of ``owner`` is a finite number > 0, or ``SettingError``."""
-    for name in names:
-        value = getattr(owner, name)
-        if not _is_number(value):
-            raise SettingError(type(owner).__name__, name, value, "must be a finite number")
-        if not value > 0:
-            raise SettingError(type(owner).__name__, name, value, "must be > 0")
-
-
-def check_non_negative(owner: object, *names: str) -> None:
-    """Each named field of ``owner`` is a finite number >= 0, or ``SettingError``."""
-    for name in names:
-        value = getattr(owner, name)
-        if not _is_number(value):
-            raise SettingError(type(owner).__name__, name, value, "must be a finite number")
-        if not value >= 0:
-            raise SettingError(type(owner).__name__, name, value, "must be >= 0")
-
-
-def check_integer(owner: object, name: str, minimum: int, symbol: str = "") -> None:
-    """Field ``name`` of ``owner`` is an integer >= ``minimum`` (``symbol``: the paper's name, for the reason)."""
-    value = getattr(owner, name)
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise SettingError(type(owner).__name__, name, value, f"{symbol + ' ' if symbol else ''}must be an integer >= {minimum}")
-
-
-def check_choice(owner: object, name: str, choices: tuple[str, ...]) -> None:
-    """Field ``name`` of ``owner`` is one of ``choices``."""
-    value = getattr(owner, name)
-    if value not in choices:
-        raise SettingError(type(owner).__name__, name, value, f"must be one of {choices}")
-
-
-def check_above(owner: object, name: str, other: str) -> None:
-    """Field ``name`` of ``owner`` exceeds field ``other``."""
-    value, bound = getattr(owner, name), getattr(owner, other)
-    if not value > bound:
-        raise SettingError(type(owner).__name__, name, value, f"must exceed {{0}} = {bound}", (other,))
 
 
 @dataclass(frozen=True)
@@ -89,6 +45,11 @@ class CommandLimits:
                                f"must be below {{0}} = {self.speed_max_m_s}", ("speed_max_m_s",))
         if self.roll_max_rad >= math.pi / 2:
             raise SettingError("CommandLimits", "roll_max_rad", self.roll_max_rad, "must be below pi/2 (90 deg)")
+
+    def clip(self, airspeed_m_s: float, roll_rad: float) -> np.ndarray:
+        """[airspeed, roll] inside the bounds (not the rate limits): e.g. the command taken as in force at the start."""
+        return np.array([np.clip(airspeed_m_s, self.speed_min_m_s, self.speed_max_m_s),
+                         np.clip(roll_rad, -self.roll_max_rad, self.roll_max_rad)])
 
 
 @dataclass(frozen=True)

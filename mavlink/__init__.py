@@ -4,7 +4,7 @@
 - ``mavlink.connection``: pymavlink's ``mavutil`` (connections), set to MAVLink 2 before import;
 - ``mavlink.modes``: ArduPlane's flight-mode numbers and names;
 - ``mavlink.attitude``: quaternions and Euler angles as the messages carry them;
-- ``mavlink.signing``: MAVLink 2 signing keys, set-up and refusal reasons;
+- ``mavlink.signing``: MAVLink 2 signing set-up and refusal reasons; ``mavlink.signing_key``: keys as users write them;
 - ``mavlink.tlog``: .tlog writing and reading.
 
 Imports no other package of the project: what is said over MAVLink is defined here.

@@ -10,22 +10,12 @@ import time
 
 from mavlink.dialect import mavlink
 
-__all__ = ["SIGNING_EPOCH_UNIX_S", "parse_signing_key", "enable_signing", "refusal_reason"]
+__all__ = ["SIGNING_EPOCH_UNIX_S", "enable_signing", "refusal_reason"]
 
 SIGNING_EPOCH_UNIX_S = 1420070400
 """MAVLink 2 signing timestamps count 10 us units from 2015-01-01."""
 
 
-def parse_signing_key(text: str) -> bytes:
-    """32 key bytes from 64 hex digits, or from a passphrase hashed with SHA-256 (as MAVProxy's ``signing setup`` does)."""
-    text = text.strip()
-    if not text:
-        raise ValueError("empty signing key")
-    try:
-        raw = bytes.fromhex(text)
-    except ValueError:
-        raw = b""
-    return raw if len(raw) == 32 else hashlib.sha256(text.encode("utf-8")).digest()
 
 
 def enable_signing(codec: "mavlink.MAVLink", key: bytes, *, link_id: int = 0,

@@ -1,6 +1,8 @@
-"""The mission every part of the system agrees on: reference point, formation slots, obstacles.
+"""What every part of the system agrees on: the mission plan, the common frame and the physics.
 
-A real formation uploads the same mission plan to every aircraft and to the simulator, so
-this package is shared by ``controller/`` (which flies it) and ``sim/`` (which judges it).
-It imports neither of them.
+The reference point, formation slots and obstacles: a real formation uploads the same mission
+plan to every aircraft and to the simulator. Also the geodetic origin of the common frame,
+the seeded network delays, gravity and angle wrapping (``physics``), and ``SettingError``,
+the error every parameter dataclass raises. Every other package may import it; it imports
+none of them (numpy only).
 """

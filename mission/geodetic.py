@@ -26,7 +26,7 @@ import numpy as np
 
 from mission.setting_error import SettingError
 
-__all__ = ["WGS84_A_M", "WGS84_F", "GeodeticOrigin", "ned_from_geodetic", "geodetic_from_ned"]
+__all__ = ["WGS84_A_M", "WGS84_F", "ALTITUDE_RANGE_M", "wrap_180", "GeodeticOrigin", "ned_from_geodetic", "geodetic_from_ned"]
 
 WGS84_A_M = 6378137.0
 """WGS-84 semi-major axis (equatorial radius), metres."""
@@ -35,7 +35,11 @@ WGS84_F = 1.0 / 298.257223563
 _E2 = WGS84_F * (2.0 - WGS84_F)
 
 
-def _wrap_180(deg):
+ALTITUDE_RANGE_M = (-500.0, 30000.0)
+"""Altitudes above mean sea level the bench accepts, for the origin and for flight."""
+
+
+def wrap_180(deg):
     """Degrees in [-180, 180)."""
     return (deg + 180.0) % 360.0 - 180.0
 
@@ -57,8 +61,9 @@ class GeodeticOrigin:
                                "must be within [-85, 85] (flat-earth frame)")
         if not -180.0 <= self.longitude_deg <= 180.0:
             raise SettingError("GeodeticOrigin", "longitude_deg", self.longitude_deg, "must be within [-180, 180]")
-        if not -500.0 <= self.altitude_m <= 30000.0:
-            raise SettingError("GeodeticOrigin", "altitude_m", self.altitude_m, "must be within [-500, 30000]")
+        low, high = ALTITUDE_RANGE_M
+        if not low <= self.altitude_m <= high:
+            raise SettingError("GeodeticOrigin", "altitude_m", self.altitude_m, f"must be within [{low:g}, {high:g}]")
 
     @property
     def metres_per_rad(self) -> tuple[float, float]:
@@ -74,7 +79,7 @@ def ned_from_geodetic(origin: GeodeticOrigin, latitude_deg, longitude_deg, altit
     """(north_m, east_m, down_m) of points given in degrees and metres AMSL (scalars or arrays)."""
     k_north, k_east = origin.metres_per_rad
     dlat = np.radians(np.asarray(latitude_deg, dtype=float) - origin.latitude_deg)
-    dlon_deg = _wrap_180(np.asarray(longitude_deg, dtype=float) - origin.longitude_deg)
+    dlon_deg = wrap_180(np.asarray(longitude_deg, dtype=float) - origin.longitude_deg)
     north = dlat * k_north
     east = np.radians(dlon_deg) * k_east
     down = origin.altitude_m - np.asarray(altitude_m, dtype=float)
@@ -86,6 +91,6 @@ def geodetic_from_ned(origin: GeodeticOrigin, north_m, east_m, down_m=0.0):
     k_north, k_east = origin.metres_per_rad
     lat = origin.latitude_deg + np.degrees(np.asarray(north_m, dtype=float) / k_north)
     lon = origin.longitude_deg + np.degrees(np.asarray(east_m, dtype=float) / k_east)
-    lon = _wrap_180(lon)
+    lon = wrap_180(lon)
     alt = origin.altitude_m - np.asarray(down_m, dtype=float)
     return lat, lon, alt

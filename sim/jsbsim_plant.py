@@ -23,7 +23,7 @@ from pathlib import Path
 import jsbsim
 import numpy as np
 
-from mission.geodetic import GeodeticOrigin, geodetic_from_ned, ned_from_geodetic
+from mission.geodetic import GeodeticOrigin, geodetic_from_ned, ned_from_geodetic, wrap_180
 from mission.physics import nearest_angle
 from sim.airframes import Airframe, AirframeError
 from sim.plant import checked_altitude, checked_initial_state
@@ -255,7 +255,7 @@ class JsbsimAircraft:
     def _north_east(self, lat_deg, lon_deg):
         """(north_m, east_m) of geodetic degrees about the origin: ``ned_from_geodetic``'s flat earth, per degree."""
         lat0, lon0, k_north, k_east = self._flat_earth
-        return (lat_deg - lat0) * k_north, ((lon_deg - lon0 + 180.0) % 360.0 - 180.0) * k_east
+        return (lat_deg - lat0) * k_north, wrap_180(lon_deg - lon0) * k_east
 
     def _current_state(self, north_east: np.ndarray) -> np.ndarray:
         _, _, psi, vt, phi = (g() for g in self._state_getters)

@@ -23,7 +23,7 @@ from typing import TextIO
 from formation.run.sitl import SitlOptions, build_world
 from formation.scenario import Scenario
 from mavlink.attitude import euler_to_quaternion
-from mavlink.dialect import mavlink, new_codec
+from mavlink.dialect import GCS_COMPONENT, GCS_SYSTEM, mavlink, new_codec
 from mavlink.modes import GUIDED
 
 __all__ = ["bench_lockstep", "bench_incoming", "run_bridge_bench"]
@@ -31,14 +31,14 @@ __all__ = ["bench_lockstep", "bench_incoming", "run_bridge_bench"]
 
 def _lockstep_clients(base_port: int, vehicles: int, until_ms: int) -> None:
     """Answer every boundary of every vehicle until ``until_ms`` (runs in its own process)."""
-    codec = new_codec(255, 190)
+    codec = new_codec(GCS_SYSTEM, GCS_COMPONENT)
     socks = []
     for i in range(vehicles):
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         s.bind(("127.0.0.1", base_port + 10 * i))
         s.settimeout(10.0)
         socks.append(s)
-    parsers = [new_codec(255, 190) for _ in range(vehicles)]
+    parsers = [new_codec(GCS_SYSTEM, GCS_COMPONENT) for _ in range(vehicles)]
     answered = [-1] * vehicles
     guided = [False] * vehicles
     while min(answered) < until_ms:
@@ -102,7 +102,7 @@ def bench_lockstep(scenario: Scenario, out_dir: Path, base_port: int, simulated_
 
 
 def _sender(port: int, rate_hz: float, seconds: float, ready) -> None:
-    codec = new_codec(255, 190)
+    codec = new_codec(GCS_SYSTEM, GCS_COMPONENT)
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     ready.wait(10)
     start = time.perf_counter()

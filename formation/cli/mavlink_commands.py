@@ -28,7 +28,7 @@ def _peers(text: str) -> list[tuple[str, int]]:
 
 def _signing_key(key_file: str | None, scenario) -> bytes | None:
     """The signing key of ``--signing-key FILE`` if given, else the scenario's (None: no signing)."""
-    from mavlink.signing import parse_signing_key
+    from mavlink.signing_key import parse_signing_key
 
     if not key_file:
         return scenario.signing_key

@@ -29,6 +29,7 @@ from typing import TextIO
 
 import numpy as np
 
+from controller.priority import priority_key
 from formation.logs.log_series import is_airspeed_command
 from formation.results.metrics import compute_metrics
 from formation.results.record import RunRecord, priority_ranks
@@ -234,7 +235,7 @@ def _priorities(err: np.ndarray) -> np.ndarray:
     steps, nv = err.shape
     priority = np.zeros((steps, nv), dtype=int)
     for k in range(steps):
-        priority[k] = priority_ranks([(round(float(err[k, v]) * 100) if np.isfinite(err[k, v]) else 0, v)
+        priority[k] = priority_ranks([(priority_key(v, float(err[k, v]), False).error_cm if np.isfinite(err[k, v]) else 0, v)
                                       for v in range(nv)])
     return priority
 

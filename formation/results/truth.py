@@ -17,6 +17,11 @@ def _finite_or_inf(x: float | None) -> float:
     return math.inf if x is None else float(x)
 
 
+def _finite_or_none(x: float) -> float | None:
+    """``x`` as a float; None for inf (JSON has no infinity)."""
+    return float(x) if math.isfinite(x) else None
+
+
 @dataclass(frozen=True)
 class TruthSummary:
     """Separations, clearances and conflicts over a whole run (inf where nothing was measured)."""
@@ -35,11 +40,19 @@ class TruthSummary:
     """Per aircraft, control steps not answered in time (MAVLink lockstep; empty in one process)."""
 
     @classmethod
-    def from_monitor(cls, monitor) -> "TruthSummary":
+    def from_monitor(cls, monitor, missed_deadlines=()) -> "TruthSummary":
         """The summary of a ``sim.truth.TruthMonitor`` (or anything with its attributes)."""
         return cls(monitor.min_separation_m, monitor.min_obstacle_clearance_m,
                    tuple(float(x) for x in monitor.per_vehicle_min_clearance_m),
-                   int(monitor.collisions), int(monitor.obstacle_incursions))
+                   int(monitor.collisions), int(monitor.obstacle_incursions), tuple(int(x) for x in missed_deadlines))
+
+    def to_json(self) -> dict:
+        """The JSON form that ``from_json`` reads back (null for an infinite distance)."""
+        return {"min_separation_m": _finite_or_none(self.min_separation_m),
+                "min_obstacle_clearance_m": _finite_or_none(self.min_obstacle_clearance_m),
+                "per_vehicle_min_clearance_m": [_finite_or_none(x) for x in self.per_vehicle_min_clearance_m],
+                "collisions": self.collisions, "obstacle_incursions": self.obstacle_incursions,
+                "missed_deadlines": list(self.missed_deadlines)}
 
     @classmethod
     def from_json(cls, data: dict) -> "TruthSummary":

@@ -111,7 +111,7 @@ class _Process:
 
     def last_words(self) -> str:
         """The last non-empty line the process printed (solver banners aside), to say why it stopped."""
-        useful = [line for line in self.lines if line.strip() and "qpOASES" not in line]
+        useful = [line for line in self.lines if line.strip()]
         return useful[-1] if useful else "(no output)"
 
     def stop(self) -> None:
@@ -289,10 +289,9 @@ def _fill_agent_steps(rec: RunRecord, keys: np.ndarray, v: int, rows: dict[int, 
             keys[k, v] = keys[k - 1, v]
 
 
-def _initial_command(state0: np.ndarray, limits) -> tuple:
+def _initial_command(state0: np.ndarray, limits) -> np.ndarray:
     """The command in force before the first step: the first state's airspeed and roll, clipped to the limits."""
-    return (np.clip(state0[3], limits.speed_min_m_s, limits.speed_max_m_s),
-            np.clip(state0[4], -limits.roll_max_rad, limits.roll_max_rad))
+    return limits.clip(state0[3], state0[4])
 
 
 def _check_complete(rec: RunRecord) -> None:

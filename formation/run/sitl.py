@@ -19,10 +19,12 @@ from bridge.endpoint import UdpEndpoint
 from bridge.tunables import tunables_for
 from bridge.vehicle import SimulatedPlane, VehicleLimits
 from bridge.world import World, WorldSettings
+from formation.results.truth import TruthSummary
 from formation.run.plants import build_aircraft, scenario_airframe
 from formation.scenario import KINEMATIC, Scenario, initial_states
 from mavlink.dialect import AUTOPILOT_COMPONENT, new_codec
 from mavlink.signing import enable_signing
+from mission.geodetic import ALTITUDE_RANGE_M
 from sim.truth import TruthMonitor
 
 __all__ = ["SitlOptions", "build_world", "run_sitl", "vehicle_limits", "truth_summary"]
@@ -57,7 +59,7 @@ def vehicle_limits(scenario: Scenario) -> VehicleLimits:
     limits = scenario.nmpc.limits
     if scenario.plant_spec == KINEMATIC:
         return VehicleLimits(limits.speed_min_m_s, limits.speed_max_m_s, math.degrees(limits.roll_max_rad),
-                             -500.0, 30000.0)
+                             *ALTITUDE_RANGE_M)
     a = scenario_airframe(scenario)
     return VehicleLimits(a.airspeed_min_m_s, a.airspeed_max_m_s, a.roll_max_deg, a.altitude_min_m, a.altitude_max_m)
 
@@ -93,14 +95,9 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
 
 def truth_summary(world: World) -> dict:
     """What the world flew and how its links did, as JSON-ready values (None for an infinite distance)."""
-    t = world.truth
-    finite = lambda x: float(x) if math.isfinite(x) else None  # noqa: E731
+    truth = TruthSummary.from_monitor(world.truth, world.stats.missed_deadlines)
     return {
-        "sim_time_s": world.time_s, "control_steps": world.stats.control_steps,
-        "min_separation_m": finite(t.min_separation_m), "min_obstacle_clearance_m": finite(t.min_obstacle_clearance_m),
-        "per_vehicle_min_clearance_m": [finite(x) for x in t.per_vehicle_min_clearance_m],
-        "collisions": int(t.collisions), "obstacle_incursions": int(t.obstacle_incursions),
-        "missed_deadlines": list(world.stats.missed_deadlines),
+        "sim_time_s": world.time_s, "control_steps": world.stats.control_steps, **truth.to_json(),
         "links": [{"system_id": e.plane.system_id, "frames_in": e.counters.frames_in, "frames_out": e.counters.frames_out,
                    "bad_data": e.counters.bad_data, "refused": dict(e.counters.refused),
                    "nacked_commands": e.plane.counters.nacked_commands} for e in world.endpoints],

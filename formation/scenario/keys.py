@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping, Union
 
 from controller.settings import CommandLimits, CostWeights, NmpcSettings, SafetySettings
 from formation.scenario.model import GivenState, Scenario, StartBox, normalise_plant_spec
-from mavlink.signing import parse_signing_key
+from mavlink.signing_key import parse_signing_key
 from mission.geodetic import GeodeticOrigin
 from mission.geometry import SlotOffset
 from mission.obstacles import Obstacle

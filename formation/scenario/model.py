@@ -11,21 +11,17 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from controller import VehicleMission
-from controller.settings import NmpcSettings, check_integer, check_non_negative, check_positive
-from mission.geodetic import GeodeticOrigin
+from controller.settings import NmpcSettings
+from mission.geodetic import ALTITUDE_RANGE_M, GeodeticOrigin
 from mission.geometry import SlotOffset
 from mission.obstacles import Obstacle
 from mission.reference import ReferenceTrajectory
-from mission.setting_error import SettingError
+from mission.setting_error import SettingError, check_integer, check_non_negative, check_positive
 
 __all__ = ["ScenarioError", "GivenState", "StartBox", "Scenario", "KINEMATIC", "normalise_plant_spec", "check_plant"]
 
 KINEMATIC = "kinematic"
 """The plant spec of the kinematic plant (``sim/kinematic_plant.py``)."""
-
-ALTITUDE_RANGE_M = (-500.0, 30000.0)
-"""Altitudes above mean sea level the bench accepts (as ``GeodeticOrigin`` does)."""
-
 
 class ScenarioError(ValueError):
     """A scenario file that cannot be flown; the message is one line for the user."""
@@ -171,7 +167,12 @@ class Scenario:
         try:
             return replace(self, nmpc=replace(self.nmpc, **nmpc_changes), **changes)
         except SettingError as exc:
-            raise ScenarioError(f"{exc.field} = {exc.value!r}: {exc.reason()}") from None
+            option = _OVERRIDE_OPTIONS.get(exc.field, exc.field)
+            raise ScenarioError(f"{option} = {exc.value!r}: {exc.reason()}") from None
+
+
+_OVERRIDE_OPTIONS = {"seed": "--seed", "delay_max_steps": "--delay-max", "penalty": "--penalty", "solver": "--solver"}
+"""The command-line option of each field ``Scenario.with_overrides`` sets, for its refusals."""
 
 
 def normalise_plant_spec(spec: str) -> str:

@@ -174,11 +174,6 @@ def _refusal(doc: Document, spec: Fields, prefix: str, field_path: str, value: A
     return doc.fail(path, raw, why)
 
 
-
-
-
-
-
 def read_scenario(file: Path, data: dict, check_plant_spec: bool = True) -> Scenario:
     """The scenario of a parsed file; ``ScenarioError`` naming the key for anything wrong in it."""
     doc = Document(file, data)

@@ -11,10 +11,18 @@ import pytest
 
 import controller
 from controller import FormationNmpc, NmpcSettings
+from tests.paths import ROOT
 
-ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = Path(__file__).with_name("readme_example.py")
 TOL = 1e-9
+
+
+def test_the_readme_shows_this_example_as_it_is():
+    """The README's ```python block under "The controller as a library" is this file, line for line."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme[readme.index("## The controller as a library"):]
+    block = section[section.index("```python\n") + len("```python\n"):section.index("\n```", section.index("```python"))]
+    assert block.strip() == EXAMPLE.read_text(encoding="utf-8").strip()
 
 
 @pytest.fixture(scope="module")

@@ -173,7 +173,7 @@ def test_the_file_and_the_dataclass_give_the_same_reason(tmp_path: pathlib.Path,
 
 def test_overrides_are_checked_by_the_same_dataclasses() -> None:
     s = load_scenario(ARROW)
-    with pytest.raises(ScenarioError, match=r"delay_max_steps = -1: d_max must be an integer >= 0"):
+    with pytest.raises(ScenarioError, match=r"--delay-max = -1: d_max must be an integer >= 0"):
         s.with_overrides(delay_max_steps=-1)
     with pytest.raises(ScenarioError, match=r"solver = 'cplex': must be one of"):
         s.with_overrides(solver="cplex")

@@ -9,7 +9,8 @@ from mavlink.attitude import euler_to_quaternion, quaternion_to_euler
 from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, message_name, new_codec, reset_parser
 from mavlink.dialect import mavlink as dialect
 from mavlink.modes import ARDUPLANE_MODE_NAMES, FBWA, FIXED_WING_AUTO_MODES, GUIDED, MANUAL, mode_name
-from mavlink.signing import enable_signing, parse_signing_key, refusal_reason
+from mavlink.signing import enable_signing, refusal_reason
+from mavlink.signing_key import parse_signing_key
 
 
 def test_modes_are_arduplanes_numbers():

@@ -32,7 +32,7 @@ from typing import TextIO
 import numpy as np
 
 from agent.neighbour_link import NeighbourLink
-from controller.nmpc import FormationNmpc
+from controller import FormationNmpc
 from mavlink.connection import mavutil
 from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, mavlink
 from mavlink.modes import GUIDED

@@ -16,9 +16,9 @@ from typing import TextIO
 
 import numpy as np
 
+from controller import FormationNmpc
 from controller.neighbours import NeighbourPrediction
-from controller.nmpc import FormationNmpc
-from formation.scenario import Scenario
+from formation.scenario import KINEMATIC, Scenario, jsbsim_plant_of
 from sim.kinematic_plant import KinematicAircraft
 
 __all__ = ["bench_step", "run_bench"]
@@ -118,8 +118,8 @@ def run_bench(scenario: Scenario, solvers: list[str], stream: TextIO, out: Path 
 
     print("Plants alone (no controller), 200 s of the scenario's start:", file=stream)
     figures["plant"] = []
-    jsbsim = scenario.with_overrides(plant=scenario.plant_spec if scenario.plant_spec != "kinematic" else "jsbsim")
-    for plant_scenario in (scenario.with_overrides(plant="kinematic"), jsbsim):
+    jsbsim = scenario.with_overrides(plant=jsbsim_plant_of(scenario))
+    for plant_scenario in (scenario.with_overrides(plant=KINEMATIC), jsbsim):
         figures["plant"].append(bench_plant(plant_scenario))
         print_plant_bench(figures["plant"][-1], stream)
     figures["run"].append(_whole_run(jsbsim, scenario.name, f"{jsbsim.plant_spec} and {jsbsim.nmpc.solver}", stream,

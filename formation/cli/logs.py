@@ -83,23 +83,24 @@ def cmd_identify(args) -> int:
 def cmd_resim(args) -> int:
     """``formation resim``: replay a tlog's commands open loop into a plant, and compare with the log."""
     from formation.logs.resim import resim, write_resim
-    from formation.scenario import normalise_plant_spec
+    from formation.scenario import KINEMATIC, normalise_plant_spec
     from mavlink.tlog import TlogError
 
     spec = normalise_plant_spec(args.plant)
 
     def make(state, altitude_m):
         """The chosen plant, starting at ``state`` and ``altitude_m`` (m AMSL)."""
-        if spec == "kinematic":
+        if spec == KINEMATIC:
             from sim.kinematic_plant import KinematicAircraft, KinematicPlantParams
 
             return KinematicAircraft(state, KinematicPlantParams(alpha_v_s=args.alpha_v, alpha_roll_s=args.alpha_roll),
                                      altitude_m)
+        from formation.scenario import plant_airframe
         from mission.geodetic import GeodeticOrigin
-        from sim.airframes import AirframeError, get_airframe
+        from sim.airframes import AirframeError
         from sim.jsbsim_plant import JsbsimAircraft, JsbsimPlantParams
 
-        airframe = get_airframe(spec.partition(":")[2])
+        airframe = plant_airframe(spec)
         try:
             airframe.check_flyable(airspeed_min_m_s=state[3], airspeed_max_m_s=state[3], roll_max_rad=0.0,
                                    altitude_m=altitude_m, what=f"the flight of {args.tlog}")

@@ -98,13 +98,13 @@ def cmd_identify_airframe(args) -> int:
     """``formation identify-airframe``: fit the NMPC's time constants to a JSBSim aircraft's steps, and write them."""
     from formation.identify.airframe import identify_airframe
     from formation.identify.plot import write_identification_plot
-    from formation.scenario import normalise_plant_spec
-    from sim.airframes import AirframeError, get_airframe
+    from formation.scenario import KINEMATIC, normalise_plant_spec, plant_airframe
+    from sim.airframes import AirframeError
 
     spec = normalise_plant_spec(args.plant)
-    if spec == "kinematic":
+    if spec == KINEMATIC:
         raise ScenarioError("identify-airframe flies a JSBSim aircraft: give jsbsim or jsbsim:AIRCRAFT")
-    airframe = get_airframe(spec.partition(":")[2])
+    airframe = plant_airframe(spec)
     scenario = load_scenario(args.write) if args.write else None  # checked before any flying
     airspeed = args.airspeed if args.airspeed is not None else (
         scenario.reference.speed_m_s if scenario else airframe.reference_airspeed_m_s)

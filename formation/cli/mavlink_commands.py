@@ -9,7 +9,7 @@ from pathlib import Path
 from controller.settings import PENALTY_MODES
 from controller.solvers import SOLVERS
 from formation.cli.output import require_positive
-from formation.scenario import ScenarioError, load_scenario
+from formation.scenario import ScenarioError, jsbsim_plant_of, load_scenario
 
 __all__ = ["add_mavlink_commands"]
 
@@ -40,7 +40,7 @@ def _signing_key(key_file: str | None, scenario) -> bytes | None:
 
 def _jsbsim_plant(plant: str | None, scenario) -> str:
     """``--plant`` if given, else the scenario's plant if it is a JSBSim one, else the default JSBSim jet."""
-    return plant or (scenario.plant_spec if scenario.plant_spec != "kinematic" else "jsbsim")
+    return plant or jsbsim_plant_of(scenario)
 
 
 def cmd_agent(args) -> int:
@@ -50,7 +50,7 @@ def cmd_agent(args) -> int:
     """
     from agent.client import AgentConfig, run_agent
     from agent.neighbour_link import LinkFaults, NeighbourLink
-    from controller.nmpc import FormationNmpc
+    from controller import FormationNmpc
 
     scenario = load_scenario(args.scenario, check_plant_spec=False).with_overrides(
         seed=args.seed, penalty=args.penalty, solver=args.solver, delay_max_steps=args.delay_max)

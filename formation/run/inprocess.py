@@ -15,8 +15,8 @@ from typing import Callable
 
 import numpy as np
 
+from controller import FormationNmpc
 from controller.neighbours import NeighbourTable
-from controller.nmpc import FormationNmpc
 from formation.results.metrics import compute_metrics
 from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from formation.scenario import KINEMATIC, Scenario
-from sim.airframes import Airframe, get_airframe
+from formation.scenario import KINEMATIC, Scenario, plant_airframe
+from sim.airframes import Airframe
 from sim.jsbsim_plant import JsbsimAircraft, JsbsimPlantParams
 from sim.kinematic_plant import KinematicAircraft
 from sim.plant import Plant
@@ -15,7 +15,7 @@ __all__ = ["scenario_airframe", "jsbsim_params", "build_aircraft"]
 
 def scenario_airframe(scenario: Scenario) -> Airframe:
     """The JSBSim airframe ``scenario.plant_spec`` names (``jsbsim:<model>``; the default jet for ``jsbsim``)."""
-    return get_airframe(scenario.plant_spec.partition(":")[2])
+    return plant_airframe(scenario.plant_spec)
 
 
 def jsbsim_params(scenario: Scenario) -> JsbsimPlantParams:

@@ -7,7 +7,18 @@ name) and ``initial_states`` the seeded start.
 
 from formation.scenario.initial_states import initial_states
 from formation.scenario.loader import BUILTIN_SCENARIOS, builtin_scenarios, load_scenario, scenario_path
-from formation.scenario.model import KINEMATIC, GivenState, Scenario, ScenarioError, StartBox, check_plant, normalise_plant_spec
+from formation.scenario.model import (
+                                      KINEMATIC,
+                                      GivenState,
+                                      Scenario,
+                                      ScenarioError,
+                                      StartBox,
+                                      check_plant,
+                                      jsbsim_plant_of,
+                                      normalise_plant_spec,
+                                      plant_airframe,
+)
 
 __all__ = ["Scenario", "ScenarioError", "StartBox", "GivenState", "KINEMATIC", "BUILTIN_SCENARIOS", "builtin_scenarios",
-           "check_plant", "initial_states", "load_scenario", "normalise_plant_spec", "scenario_path"]
+           "check_plant", "initial_states", "load_scenario", "normalise_plant_spec", "plant_airframe", "jsbsim_plant_of",
+           "scenario_path"]

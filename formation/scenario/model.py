@@ -18,7 +18,8 @@ from mission.obstacles import Obstacle
 from mission.reference import ReferenceTrajectory
 from mission.setting_error import SettingError, check_integer, check_non_negative, check_positive
 
-__all__ = ["ScenarioError", "GivenState", "StartBox", "Scenario", "KINEMATIC", "normalise_plant_spec", "check_plant"]
+__all__ = ["ScenarioError", "GivenState", "StartBox", "Scenario", "KINEMATIC", "normalise_plant_spec", "plant_airframe",
+           "check_plant", "jsbsim_plant_of"]
 
 KINEMATIC = "kinematic"
 """The plant spec of the kinematic plant (``sim/kinematic_plant.py``)."""
@@ -190,13 +191,25 @@ def normalise_plant_spec(spec: str) -> str:
         raise ScenarioError(str(exc)) from None
 
 
+def jsbsim_plant_of(scenario: "Scenario") -> str:
+    """The scenario's plant if it is a JSBSim one, else the default jet: what a JSBSim-only command flies."""
+    return scenario.plant_spec if scenario.plant_spec != KINEMATIC else "jsbsim"
+
+
+def plant_airframe(spec: str):
+    """The JSBSim ``Airframe`` a plant spec names (``jsbsim:<model>``; the default jet for ``jsbsim``)."""
+    from sim.airframes import get_airframe
+
+    return get_airframe(normalise_plant_spec(spec).partition(":")[2])
+
+
 def check_plant(scenario: Scenario) -> None:
     """Refuse, before any flying, a scenario its JSBSim aircraft cannot fly (names aircraft and limit)."""
     if scenario.plant_spec == KINEMATIC:
         return
-    from sim.airframes import AirframeError, get_airframe
+    from sim.airframes import AirframeError
 
-    airframe = get_airframe(scenario.plant_spec.partition(":")[2])
+    airframe = plant_airframe(scenario.plant_spec)
     limits = scenario.nmpc.limits
     try:
         airframe.check_flyable(

@@ -30,7 +30,7 @@ from types import MappingProxyType
 
 from bridge.commands import run_command
 from bridge.parameters import ParameterTable, Tunable, param_id
-from bridge.streams import DEFAULT_RATES_HZ, StreamSchedule
+from bridge.streams import StreamSchedule
 from bridge.telemetry import encode_telemetry
 from mavlink.attitude import quaternion_to_euler
 from mavlink.dialect import mavlink
@@ -39,7 +39,7 @@ from mission.geodetic import GeodeticOrigin
 from mission.physics import GRAVITY_M_S2, wrap_pi
 from sim.snapshot import AircraftSnapshot
 
-__all__ = ["MODES", "VehicleLimits", "Tunable", "Counters", "SimulatedPlane", "DEFAULT_RATES_HZ"]
+__all__ = ["MODES", "VehicleLimits", "Counters", "SimulatedPlane"]
 
 MODES = MappingProxyType({"MANUAL": MANUAL, "FBWA": FBWA, "GUIDED": GUIDED})
 """The ArduPlane modes this endpoint simulates."""

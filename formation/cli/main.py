@@ -15,7 +15,7 @@ from formation.cli.mavlink_commands import add_mavlink_commands
 from formation.cli.output import print_error, require_positive, summary_table, write_fitted_time_constants
 from formation.scenario import ScenarioError, load_scenario
 
-__all__ = ["main", "summary_table"]
+__all__ = ["main", "build_parser"]
 
 
 def _progress_printer(stream):

@@ -21,10 +21,9 @@ from pathlib import Path
 
 from mavlink.attitude import quaternion_to_euler
 from mavlink.dialect import AUTOPILOT_COMPONENT, mavlink
-from mavlink.modes import FIXED_WING_AUTO_MODES
 from mavlink.tlog import read_tlog
 
-__all__ = ["LOG_TYPES", "FIXED_WING_AUTO_MODES", "SPEED_COMMANDS", "FlightSeries", "read_flight",
+__all__ = ["LOG_TYPES", "SPEED_COMMANDS", "FlightSeries", "read_flight",
            "is_airspeed_command"]
 
 LOG_TYPES = {"HEARTBEAT", "ATTITUDE", "VFR_HUD", "NAV_CONTROLLER_OUTPUT", "SET_ATTITUDE_TARGET", "COMMAND_INT",

@@ -26,7 +26,7 @@ from formation.run.result import RunResult
 from formation.scenario import Scenario, initial_states
 from sim.truth import TruthMonitor
 
-__all__ = ["RunResult", "fly_inprocess"]
+__all__ = ["fly_inprocess"]
 
 
 def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None] | None = None) -> RunResult:

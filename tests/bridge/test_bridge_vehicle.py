@@ -4,7 +4,8 @@ import math
 
 import pytest
 
-from bridge.vehicle import MODES, SimulatedPlane, Tunable, VehicleLimits
+from bridge.parameters import Tunable
+from bridge.vehicle import MODES, SimulatedPlane, VehicleLimits
 from mavlink.attitude import euler_to_quaternion, quaternion_to_euler
 from mavlink.dialect import mavlink, new_codec
 from mission.geodetic import GeodeticOrigin

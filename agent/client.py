@@ -52,7 +52,7 @@ EXIT_TELEMETRY_LOST = 3
 AGENT_LOG_COLUMNS = ("time_s", "time_boot_ms", "north_m", "east_m", "psi_rad", "v_m_s", "roll_rad", "v_cmd_m_s",
                      "roll_cmd_rad", "north_des_m", "east_des_m", "distance_error_m", "not_avoiding_obstacle",
                      "error_cm", "solve_time_ms", "solver_ok", "avoiding_obstacle", "avoiding_collision",
-                     "neighbours_heard")
+                     "neighbours_heard", "solver_status")
 
 
 @dataclass(frozen=True)
@@ -336,7 +336,10 @@ class _Pilot:
         key = result.priority
         self.log.row((t, t_ms, *state.tolist(), v_cmd, roll_cmd, *result.desired_ne.tolist(), result.distance_error_m,
                       int(key.not_avoiding_obstacle), key.error_cm, result.solve_time_s * 1e3, int(result.ok),
-                      int(result.avoiding_obstacle), int(result.avoiding_collision), len(heard)))
+                      int(result.avoiding_obstacle), int(result.avoiding_collision), len(heard), result.status))
+        if result.reinitialised:
+            self.say(f"t = {t:.1f} s: {result.failures_in_row} failed solves in a row (last {result.status}); "
+                     "plan re-initialised")
         if t + self.ts >= config.duration_s - 1e-9:
             return self._done()
         return None

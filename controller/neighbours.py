@@ -62,27 +62,41 @@ def aligned_positions(prediction: NeighbourPrediction, t_s: float, horizon_steps
 
 
 class NeighbourTable:
-    """The newest prediction heard from each neighbour; stale ones are dropped."""
+    """The predictions heard from each neighbour within the timeout, oldest first; stale ones are dropped.
+
+    The newest one of each neighbour drives the collision penalty; the older ones let the
+    "safe" priority rule look both sides' predictions up at one common stamp.
+    """
 
     def __init__(self, own_id: int, timeout_s: float) -> None:
         if not timeout_s > 0:
             raise ValueError(f"neighbour timeout_s must be > 0, got {timeout_s}")
         self.own_id = own_id
         self.timeout_s = timeout_s
-        self._latest: dict[int, NeighbourPrediction] = {}
+        self._held: dict[int, list[NeighbourPrediction]] = {}
 
     def receive(self, prediction: NeighbourPrediction) -> bool:
-        """Keep ``prediction`` if it is newer than what we hold; returns whether it was kept."""
+        """Keep ``prediction`` (in stamp order) unless it is the own one or a stamp already held; returns whether it was kept."""
         if prediction.vehicle_id == self.own_id:
             return False
-        held = self._latest.get(prediction.vehicle_id)
-        if held is not None and held.stamp_s >= prediction.stamp_s:
+        held = self._held.setdefault(prediction.vehicle_id, [])
+        if any(p.stamp_s == prediction.stamp_s for p in held):
             return False
-        self._latest[prediction.vehicle_id] = prediction
+        held.append(prediction)
+        held.sort(key=lambda p: p.stamp_s)
         return True
 
     def fresh(self, t_s: float) -> list[NeighbourPrediction]:
-        """Predictions not older than the timeout at ``t_s`` (older ones are forgotten)."""
-        for vid in [v for v, p in self._latest.items() if t_s - p.stamp_s > self.timeout_s]:
-            del self._latest[vid]
-        return [self._latest[v] for v in sorted(self._latest) if self._latest[v].stamp_s <= t_s]
+        """Predictions not older than the timeout at ``t_s`` and not in its future, by (vehicle id, stamp).
+
+        Older ones are forgotten.
+        """
+        out = []
+        for vid in sorted(self._held):
+            kept = [p for p in self._held[vid] if t_s - p.stamp_s <= self.timeout_s]
+            if kept:
+                self._held[vid] = kept
+            else:
+                del self._held[vid]
+            out.extend(p for p in kept if p.stamp_s <= t_s)
+        return out

@@ -5,9 +5,16 @@ shifted previous solution. What changes from step to step (the state, the last a
 command, the slot's track, the obstacle and neighbour switches, the neighbours' aligned
 predictions) enters as the parameter vector.
 
-A failed solve is never hidden: it is reported (``ok`` False, the solver's status) and the
-command falls back to the shifted previous plan, which satisfies the bounds and the rate
-limits by construction because it was feasible when it was made.
+Solver outcomes (``NmpcStep.outcome``): ``solved`` (converged), ``iterate`` (the solver stopped
+on its iteration limit or on a tiny step, and its last iterate is primal-feasible: the
+rate limits and bounds hold, the cost is finite; it is used as a solution, since the
+Gauss-Newton SQP converges only linearly far from the slot and such iterates have usually
+converged to 6-7 digits), or ``failed`` (infeasible, NaN, or any other status). A failed
+solve is never hidden: it is counted and the command falls back to the shifted previous
+plan, which satisfies the bounds and the rate limits by construction because it was
+feasible when it was made. After ``reinit_after_failures`` failures in a row the fallback
+is a fresh plan instead, a rate-limited ramp from the last command to the slot's own
+command, and the warm start begins again from it (``NmpcStep.reinitialised``).
 """
 
 from __future__ import annotations
@@ -18,11 +25,13 @@ from typing import Sequence
 
 import numpy as np
 
+from controller.encounters import EncounterRules, PairOrders, closest_approach
 from controller.neighbours import NeighbourPrediction, aligned_positions
 from controller.penalties import course_closest_approach
 from controller.priority import PriorityKey, has_priority_over, priority_key
-from controller.problem import build_problem
+from controller.problem import NEIGHBOUR_EXTRA, build_problem
 from controller.settings import NmpcSettings
+from controller.solvers import ITERATE_STATUSES
 from controller.state import StateLike, state_vector
 from controller.vehicle_mission import VehicleMission
 
@@ -40,9 +49,15 @@ class NmpcStep:
     planned_commands: np.ndarray = field(repr=False)
     """(N, 2): the plan whose first row is ``command``."""
     ok: bool
-    """Whether the solver succeeded (False: ``command`` is the shifted previous plan)."""
+    """Whether the solver's result is used (``outcome`` solved or iterate; False: a fallback plan)."""
     status: str
     """The solver's return status."""
+    outcome: str
+    """``solved``, ``iterate`` (a feasible last iterate used) or ``failed`` (see the module's doc)."""
+    failures_in_row: int
+    """Failed solves in a row up to this step (0 when this one was used)."""
+    reinitialised: bool
+    """Whether this step's fallback was the fresh ramp plan after too many failures in a row."""
     solve_time_s: float
     """Wall time of the solve, as the solver reports it."""
     iterations: int
@@ -102,6 +117,11 @@ class FormationNmpc:
         self.last_command: np.ndarray | None = None
         self.solves = 0
         self.failures = 0
+        self._failures_in_row = 0
+        safe = settings.safety
+        self._orders = PairOrders(mission.vehicle_id, EncounterRules(
+            safe.encounter_radius_m, 2 * safe.protected_radius_m, safe.collision_lookahead_s))
+        self._own_history: list[NeighbourPrediction] = []
 
     # ------------------------------------------------------------------ helpers
     def _scale(self, u: np.ndarray) -> np.ndarray:
@@ -152,8 +172,9 @@ class FormationNmpc:
         """Solve (3.9)-(3.10) at time ``t_s`` from ``state`` and return the command to apply.
 
         ``state`` is a :class:`~controller.state.VehicleState` or the model's 5-vector
-        ``[north_m, east_m, psi_rad, v_m_s, roll_rad]``; ``neighbours`` are the latest
-        predictions heard from the other vehicles.
+        ``[north_m, east_m, psi_rad, v_m_s, roll_rad]``; ``neighbours`` are the predictions
+        heard from the other vehicles (the newest of each is avoided; in safe mode the older
+        ones within the timeout let the priority look up the common stamp).
         """
         state = self._checked_state(state)
         u_prev = self.last_command if self.last_command is not None else self.initial_command(state)
@@ -162,15 +183,19 @@ class FormationNmpc:
         p, avoiding_obstacle = self._parameters(state, u_prev, track, z_guess)
         own_key = priority_key(self.mission.vehicle_id, error_now, avoiding_obstacle)
         yielding = self._align_neighbours(t_s, state, z_guess, p, own_key, neighbours)
-        ok, status, stats = self._solve(z_guess, p)
-        command, plan = self._accept_or_fall_back(ok, z_guess, u_prev)
+        outcome, status, stats = self._solve(z_guess, p, u_prev)
+        ok = outcome != "failed"
+        command, plan, reinitialised = self._accept_or_fall_back(ok, z_guess, u_prev, track)
         predicted = np.asarray(self._rollout(self._plan_z, p)).T
-        return NmpcStep(
+        result = NmpcStep(
             command=command,
             predicted_states=predicted,
             planned_commands=plan,
             ok=ok,
             status=status,
+            outcome=outcome,
+            failures_in_row=self._failures_in_row,
+            reinitialised=reinitialised,
             solve_time_s=float(stats.get("t_wall_total", float("nan"))),
             iterations=int(stats.get("iter_count", -1)),
             desired_ne=desired_now.copy(),
@@ -180,6 +205,13 @@ class FormationNmpc:
             avoiding_collision=bool(yielding),
             yielding_to=tuple(yielding),
         )
+        self._remember(self.prediction_message(t_s, result))
+        return result
+
+    def _remember(self, own: NeighbourPrediction) -> None:
+        """Keep the own predictions the neighbours may still compare against (the timeout plus the lag)."""
+        keep_s = self.settings.neighbour_timeout_s + self.settings.priority_lag_steps * self.settings.sample_time_s
+        self._own_history = [p for p in self._own_history if own.stamp_s - p.stamp_s <= keep_s + 1e-9] + [own]
 
     def _checked_state(self, state: StateLike) -> np.ndarray:
         """``state`` as the model's float64 5-vector; ValueError if it is not 5 finite numbers."""
@@ -212,7 +244,7 @@ class FormationNmpc:
         switches = self._obstacle_switches(state)
         if self._n_obs:
             self._put(p, "obstacles", np.column_stack([self._obstacle_rows, switches]).T)
-        if self.settings.penalty == "smooth" and self._n_obs:
+        if self.settings.penalty != "paper" and self._n_obs:
             raw = np.asarray(self._obstacle_penalties(z_guess, p)).ravel()
             avoiding_obstacle = bool(np.any((switches > 0) & (raw > 1e-9)))
         else:
@@ -228,67 +260,112 @@ class FormationNmpc:
             self._put(p, "neighbours", nb_block)
         return yielding
 
-    def _solve(self, z_guess: np.ndarray, p: np.ndarray) -> tuple[bool, str, dict]:
-        """Run the solver from ``z_guess`` (and the previous multipliers); (ok, status, stats)."""
+    def _solve(self, z_guess: np.ndarray, p: np.ndarray, u_prev: np.ndarray) -> tuple[str, str, dict]:
+        """Run the solver from ``z_guess`` (and the previous multipliers); (outcome, status, stats)."""
         args = dict(x0=z_guess, p=p, lbx=-1.0, ubx=1.0, lbg=self._lbg, ubg=self._ubg)
         if self._lam_x is not None and self._plan_z is not None:
             args.update(lam_x0=self._lam_x, lam_g0=self._lam_g)
         result = self._solver(**args)
         stats = self._solver.stats()
         self.solves += 1
-        ok = bool(stats.get("success", False))
-        z_opt = np.asarray(result["x"]).ravel()
-        if ok and not np.all(np.isfinite(z_opt)):
-            ok = False
         status = str(stats.get("return_status", "unknown"))
-        if ok:
-            self._plan_z = z_opt
-            self._lam_x = np.asarray(result["lam_x"]).ravel()
-            self._lam_g = np.asarray(result["lam_g"]).ravel()
-        return ok, status, stats
+        z_opt = np.asarray(result["x"]).ravel()
+        usable = np.all(np.isfinite(z_opt)) and math.isfinite(float(result["f"]))
+        if usable and bool(stats.get("success", False)):
+            outcome = "solved"
+        elif usable and status in ITERATE_STATUSES and self._feasible(z_opt, u_prev):
+            outcome = "iterate"
+        else:
+            return "failed", status, stats
+        self._plan_z = z_opt
+        self._lam_x = np.asarray(result["lam_x"]).ravel()
+        self._lam_g = np.asarray(result["lam_g"]).ravel()
+        return outcome, status, stats
 
-    def _accept_or_fall_back(self, ok: bool, z_guess: np.ndarray, u_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The command and plan to apply: the solution, or on failure the shifted previous plan."""
-        if not ok:
+    def _feasible(self, z: np.ndarray, u_prev: np.ndarray, tol: float = 1e-6) -> bool:
+        """Whether the scaled plan ``z`` keeps Table 1's bounds and rate limits (to ``tol``, scaled)."""
+        zz = z.reshape(self._n, 2)
+        steps = np.diff(np.vstack([self._scale(u_prev), zz]), axis=0).ravel()
+        return bool(np.all(np.abs(z) <= 1 + tol) and np.all(steps >= self._lbg - tol) and np.all(steps <= self._ubg + tol))
+
+    def _accept_or_fall_back(self, ok: bool, z_guess: np.ndarray, u_prev: np.ndarray,
+                             track: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """The command and plan to apply (the solution, or a fallback plan), and whether it was a re-initialisation."""
+        reinitialised = False
+        if ok:
+            self._failures_in_row = 0
+        else:
             self.failures += 1
-            self._plan_z = z_guess  # the shifted previous plan (or the held command)
+            self._failures_in_row += 1
+            reinitialised = self._failures_in_row >= self.settings.reinit_after_failures
+            self._plan_z = self._ramp_to_reference(u_prev, track) if reinitialised else z_guess
             self._lam_x = self._lam_g = None
         plan = self._unscale(self._plan_z.reshape(self._n, 2))
         command = self._project(plan[0], u_prev)
         plan[0] = command
         self._plan_z = self._scale(plan).ravel()
         self.last_command = command
-        return command, plan
+        return command, plan, reinitialised
+
+    def _ramp_to_reference(self, u_prev: np.ndarray, track: np.ndarray) -> np.ndarray:
+        """A fresh scaled plan: from ``u_prev`` towards the slot's own [v_d, roll_d], within bounds and rate limits."""
+        lo, hi = self._u_mid - self._u_half, self._u_mid + self._u_half
+        plan, u = [], u_prev
+        for k in range(self._n):
+            wanted = np.clip(track[k, 4:6], lo, hi)
+            u = u + np.clip(wanted - u, -self._step_max, self._step_max)
+            plan.append(self._scale(u))
+        return np.concatenate(plan)
 
     def _neighbour_block(self, t_s, state, guess_states, own_key, neighbours):
-        """Aligned positions and switches of the nearest neighbours this UAV must avoid."""
+        """Aligned positions, velocities and switches of the nearest neighbours this UAV must avoid."""
         n = self._n
-        safe = self.settings.safety
-        two_d_d = 2 * safe.protected_radius_m
-        block = np.zeros((2 * n + 1, self._n_nb))
+        block = np.zeros((2 * n + NEIGHBOUR_EXTRA, self._n_nb))
         candidates = []
-        for pred in neighbours:
-            if pred.vehicle_id == self.mission.vehicle_id:
+        heard = _by_vehicle(neighbours, self.mission.vehicle_id)
+        self._orders.forget_all_but(heard)
+        for vid, history in heard.items():
+            newest = history[-1]
+            positions = aligned_positions(newest, t_s, n)
+            if not self._yields_to(t_s, own_key, history):
                 continue
-            positions = aligned_positions(pred, t_s, n)
-            d_now = float(np.hypot(*(state[:2] - positions[0])))
-            theirs = priority_key(pred.vehicle_id, pred.distance_error_m, pred.avoiding_obstacle)
-            if has_priority_over(own_key, theirs):
-                continue
-            if self.settings.penalty == "paper":
-                on = d_now < two_d_d
-            else:
-                gaps = np.hypot(*(guess_states[:2, :] - positions.T))
-                on = bool(d_now < two_d_d or gaps.min() < two_d_d)
-            if on:
-                candidates.append((d_now, pred.vehicle_id, positions))
+            switches = self._pair_switches(state, guess_states, positions)
+            if any(switches):
+                d_now = float(np.hypot(*(state[:2] - positions[0])))
+                candidates.append((d_now, vid, positions, switches))
         candidates.sort(key=lambda c: (c[0], c[1]))
         yielding = []
-        for slot, (_, vid, positions) in enumerate(candidates[: self._n_nb]):
+        ts = self.settings.sample_time_s
+        for slot, (_, vid, positions, (near, ahead)) in enumerate(candidates[: self._n_nb]):
             block[: 2 * n, slot] = positions[1:].ravel()
-            block[2 * n, slot] = 1.0
+            block[2 * n:, slot] = (float(near), float(ahead), *((positions[1] - positions[0]) / ts))
             yielding.append(vid)
         return yielding, block
+
+    def _yields_to(self, t_s: float, own_key: PriorityKey, history: list[NeighbourPrediction]) -> bool:
+        """Whether this UAV yields to the neighbour of ``history`` (its predictions, oldest first)."""
+        if self.settings.penalty != "safe":  # the paper's rule: own error now against the neighbour's newest
+            newest = history[-1]
+            return not has_priority_over(own_key, priority_key(newest.vehicle_id, newest.distance_error_m,
+                                                               newest.avoiding_obstacle))
+        lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
+        decided = self._orders.yields_at(t_s - lag_s, self._own_history, history)
+        return True if decided is None else decided  # undecided (the first lag steps): both sides yield
+
+    def _pair_switches(self, state: np.ndarray, guess_states: np.ndarray, positions: np.ndarray) -> tuple[bool, bool]:
+        """(near, look-ahead): whether the protected-zone penalty and the pair look-ahead are on at time k."""
+        two_d_d = 2 * self.settings.safety.protected_radius_m
+        d_now = float(np.hypot(*(state[:2] - positions[0])))
+        if self.settings.penalty == "paper":
+            return d_now < two_d_d, False
+        gaps = np.hypot(*(guess_states[:2, :] - positions.T))
+        near = bool(d_now < two_d_d or gaps.min() < two_d_d)
+        if self.settings.penalty != "safe":
+            return near, False
+        own_vel = state[3] * np.array([math.cos(state[2]), math.sin(state[2])])
+        their_vel = (positions[1] - positions[0]) / self.settings.sample_time_s
+        _, miss = closest_approach(positions[0] - state[:2], their_vel - own_vel, self.settings.safety.collision_lookahead_s)
+        return near, miss < two_d_d
 
     def prediction_message(self, t_s: float, result: NmpcStep) -> NeighbourPrediction:
         """What this UAV tells its neighbours after the step at ``t_s``."""
@@ -300,3 +377,12 @@ class FormationNmpc:
             distance_error_m=result.distance_error_m,
             avoiding_obstacle=result.avoiding_obstacle,
         )
+
+
+def _by_vehicle(predictions: Sequence[NeighbourPrediction], own_id: int) -> dict[int, list[NeighbourPrediction]]:
+    """The predictions of each other vehicle, oldest first (one stamp once)."""
+    grouped: dict[int, dict[float, NeighbourPrediction]] = {}
+    for p in predictions:
+        if p.vehicle_id != own_id:
+            grouped.setdefault(p.vehicle_id, {})[p.stamp_s] = p
+    return {vid: [by_stamp[s] for s in sorted(by_stamp)] for vid, by_stamp in sorted(grouped.items())}

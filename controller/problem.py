@@ -21,10 +21,11 @@ from controller.penalties import ahead_weight, clearance, course_closest_approac
 from controller.settings import NmpcSettings
 from controller.solvers import make_solver
 
-__all__ = ["TRACK_COLUMNS", "OBSTACLE_COLUMNS", "NmpcProblem", "parameter_layout", "build_problem"]
+__all__ = ["TRACK_COLUMNS", "OBSTACLE_COLUMNS", "NEIGHBOUR_EXTRA", "NmpcProblem", "parameter_layout", "build_problem"]
 
 TRACK_COLUMNS = 6  # north, east, cos psi_d, sin psi_d, v_d, roll_d
 OBSTACLE_COLUMNS = 4  # north, east, radius, switch
+NEIGHBOUR_EXTRA = 4  # after the N positions: near switch, look-ahead switch, velocity north, east
 _HESSIAN_RIDGE = 1e-3  # Levenberg-Marquardt term: keeps the QP strictly convex
 
 
@@ -56,7 +57,7 @@ def parameter_layout(horizon_steps: int, n_obstacles: int, n_neighbours: int) ->
         ("u_prev", 2),
         ("track", TRACK_COLUMNS * (n + 1)),
         ("obstacles", OBSTACLE_COLUMNS * n_obstacles),
-        ("neighbours", (2 * n + 1) * n_neighbours),
+        ("neighbours", (2 * n + NEIGHBOUR_EXTRA) * n_neighbours),
     ]
 
 
@@ -194,25 +195,40 @@ def _add_obstacles(cost: _CostTerms, s: NmpcSettings, X, obstacle_params, n_obst
 
 
 def _add_neighbours(cost: _CostTerms, s: NmpcSettings, X, neighbour_params) -> None:
-    """The collision penalty (3.6) against each neighbour slot, switched by p."""
+    """The collision penalty (3.6) against each neighbour slot, switched by p; in safe mode also the look-ahead.
+
+    Look-ahead (safe mode): at each predicted step, the closest point of approach of the two
+    UAVs if both kept their velocities (the neighbour's from its prediction), its time clipped
+    to [0, collision_lookahead_s]; a miss closer than 2 d_D is penalised, so that the yielding
+    UAV turns away long before the protected zones meet (the horizon alone sees 2.5 s).
+    """
     n = s.horizon_steps
-    L = s.length_scale_m
     safe = s.safety
     n_nb = s.max_neighbours
-    nb = ca.reshape(neighbour_params, 2 * n + 1, n_nb) if n_nb else None
+    nb = ca.reshape(neighbour_params, 2 * n + NEIGHBOUR_EXTRA, n_nb) if n_nb else None
     two_d_d = 2 * safe.protected_radius_m
     d_d = safe.protected_radius_m
     b_w = safe.collision_weight
+    L = s.length_scale_m
     for j in range(n_nb):
-        switch = nb[2 * n, j]
+        switch, cpa_switch, vel_n, vel_e = (nb[2 * n + c, j] for c in range(NEIGHBOUR_EXTRA))
         for k in range(1, n + 1):
-            d = ca.sqrt((X[0, k] - nb[2 * (k - 1), j]) ** 2 + (X[1, k] - nb[2 * (k - 1) + 1, j]) ** 2 + 1.0)
+            rel_n = nb[2 * (k - 1), j] - X[0, k]
+            rel_e = nb[2 * (k - 1) + 1, j] - X[1, k]
+            d = ca.sqrt(rel_n**2 + rel_e**2 + 1.0)
             if s.penalty == "paper":
                 cost.linear.append(switch * -b_w * (d - two_d_d) / L)
-            else:
-                # smooth: free in the outer protected zone, steep once the other UAV
-                # is inside this one's own protected circle (d < d_D)
-                cost.add(b_w, switch * ca.fmax((d_d - d) / d_d, 0))
+                continue
+            # smooth: free in the outer protected zone, steep once the other UAV
+            # is inside this one's own protected circle (d < d_D)
+            cost.add(b_w, switch * ca.fmax((d_d - d) / d_d, 0))
+            if s.penalty == "safe":
+                w_n = vel_n - X[3, k] * ca.cos(X[2, k])
+                w_e = vel_e - X[3, k] * ca.sin(X[2, k])
+                t_cpa = ca.fmin(ca.fmax(-(rel_n * w_n + rel_e * w_e) / (w_n**2 + w_e**2 + 1e-6), 0),
+                                safe.collision_lookahead_s)
+                miss = ca.sqrt((rel_n + t_cpa * w_n) ** 2 + (rel_e + t_cpa * w_e) ** 2 + 1.0)
+                cost.add(b_w / n, cpa_switch * ca.fmax((two_d_d - miss) / two_d_d, 0))
 
 
 def _gauss_newton_hessian(r, zv, p, g, n: int) -> ca.Function:

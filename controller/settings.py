@@ -20,7 +20,7 @@ from mission.setting_error import SettingError, check_above, check_choice, check
 
 __all__ = ["CommandLimits", "CostWeights", "SafetySettings", "NmpcSettings", "PENALTY_MODES"]
 
-PENALTY_MODES = ("smooth", "paper")
+PENALTY_MODES = ("safe", "smooth", "paper")
 
 
 @dataclass(frozen=True)
@@ -99,13 +99,27 @@ class SafetySettings:
     obstacle_lookahead_s: float = 30.0
     """Smooth mode: an obstacle whose closest approach lies less than this many seconds of
     flight ahead is avoided even beyond l_D (the horizon is too short to see it, PAPER_NOTES); >= 0."""
+    collision_lookahead_s: float = 20.0
+    """Safe mode: a pair whose closest approach under constant velocity lies less than this many
+    seconds ahead and closer than 2 d_D is avoided already (the horizon is too short, PAPER_NOTES); >= 0."""
+    encounter_radius_d_d: float = 6.0
+    """Safe mode: a pair closer than this many d_D (or in conflict by the look-ahead) keeps the
+    order it had when the conflict began (the priority's hysteresis); at least 2."""
 
     def __post_init__(self) -> None:
         check_positive(self, "collision_radius_m", "protected_radius_m", "obstacle_check_distance_m", "obstacle_clearance_m",
                        "obstacle_weight", "collision_weight")
-        check_non_negative(self, "obstacle_lookahead_margin_m", "obstacle_lookahead_s")
+        check_non_negative(self, "obstacle_lookahead_margin_m", "obstacle_lookahead_s", "collision_lookahead_s")
         check_above(self, "protected_radius_m", "collision_radius_m")
         check_above(self, "obstacle_check_distance_m", "obstacle_clearance_m")
+        if not self.encounter_radius_d_d >= 2:
+            raise SettingError("SafetySettings", "encounter_radius_d_d", self.encounter_radius_d_d,
+                               "must be at least 2 (the protected zones' diameter)")
+
+    @property
+    def encounter_radius_m(self) -> float:
+        """The encounter radius in metres."""
+        return self.encounter_radius_d_d * self.protected_radius_m
 
 
 @dataclass(frozen=True)
@@ -126,8 +140,14 @@ class NmpcSettings:
     """The tracking cost's weights (3.2)."""
     safety: SafetySettings = field(default_factory=SafetySettings)
     """Collision and obstacle zones and penalties (3.3)-(3.6)."""
-    penalty: str = "smooth"
-    """``smooth`` (the project's one-sided penalties) or ``paper`` (eqs. 3.3 and 3.6 as written)."""
+    penalty: str = "safe"
+    """The collision and obstacle rules, one of ``PENALTY_MODES``:
+
+    * ``safe``: the smooth one-sided penalties, the priority both sides of a pair agree on
+      (``controller.encounters``) and the closest-point-of-approach look-ahead for pairs;
+    * ``smooth``: the smooth penalties with the paper's priority rule and no pair look-ahead
+      (the default before issue 11, kept for comparison);
+    * ``paper``: eqs. (3.3) and (3.6) and the priority rule as written."""
     solver: str = "sqpmethod"
     """The NLP solver, one of ``controller.solvers.SOLVERS``."""
     max_neighbours: int = 4
@@ -140,6 +160,11 @@ class NmpcSettings:
     """V: speeds in the cost are divided by this."""
     model_substeps: int = 2
     """RK4 steps of the model per sample (an integer >= 1)."""
+    priority_lag_steps: int = 3
+    """``safe``: both UAVs of a pair compare their predictions of stamp t - lag Ts (>= the largest
+    delivery delay in steps, d_max + 1; an integer >= 1)."""
+    reinit_after_failures: int = 3
+    """After this many failed solves in a row the fallback is a fresh plan, not the frozen shifted one (>= 1)."""
 
     def __post_init__(self) -> None:
         check_integer(self, "horizon_steps", 1, symbol="N")
@@ -149,6 +174,8 @@ class NmpcSettings:
         check_integer(self, "max_neighbours", 0)
         check_positive(self, "neighbour_timeout_s", "length_scale_m", "speed_scale_m_s")
         check_integer(self, "model_substeps", 1)
+        check_integer(self, "reinit_after_failures", 1)
+        check_integer(self, "priority_lag_steps", 1)
 
     @property
     def speed_step_max_m_s(self) -> float:

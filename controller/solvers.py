@@ -17,9 +17,18 @@ from typing import Iterator
 
 import casadi as ca
 
-__all__ = ["SOLVERS", "make_solver"]
+__all__ = ["SOLVERS", "ITERATE_STATUSES", "make_solver"]
 
-SOLVERS = ("sqpmethod", "ipopt", "uno")
+SOLVERS = ("sqpmethod", "sqp-rti", "ipopt", "uno")
+"""``sqp-rti`` is the real-time iteration: one Gauss-Newton SQP step per control step, warm-started."""
+
+ITERATE_STATUSES = frozenset({
+    "Maximum_Iterations_Exceeded",  # sqpmethod, ipopt: stopped on the limit (every sqp-rti step ends so)
+    "Search_Direction_Becomes_Too_Small",  # sqpmethod: the step is below its tolerance
+    "Solved_To_Acceptable_Level",  # ipopt
+    "Maximum_CpuTime_Exceeded",  # ipopt
+})
+"""Return statuses after which the last iterate is usable if it is primal-feasible (see ``FormationNmpc``)."""
 
 _QPOASES_BANNER = re.compile(
     r"\n?qpOASES -- An Implementation of the Online Active Set Strategy\.\n.*?"
@@ -30,7 +39,7 @@ _QPOASES_BANNER = re.compile(
 
 def _options(name: str) -> tuple[str, dict]:
     common = {"print_time": False, "record_time": True, "error_on_fail": False}
-    if name == "sqpmethod":
+    if name in ("sqpmethod", "sqp-rti"):
         return "sqpmethod", {
             **common,
             # qpOASES (dense active set): qrqp stalls on this problem's degenerate active sets
@@ -40,7 +49,7 @@ def _options(name: str) -> tuple[str, dict]:
             "print_header": False,
             "print_iteration": False,
             "print_status": False,
-            "max_iter": 30,
+            "max_iter": 1 if name == "sqp-rti" else 30,
             "tol_pr": 1e-6,
             "tol_du": 1e-6,
         }
@@ -69,10 +78,10 @@ def make_solver(name: str, nlp: dict, gauss_newton_hessian: ca.Function | None =
     matters; ipopt keeps its exact Hessian.
     """
     plugin, options = _options(name)
-    if gauss_newton_hessian is not None and name == "sqpmethod":
+    if gauss_newton_hessian is not None and plugin == "sqpmethod":
         options = {**options, "hess_lag": gauss_newton_hessian}
     with _without_qpoases_banner():
-        return ca.nlpsol(f"nmpc_{name}", plugin, nlp, options)
+        return ca.nlpsol(f"nmpc_{name.replace('-', '_')}", plugin, nlp, options)
 
 
 @contextlib.contextmanager

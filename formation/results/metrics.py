@@ -128,7 +128,28 @@ def compute_metrics(record: RunRecord, truth: TruthSummary, *, scenario: str, pl
             "median_ms": float(np.median(solve)) if solve.size else None,
             "p99_ms": float(np.percentile(solve, 99)) if solve.size else None,
             "max_ms": _max_or_none(solve),
+            "status_counts": _status_counts(record),
+            "max_failures_in_row": _max_failures_in_row(record.solver_ok),
         },
         "missed_deadlines": int(sum(truth.missed_deadlines)),
         "per_vehicle": per_vehicle,
     }
+
+
+def _status_counts(record: RunRecord) -> dict[str, int]:
+    """How many solves ended with each solver return status (empty when the record has no statuses)."""
+    if record.solver_status is None:
+        return {}
+    names, counts = np.unique(np.asarray(record.solver_status, dtype=str), return_counts=True)
+    return {str(n): int(c) for n, c in zip(names, counts) if n}
+
+
+def _max_failures_in_row(solver_ok: np.ndarray) -> int:
+    """The longest run of failed solves of any one vehicle."""
+    longest = 0
+    for column in np.asarray(solver_ok, dtype=bool).T:
+        run = 0
+        for ok in column:
+            run = 0 if ok else run + 1
+            longest = max(longest, run)
+    return longest

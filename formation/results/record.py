@@ -52,11 +52,13 @@ class RunRecord:
     solve_time_ms: np.ndarray
     """(K, V) wall time of the NMPC solve, milliseconds (NaN where unknown)."""
     solver_ok: np.ndarray
-    """(K, V) bool: the solver succeeded."""
+    """(K, V) bool: the solver's result was used (solved, or a feasible last iterate)."""
     obstacle_avoidance: np.ndarray
     """(K, V) bool: obstacle penalty on."""
     collision_avoidance: np.ndarray
     """(K, V) bool: collision penalty on."""
+    solver_status: np.ndarray | None = None
+    """(K, V) str: the solver's return status ("" where unknown); None when the source has none (a log)."""
 
     @classmethod
     def blank(cls, sample_time_s: float, vehicles: int, steps: int, fill: float,
@@ -74,6 +76,7 @@ class RunRecord:
             solve_time_ms=np.full((steps, vehicles), fill), solver_ok=np.zeros((steps, vehicles), dtype=bool),
             obstacle_avoidance=np.zeros((steps, vehicles), dtype=bool),
             collision_avoidance=np.zeros((steps, vehicles), dtype=bool),
+            solver_status=np.full((steps, vehicles), "", dtype=object),
         )
 
     @property

@@ -62,6 +62,7 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
             rec.desired_ne[k, v] = result.desired_ne
             rec.solve_time_ms[k, v] = result.solve_time_s * 1e3
             rec.solver_ok[k, v] = result.ok
+            rec.solver_status[k, v] = result.status
             rec.obstacle_avoidance[k, v] = result.avoiding_obstacle
             rec.collision_avoidance[k, v] = result.avoiding_collision
         rec.priority[k] = priority_ranks([r.priority for r in results])

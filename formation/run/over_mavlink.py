@@ -281,6 +281,7 @@ def _fill_agent_steps(rec: RunRecord, keys: np.ndarray, v: int, rows: dict[int, 
             rec.desired_ne[k, v] = (float(row["north_des_m"]), float(row["east_des_m"]))
             rec.solve_time_ms[k, v] = float(row["solve_time_ms"])
             rec.solver_ok[k, v] = row["solver_ok"] == "1"
+            rec.solver_status[k, v] = row["solver_status"]
             rec.obstacle_avoidance[k, v] = row["avoiding_obstacle"] == "1"
             rec.collision_avoidance[k, v] = row["avoiding_collision"] == "1"
             keys[k, v] = (int(row["not_avoiding_obstacle"]), int(row["error_cm"]), v)

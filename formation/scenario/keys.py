@@ -194,6 +194,8 @@ SAFETY = Fields(SafetySettings, {
     **_same_names(SafetySettings, "safety", required=True),
     "obstacle_lookahead_margin_m": Key("safety.obstacle_lookahead_margin_m"),
     "obstacle_lookahead_s": Key("safety.obstacle_lookahead_s"),
+    "collision_lookahead_s": Key("safety.collision_lookahead_s"),
+    "encounter_radius_d_d": Key("safety.encounter_radius_d_d"),
 })
 NMPC = Fields(NmpcSettings, {
     "horizon_steps": Key("controller.horizon_steps", INTEGER, required=True),
@@ -210,6 +212,8 @@ NMPC = Fields(NmpcSettings, {
     "length_scale_m": Key("controller.length_scale_m"),
     "speed_scale_m_s": Key("controller.speed_scale_m_s"),
     "model_substeps": Key("controller.model_substeps", INTEGER),
+    "priority_lag_steps": Key("controller.priority_lag_steps", INTEGER),
+    "reinit_after_failures": Key("controller.reinit_after_failures", INTEGER),
 })
 TURN = Fields(TurnSegment, {name: Key(name, required=True) for name in ("start_s", "end_s", "rate_rad_s")})
 REFERENCE = Fields(ReferenceTrajectory, {

@@ -59,13 +59,14 @@ def test_a_prediction_arrives_exactly_d_k_steps_late_over_udp():
             for p in heard:
                 first_seen.setdefault(round(p.stamp_s / 0.5), m)
         expected = {k: k + 1 + delay_steps(3, 0, 1, k, 2) for k in range(20)}
-        # a newer prediction can overtake an older, more delayed one: the table keeps the newest
+        # a newer prediction can overtake an older, more delayed one: the table keeps both, in stamp order
         for k, m in first_seen.items():
             assert m == expected[k], (k, m, expected[k])
-        assert len(first_seen) >= 10  # the others were overtaken by a newer, less delayed prediction
+        assert len(first_seen) == 20
         assert sorted(set(b.stats.delays)) == [0, 1, 2]  # every d in [0, d_max] was drawn
-        assert len(heard_at_10_s) == 1 and heard_at_10_s[0].vehicle_id == 0
-        assert heard_at_10_s[0].distance_error_m == pytest.approx(12.34)  # the error, as whole cm
+        assert {p.vehicle_id for p in heard_at_10_s} == {0} and heard_at_10_s[-1].stamp_s == max(
+            p.stamp_s for p in heard_at_10_s)
+        assert heard_at_10_s[-1].distance_error_m == pytest.approx(12.34)  # the error, as whole cm
         assert b.poll(15.0, 0.5) == []  # 5.5 s after the last stamp: older than the 3 s timeout, dropped
     finally:
         a.close()
@@ -109,6 +110,7 @@ def test_two_agents_head_on_avoid_each_other_by_the_priority_rule_over_udp():
     nmpcs = [FormationNmpc(settings, m) for m in missions]
     links = _links(2, base, seed=1, d_max=scenario.delay_max_steps)
     closest, yielded = np.inf, [0, 0]
+    lag = settings.priority_lag_steps  # before a common stamp is heard, both yield (safe mode's start-up)
     try:
         for k in range(int(40 / ts)):
             t = k * ts
@@ -116,7 +118,7 @@ def test_two_agents_head_on_avoid_each_other_by_the_priority_rule_over_udp():
             for i in range(2):
                 results.append(nmpcs[i].step(t, planes[i].state.copy(), links[i].poll(t, ts)))
                 links[i].publish(nmpcs[i].prediction_message(t, results[i]))
-                yielded[i] += bool(results[i].yielding_to)
+                yielded[i] += bool(results[i].yielding_to) and k >= lag
             # loopback delivery before the next step (taking them in at t releases nothing: they are due at t + Ts)
             wait_until(lambda: all(_received(link, t, ts) >= k + 1 for link in links), 5.0, interval_s=0.001,
                        what=f"both predictions of step {k} on loopback")

@@ -30,13 +30,15 @@ def test_prediction_from_the_future_is_refused():
         aligned_positions(message(3.0, [(0, 0)] * 6), 2.0, 5)
 
 
-def test_table_keeps_newest_and_drops_stale():
+def test_table_keeps_each_stamp_once_in_order_and_drops_stale():
     table = NeighbourTable(own_id=0, timeout_s=1.5)
     assert table.receive(message(1.0, [(0, 0)] * 6))
-    assert not table.receive(message(0.5, [(0, 0)] * 6))  # older than what we hold
+    assert table.receive(message(0.5, [(0, 0)] * 6))  # late and older: kept, for the common-stamp priority
+    assert not table.receive(message(1.0, [(0, 0)] * 6))  # a stamp already held
     assert not table.receive(message(2.0, [(0, 0)] * 6, vid=0))  # our own
-    assert [m.stamp_s for m in table.fresh(2.0)] == [1.0]
-    assert table.fresh(3.0) == []  # 2 s old > 1.5 s timeout
+    assert [m.stamp_s for m in table.fresh(0.9)] == [0.5]  # 1.0 is in the future at 0.9 s
+    assert [m.stamp_s for m in table.fresh(2.2)] == [1.0]  # 0.5 is 1.7 s old > 1.5 s timeout
+    assert table.fresh(3.0) == []  # 2 s old
 
 
 def test_exchange_delays_by_one_step_plus_seeded_d_k():

@@ -102,7 +102,7 @@ def test_obstacle_ahead_switches_penalty_and_turns_away():
 def test_lower_priority_uav_yields_and_higher_priority_does_not():
     ref = ReferenceTrajectory(0.0, 0.0, 0.0, 150.0)
     mission = VehicleMission(0, SlotOffset(0.0, 0.0), ref)
-    settings = NmpcSettings(max_neighbours=1)
+    settings = NmpcSettings(max_neighbours=1, penalty="smooth")  # the paper's rule: decided at once
 
     def neighbour(error_m):
         def heard(t, x):  # stamped one step ago: a neighbour 100 m ahead now, at 150 m/s
@@ -118,3 +118,26 @@ def test_lower_priority_uav_yields_and_higher_priority_does_not():
     assert not r_high.avoiding_collision and r_high.yielding_to == ()
     # the yielding one slows down more than the one that keeps its course
     assert r_low.planned_commands[:, 0].mean() < r_high.planned_commands[:, 0].mean()
+
+
+def test_safe_mode_decides_at_the_common_stamp_and_yields_until_then():
+    """Safe mode: undecided (it yields) for the first lag steps, then the errors at stamp t - lag Ts decide."""
+    ref = ReferenceTrajectory(0.0, 0.0, 0.0, 150.0)
+    mission = VehicleMission(0, SlotOffset(0.0, 0.0), ref)
+    settings = NmpcSettings(max_neighbours=1)
+    assert settings.penalty == "safe"
+    for their_error, yields_later in ((0.0, True), (900.0, False)):
+        nmpc = FormationNmpc(settings, mission)
+        x = np.array([-300.0, 0.0, 0.0, 150.0, 0.0])
+        heard, yielded = [], []
+        for k in range(6):
+            t = 0.5 * k
+            result = nmpc.step(t, x, heard)
+            yielded.append(1 in result.yielding_to)
+            # the neighbour flies 400 m ahead on the same line, its prediction heard one step later
+            pts = np.array([[x[0] + 400.0 + 75.0 * s, x[1]] for s in range(6)])
+            heard.append(NeighbourPrediction(1, t, 0.5, pts, their_error, False))
+            x = result.predicted_states[1]
+        assert not yielded[0]  # nothing heard yet
+        assert yielded[1:settings.priority_lag_steps] == [True] * (settings.priority_lag_steps - 1)
+        assert yielded[settings.priority_lag_steps:] == [yields_later] * (6 - settings.priority_lag_steps)

@@ -150,9 +150,9 @@ BAD_CASES = [
     ("protected_inside_collision", _sub(r"^protected_radius_m = \S+", "protected_radius_m = 10.0"),
      "safety.protected_radius_m", "10.0", "must exceed safety.collision_radius_m = 20.0"),
     ("unknown_solver", _sub(r'^solver = "sqpmethod"', 'solver = "cplex"'), "controller.solver", "'cplex'",
-     "must be one of ('sqpmethod', 'ipopt', 'uno')"),
-    ("unknown_penalty", _sub(r'^penalty = "smooth"', 'penalty = "soft"'), "controller.penalty", "'soft'",
-     "must be one of ('smooth', 'paper')"),
+     "must be one of ('sqpmethod', 'sqp-rti', 'ipopt', 'uno')"),
+    ("unknown_penalty", _sub(r'^penalty = "safe"', 'penalty = "soft"'), "controller.penalty", "'soft'",
+     "must be one of ('safe', 'smooth', 'paper')"),
     ("plant_step_above_sample", _sub(r"^plant_step_s = \S+", "plant_step_s = 1.0"), "aircraft.plant_step_s", "1.0",
      "must not exceed controller.sample_time_s = 0.5"),
     # checks of the scenario's own parts

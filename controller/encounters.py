@@ -1,0 +1,149 @@
+"""Who yields in a pair: an order that both UAVs of the pair compute alike ("agreed" priority).
+
+The paper's rule (3.3) compares a UAV's current error with its neighbour's delayed one.
+Two UAVs closing with similar errors then each see the other's older, larger error and
+both keep their course; the order can also flip in the middle of an encounter. Here both
+sides decide from the same numbers:
+
+* **One time stamp.** At time t both look at stamp E = t - lag Ts (``priority_lag_steps``,
+  at least the largest delivery delay in steps): the neighbour's prediction sent at E and
+  their own, kept for the purpose. Both hold both messages, so both compare the same keys
+  (priority_key: obstacle avoidance first, then the error in whole cm, then the id). When
+  a message of stamp E is missing, the newest one before it is used (and the own prediction
+  of that stamp): the two sides can then disagree, which only a lost or late message causes.
+* **One order per encounter (hysteresis).** A conflict begins at E when the pair is closer
+  than ``encounter_radius_m``, or its closest point of approach under constant velocity is
+  closer than 2 d_D within ``collision_lookahead_s``; it lasts until the pair is farther
+  than the encounter radius and no longer closing to a miss inside it. Meanwhile the order
+  taken when it began is kept; only a UAV busy avoiding an obstacle (at E, on one side
+  only) takes priority.
+* **The same arithmetic.** Positions are rounded to float32 (as the wire carries them) and
+  every pair quantity is computed with the lower id first, so both sides get the same bits.
+
+The state is one order per neighbour, updated once per new stamp (processing a stamp twice
+changes nothing), so both sides, fed the same stamps, hold the same state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from controller.neighbours import NeighbourPrediction
+from controller.priority import PriorityKey, priority_key
+
+__all__ = ["EncounterRules", "closest_approach", "in_conflict", "PairOrders", "at_stamp"]
+
+
+@dataclass(frozen=True)
+class EncounterRules:
+    """When a pair is in conflict, for the order's hysteresis."""
+
+    encounter_radius_m: float
+    """Closer than this at the common stamp: in conflict."""
+    conflict_miss_m: float
+    """A closest approach closer than this (2 d_D) ..."""
+    lookahead_s: float
+    """... within this many seconds under constant velocity: in conflict."""
+
+
+def closest_approach(rel_ne: np.ndarray, rel_vel_ne: np.ndarray, horizon_s: float) -> tuple[float, float]:
+    """(time, miss distance) of the closest approach of two points in constant relative motion.
+
+    ``rel_ne`` and ``rel_vel_ne`` are the other's position and velocity relative to one's own;
+    the time is clipped to [0, ``horizon_s``].
+    """
+    w2 = float(rel_vel_ne @ rel_vel_ne)
+    t = 0.0 if w2 <= 1e-12 else min(max(-float(rel_ne @ rel_vel_ne) / w2, 0.0), horizon_s)
+    miss = rel_ne + t * rel_vel_ne
+    return t, math.hypot(float(miss[0]), float(miss[1]))
+
+
+def _position_velocity(p: NeighbourPrediction) -> tuple[np.ndarray, np.ndarray]:
+    """The position at the stamp and the velocity over the first predicted step, rounded as the wire rounds."""
+    pts = np.asarray(p.positions_ne[:2], dtype=np.float32).astype(float)
+    return pts[0], (pts[1] - pts[0]) / p.sample_time_s
+
+
+def in_conflict(a: NeighbourPrediction, b: NeighbourPrediction, rules: EncounterRules, *, ongoing: bool = False) -> bool:
+    """Whether the pair is in conflict at the stamp of ``a`` and ``b`` (symmetric in a and b, bit for bit).
+
+    A conflict begins when the pair is closer than the encounter radius, or its closest approach
+    within the look-ahead is closer than ``conflict_miss_m``. An ``ongoing`` one lasts while the
+    pair is closer than the encounter radius or still closing to a miss inside it: the yielder's
+    own turn, which opens the miss past ``conflict_miss_m``, does not end it before they pass.
+    """
+    if a.vehicle_id > b.vehicle_id:
+        a, b = b, a
+    pa, va = _position_velocity(a)
+    pb, vb = _position_velocity(b)
+    rel = pb - pa
+    if math.hypot(float(rel[0]), float(rel[1])) < rules.encounter_radius_m:
+        return True
+    t_cpa, miss = closest_approach(rel, vb - va, rules.lookahead_s)
+    if ongoing:
+        return t_cpa > 0 and miss < rules.encounter_radius_m
+    return miss < rules.conflict_miss_m
+
+
+def _key(p: NeighbourPrediction) -> PriorityKey:
+    return priority_key(p.vehicle_id, p.distance_error_m, p.avoiding_obstacle)
+
+
+def at_stamp(history: Sequence[NeighbourPrediction], stamp_s: float) -> NeighbourPrediction | None:
+    """The newest prediction of ``history`` (sorted by stamp) stamped at or before ``stamp_s``, or None."""
+    chosen = None
+    for p in history:
+        if p.stamp_s <= stamp_s + 1e-9:
+            chosen = p
+    return chosen
+
+
+class PairOrders:
+    """One vehicle's view of who yields to whom, neighbour by neighbour (see the module's doc)."""
+
+    def __init__(self, own_id: int, rules: EncounterRules) -> None:
+        self.own_id = own_id
+        self.rules = rules
+        self._locked: dict[int, bool] = {}  # neighbour id -> own vehicle yields, while in conflict
+        self._seen_stamp: dict[int, float] = {}
+
+    def yields_to(self, mine: NeighbourPrediction, theirs: NeighbourPrediction) -> bool:
+        """Whether the own vehicle yields to ``theirs``, both predictions of the same (common) stamp."""
+        j = theirs.vehicle_id
+        if j == self.own_id or mine.vehicle_id != self.own_id:
+            raise ValueError(f"need the own prediction (id {self.own_id}) and a neighbour's, got ids {mine.vehicle_id}, {j}")
+        own_key, their_key = _key(mine), _key(theirs)
+        if self._seen_stamp.get(j) != theirs.stamp_s:
+            self._seen_stamp[j] = theirs.stamp_s
+            if in_conflict(mine, theirs, self.rules, ongoing=j in self._locked):
+                self._locked.setdefault(j, their_key < own_key)
+            else:
+                self._locked.pop(j, None)
+        if own_key.not_avoiding_obstacle != their_key.not_avoiding_obstacle:
+            return own_key.not_avoiding_obstacle  # the one avoiding an obstacle keeps its course
+        locked = self._locked.get(j)
+        return their_key < own_key if locked is None else locked
+
+    def yields_at(self, stamp_s: float, own_history: Sequence[NeighbourPrediction],
+                  their_history: Sequence[NeighbourPrediction]) -> bool | None:
+        """Whether the own vehicle yields, decided at the common ``stamp_s`` (t - lag Ts) from both histories.
+
+        Both histories are sorted by stamp. The neighbour's prediction is the newest at or before
+        ``stamp_s``, the own one of that same stamp. None (undecided) when either is missing: in
+        the first lag steps of a flight, or when one side started later.
+        """
+        theirs = at_stamp(their_history, stamp_s)
+        if theirs is None:
+            return None
+        mine = next((p for p in own_history if p.stamp_s == theirs.stamp_s), None)
+        return None if mine is None else self.yields_to(mine, theirs)
+
+    def forget_all_but(self, heard_ids) -> None:
+        """Drop what is held about the neighbours no longer heard."""
+        for j in [j for j in self._seen_stamp if j not in heard_ids]:
+            self._locked.pop(j, None)
+            del self._seen_stamp[j]

@@ -199,8 +199,9 @@ def _add_neighbours(cost: _CostTerms, s: NmpcSettings, X, neighbour_params) -> N
 
     Look-ahead (safe mode): at each predicted step, the closest point of approach of the two
     UAVs if both kept their velocities (the neighbour's from its prediction), its time clipped
-    to [0, collision_lookahead_s]; a miss closer than 2 d_D is penalised, so that the yielding
-    UAV turns away long before the protected zones meet (the horizon alone sees 2.5 s).
+    to [0, collision_lookahead_s]; a miss closer than d_D is penalised, so that the yielding UAV
+    turns away long before the protected zones meet (the horizon alone sees 2.5 s). d_D, not
+    2 d_D: a UAV joining the paper's arrow passes 250 m from the slots beside its path.
     """
     n = s.horizon_steps
     safe = s.safety
@@ -228,7 +229,7 @@ def _add_neighbours(cost: _CostTerms, s: NmpcSettings, X, neighbour_params) -> N
                 t_cpa = ca.fmin(ca.fmax(-(rel_n * w_n + rel_e * w_e) / (w_n**2 + w_e**2 + 1e-6), 0),
                                 safe.collision_lookahead_s)
                 miss = ca.sqrt((rel_n + t_cpa * w_n) ** 2 + (rel_e + t_cpa * w_e) ** 2 + 1.0)
-                cost.add(b_w / n, cpa_switch * ca.fmax((two_d_d - miss) / two_d_d, 0))
+                cost.add(b_w / n, cpa_switch * ca.fmax((d_d - miss) / d_d, 0))
 
 
 def _gauss_newton_hessian(r, zv, p, g, n: int) -> ca.Function:

@@ -20,12 +20,13 @@ from typing import Any, Callable, Mapping, Union
 from controller.settings import CommandLimits, CostWeights, NmpcSettings, SafetySettings
 from formation.scenario.model import GivenState, Scenario, StartBox, normalise_plant_spec
 from mavlink.signing_key import parse_signing_key
+from mission.formations import FormationShape
 from mission.geodetic import GeodeticOrigin
 from mission.geometry import SlotOffset
 from mission.obstacles import Obstacle
 from mission.reference import ReferenceTrajectory, TurnSegment
 
-__all__ = ["Kind", "Key", "Items", "Fields", "NUMBER", "INTEGER", "STRING", "PAIR", "SLOTS", "SCENARIO",
+__all__ = ["Kind", "Key", "Items", "Fields", "NUMBER", "INTEGER", "STRING", "PAIR", "SLOTS", "SCENARIO", "SHAPE",
            "SCENARIO_UNCHECKED_PLANT", "SETTINGS", "key_path"]
 
 
@@ -236,10 +237,18 @@ GIVEN_STATE = Fields(GivenState, {
     "speed_m_s": Key("speed_m_s", required=True),
 })
 START = Fields(StartBox, {
-    **{name: Key(f"start.{name}", PAIR, required=True) for name in ("east_km", "north_km", "course_deg", "speed_m_s")},
+    **{name: Key(f"start.{name}", PAIR, required=True) for name in ("course_deg", "speed_m_s")},
     **{name: Key(f"start.{name}", required=True) for name in ("min_separation_m", "min_obstacle_clearance_m", "altitude_m")},
+    **{name: Key(f"start.{name}", PAIR) for name in ("east_km", "north_km", "behind_slot_m")},
+    "lateral_jitter_m": Key("start.lateral_jitter_m"),
     "states": Items("start.states", GIVEN_STATE),
 })
+SHAPE = Fields(FormationShape, {
+    "shape": Key("formation.shape", STRING, required=True),
+    "count": Key("formation.count", INTEGER, required=True),
+    "spacing_m": Key("formation.spacing_m", required=True),
+})
+"""A generated formation (``[formation] shape, count, spacing_m``), in place of ``formation.slots_paper_km``."""
 ORIGIN = Fields(GeodeticOrigin, {
     "latitude_deg": Key("origin.latitude_deg", required=True),
     "longitude_deg": Key("origin.longitude_deg", required=True),
@@ -252,7 +261,7 @@ SCENARIO = Fields(Scenario, {
     "seed": Key("seed", INTEGER, required=True),
     "nmpc": NMPC,
     "reference": REFERENCE,
-    "slots": Key("formation.slots_paper_km", SLOTS, _slots_from_paper_km, required=True),
+    "slots": Key("formation.slots_paper_km", SLOTS, _slots_from_paper_km),  # or SHAPE (the reader)
     "obstacles": Items("obstacles", OBSTACLE),
     "delay_max_steps": Key("delay.max_steps", INTEGER, required=True),
     "start": START,

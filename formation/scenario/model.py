@@ -49,10 +49,6 @@ class GivenState:
 class StartBox:
     """Where seeded random initial states are drawn (paper km, east/north)."""
 
-    east_km: tuple[float, float]
-    """[low, high] east of the origin, km."""
-    north_km: tuple[float, float]
-    """[low, high] north of the origin, km."""
     course_deg: tuple[float, float]
     """[low, high] course, degrees clockwise from north."""
     speed_m_s: tuple[float, float]
@@ -63,14 +59,24 @@ class StartBox:
     """Each UAV is drawn at least this far from every obstacle's circle (>= 0)."""
     altitude_m: float
     """Flight altitude above mean sea level (every UAV, held by the inner loop)."""
+    east_km: tuple[float, float] = (0.0, 0.0)
+    """[low, high] east of the origin, km (a box: when ``behind_slot_m`` is not given)."""
+    north_km: tuple[float, float] = (0.0, 0.0)
+    """[low, high] north of the origin, km (a box: when ``behind_slot_m`` is not given)."""
+    behind_slot_m: tuple[float, float] | None = None
+    """[low, high]: each UAV starts this far behind its own slot at t = 0, along the reference course."""
+    lateral_jitter_m: float = 0.0
+    """With ``behind_slot_m``: and up to this far to either side of it (>= 0)."""
     states: tuple[GivenState, ...] = ()
     """Given initial states, one per UAV, instead of draws."""
 
     def __post_init__(self) -> None:
-        for name in ("east_km", "north_km", "course_deg", "speed_m_s"):
+        pairs = ("east_km", "north_km", "course_deg", "speed_m_s") + (("behind_slot_m",) if self.behind_slot_m else ())
+        for name in pairs:
             low, high = getattr(self, name)
             if not low <= high:
                 raise SettingError("StartBox", name, [low, high], "expected [low, high] with low <= high")
+        check_non_negative(self, "lateral_jitter_m")
         if not self.speed_m_s[0] > 0:
             raise SettingError("StartBox", "speed_m_s", list(self.speed_m_s), "speeds must be > 0")
         check_non_negative(self, "min_separation_m", "min_obstacle_clearance_m")

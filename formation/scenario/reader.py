@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from formation.scenario.keys import SCENARIO, SCENARIO_UNCHECKED_PLANT, Fields, Items, Key, key_path
+from formation.scenario.keys import SCENARIO, SCENARIO_UNCHECKED_PLANT, SHAPE, Fields, Items, Key, key_path
 from formation.scenario.model import Scenario, ScenarioError
 from mission.setting_error import SettingError
 
@@ -178,7 +178,7 @@ def read_scenario(file: Path, data: dict, check_plant_spec: bool = True) -> Scen
     """The scenario of a parsed file; ``ScenarioError`` naming the key for anything wrong in it."""
     doc = Document(file, data)
     spec = SCENARIO if check_plant_spec else SCENARIO_UNCHECKED_PLANT
-    slots = doc.value(spec.keys["slots"].path, spec.keys["slots"])
+    slots = _slots(doc, spec)
     start = build(doc, spec.keys["start"])
     given = {
         "path": file,
@@ -190,3 +190,16 @@ def read_scenario(file: Path, data: dict, check_plant_spec: bool = True) -> Scen
     scenario = build(doc, spec, given=given)
     doc.finish()
     return scenario
+
+
+def _slots(doc: Document, spec: Fields) -> tuple:
+    """The slots as listed (``formation.slots_paper_km``) or generated (``formation.shape``), exactly one of them."""
+    listed = doc.value(spec.keys["slots"].path, spec.keys["slots"])
+    shaped = doc.raw(SHAPE.keys["shape"].path) is not ABSENT
+    if listed is not ABSENT and shaped:
+        raise ScenarioError(f"{doc.file}: formation.slots_paper_km and formation.shape exclude each other: give one")
+    if shaped:
+        return build(doc, SHAPE).slots()
+    if listed is ABSENT:
+        raise ScenarioError(f"{doc.file}: formation.slots_paper_km (or formation.shape, count and spacing_m) is missing")
+    return listed

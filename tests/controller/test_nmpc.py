@@ -141,3 +141,59 @@ def test_safe_mode_decides_at_the_common_stamp_and_yields_until_then():
         assert not yielded[0]  # nothing heard yet
         assert yielded[1:settings.priority_lag_steps] == [True] * (settings.priority_lag_steps - 1)
         assert yielded[settings.priority_lag_steps:] == [yields_later] * (6 - settings.priority_lag_steps)
+
+
+class _StatusSolver:
+    """The real solver's iterate with a status and success flag of the test's choosing."""
+
+    def __init__(self, real, status, success=False, x=None):
+        self.real, self.status, self.success, self.x = real, status, success, x
+
+    def __call__(self, **kwargs):
+        out = dict(self.real(**kwargs))
+        if self.x is not None:
+            out["x"] = self.x(out["x"])
+        return out
+
+    def stats(self):
+        return {"success": self.success, "return_status": self.status, "iter_count": 30, "t_wall_total": 1e-4}
+
+
+def test_a_feasible_iterate_at_the_iteration_limit_is_used():
+    """sqp-rti stops after one SQP iteration: unless that one converged, on its iteration limit, and it flies the iterate."""
+    settings = NmpcSettings(solver="sqp-rti", max_neighbours=0)
+    nmpc = FormationNmpc(settings, demanding_mission())
+    results, _ = fly(nmpc, np.array([-3000.0, 2000.0, math.pi, 195.0, -0.4]), 40)
+    limited = [r for r in results if r.status == "Maximum_Iterations_Exceeded"]
+    assert len(limited) >= 5 and all(r.ok and r.outcome == "iterate" for r in limited)
+    assert nmpc.failures == 0
+    first_plan_step = limited[0].planned_commands
+    assert not np.allclose(first_plan_step[0], first_plan_step[-1])  # a real plan, not the held command
+
+
+def test_an_infeasible_iterate_at_the_iteration_limit_is_a_failure(monkeypatch):
+    nmpc = FormationNmpc(NmpcSettings(max_neighbours=0), demanding_mission())
+    x = np.array([-500.0, 0.0, 0.0, 150.0, 0.0])
+    first = nmpc.step(0.0, x)
+    monkeypatch.setattr(nmpc, "_solver", _StatusSolver(nmpc._solver, "Maximum_Iterations_Exceeded",
+                                                       x=lambda z: np.clip(np.asarray(z) + 0.5, -1.5, 1.5)))
+    second = nmpc.step(0.5, x)  # each command 0.5 scaled units (25 m/s) off: the rate limits are broken
+    assert second.outcome == "failed" and not second.ok and nmpc.failures == 1
+    np.testing.assert_allclose(second.command, first.planned_commands[1], atol=1e-9)
+
+
+def test_failures_in_a_row_reinitialise_instead_of_freezing_the_command(monkeypatch):
+    nmpc = FormationNmpc(NmpcSettings(max_neighbours=0, reinit_after_failures=3), demanding_mission())
+    x = np.array([-500.0, 0.0, 0.0, 150.0, 0.0])
+    nmpc.step(0.0, x)
+    monkeypatch.setattr(nmpc, "_solver", _StatusSolver(nmpc._solver, "Infeasible_Problem_Detected",
+                                                       x=lambda z: np.full(np.asarray(z).shape, np.nan)))
+    steps = [nmpc.step(0.5 * k, x) for k in range(1, 6)]
+    assert [s.failures_in_row for s in steps] == [1, 2, 3, 4, 5]
+    assert [s.reinitialised for s in steps] == [False, False, True, True, True]
+    # the fresh plan ramps towards the slot's own command: the roll command moves towards roll_d (0 here
+    # at the start of a 0.035 rad/s turn: atan(v w / g) = 28 deg) instead of staying frozen
+    roll_d = math.atan(150.0 * 0.035 / 9.80665)
+    assert abs(steps[-1].command[1] - roll_d) < abs(steps[1].command[1] - roll_d)
+    for a, b in zip(steps, steps[1:]):  # still within the rate limits
+        assert abs(b.command[1] - a.command[1]) <= math.radians(10.0) + TOL

@@ -10,6 +10,7 @@ import math
 import pathlib
 import re
 
+import numpy as np
 import pytest
 
 from controller.settings import CommandLimits
@@ -170,6 +171,16 @@ BAD_CASES = [
      "must not be before reference.turns[0].end_s = 175.0 (turns must not overlap)"),
     ("slot_not_a_pair", _sub(r"^slots_paper_km = .*", "slots_paper_km = [[0.0, 0.577], [1.0]]"),
      "formation.slots_paper_km[1]", "[1.0]", "expected [lateral_right_km, forward_km]"),
+    ("slots_and_shape", _after(r"\[formation\].*", 'shape = "arrow"'), "formation.slots_paper_km", None,
+     "and formation.shape exclude each other: give one"),
+    ("neither_slots_nor_shape", _sub(r"^slots_paper_km = .*\n", ""), "formation.slots_paper_km", None,
+     "(or formation.shape, count and spacing_m) is missing"),
+    ("shape_unknown", _sub(r"^slots_paper_km = .*", 'shape = "circle"\ncount = 5\nspacing_m = 500.0'), "formation.shape",
+     "'circle'", "must be one of ('arrow', 'line', 'grid')"),
+    ("shape_count_missing", _sub(r"^slots_paper_km = .*", 'shape = "arrow"\nspacing_m = 500.0'), "formation.count", None,
+     "is missing"),
+    ("behind_slot_reversed", _after(r"^min_separation_m = .*", "behind_slot_m = [3000.0, 2000.0]"), "start.behind_slot_m",
+     "[3000.0, 2000.0]", "expected [low, high] with low <= high"),
     ("no_slots", _sub(r"^slots_paper_km = .*", "slots_paper_km = []"), "formation.slots_paper_km", "[]",
      "needs at least one slot"),
     ("empty_signing_key", _after(r"altitude_m = 584", '[mavlink]\nsigning_key = ""'), "mavlink.signing_key", "''",
@@ -280,3 +291,19 @@ def test_given_start_states_replace_the_random_draws():
     x0 = initial_states(s, seed=123)
     assert x0.shape == (2, 5)
     assert x0[1, :2].tolist() == [30.0, 7000.0] and x0[1, 2] == pytest.approx(-math.pi / 2) and x0[1, 3] == 150.0
+
+
+@pytest.mark.parametrize("name, count, shape", [("arrow20", 20, "arrow"), ("grid50", 50, "grid")])
+def test_generated_formations_start_behind_their_own_slots(name, count, shape):
+    s = load_scenario(name)
+    assert s.vehicles == count and s.nmpc.max_neighbours == 8
+    x0 = initial_states(s, seed=3)
+    ref = s.reference.at(0.0)
+    forward = np.array([math.cos(ref.psi_rad), math.sin(ref.psi_rad)])
+    right = np.array([-forward[1], forward[0]])
+    for v in range(count):
+        slot = s.mission(v).slot_track(np.array([0.0]))[0, :2]
+        behind, side = (slot - x0[v, :2]) @ forward, (x0[v, :2] - slot) @ right
+        assert 2000.0 <= behind <= 3000.0 and abs(side) <= 200.0
+    gaps = np.linalg.norm(x0[:, None, :2] - x0[None, :, :2], axis=2) + np.eye(count) * 1e9
+    assert gaps.min() >= s.start.min_separation_m

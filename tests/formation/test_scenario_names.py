@@ -8,7 +8,7 @@ from tests.paths import SCENARIOS
 
 def test_a_name_loads_the_shipped_file_from_any_directory(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert builtin_scenarios() == ["light_arrow", "paper_arrow", "paper_sharp_turn"]
+    assert builtin_scenarios() == ["arrow20", "grid50", "light_arrow", "paper_arrow", "paper_sharp_turn"]
     by_name = load_scenario("paper_arrow")
     assert by_name == load_scenario(SCENARIOS / "paper_arrow.toml")
     assert by_name.path.is_file() and by_name.name == "paper_arrow"
@@ -24,7 +24,7 @@ def test_a_local_file_wins_over_a_shipped_name(tmp_path, monkeypatch):
 def test_an_unknown_name_lists_the_shipped_ones(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ScenarioError, match=r"^nosuch: no such file, and no shipped scenario of that name "
-                                            r"\(shipped: light_arrow, paper_arrow, paper_sharp_turn\)$"):
+                                            r"\(shipped: arrow20, grid50, light_arrow, paper_arrow, paper_sharp_turn\)$"):
         load_scenario("nosuch")
     with pytest.raises(ScenarioError, match=r"nosuch\.toml: cannot read: "):
         load_scenario("nosuch.toml")

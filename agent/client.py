@@ -98,10 +98,14 @@ class AgentOutcome:
 def state_from_telemetry(origin: GeodeticOrigin, gpi, attitude, previous_psi: float | None) -> np.ndarray:
     """[north, east, psi, v, roll] from GLOBAL_POSITION_INT and ATTITUDE of the same instant.
 
-    psi is ATTITUDE's heading made continuous with ``previous_psi`` (no 2 pi jumps).
+    psi is the course over ground, the direction of GLOBAL_POSITION_INT's velocity: the model's
+    psi is the direction the aircraft moves in, which differs from its heading (ATTITUDE.yaw)
+    by the sideslip (the JSBSim A-4 skids about 0.8 deg outwards in a 17 deg banked turn, which
+    put every aircraft 15-17 m outside its slot). Below 1 m/s, where the course means nothing,
+    the heading. psi is made continuous with ``previous_psi`` (no 2 pi jumps).
     """
     north, east, _ = ned_from_geodetic(origin, gpi.lat * 1e-7, gpi.lon * 1e-7, gpi.alt * 1e-3)
-    psi = float(attitude.yaw)
+    psi = math.atan2(gpi.vy, gpi.vx) if math.hypot(gpi.vx, gpi.vy) >= 100 else float(attitude.yaw)
     if previous_psi is not None:
         psi = nearest_angle(psi, previous_psi)
     speed = math.hypot(gpi.vx, gpi.vy) * 0.01

@@ -16,7 +16,8 @@ sides decide from the same numbers:
   closer than 2 d_D within ``collision_lookahead_s``; it lasts until the pair is farther
   than the encounter radius and no longer closing to a miss inside it. Meanwhile the order
   taken when it began is kept; only a UAV busy avoiding an obstacle (at E, on one side
-  only) takes priority.
+  only) takes priority, and keeps it until the encounter ends (when its avoidance ended
+  first, handing priority back mid-encounter left the new yielder too little time).
 * **The same arithmetic.** Positions are rounded to float32 (as the wire carries them) and
   every pair quantity is computed with the lower id first, so both sides get the same bits.
 
@@ -117,13 +118,16 @@ class PairOrders:
         if j == self.own_id or mine.vehicle_id != self.own_id:
             raise ValueError(f"need the own prediction (id {self.own_id}) and a neighbour's, got ids {mine.vehicle_id}, {j}")
         own_key, their_key = _key(mine), _key(theirs)
+        one_avoids_obstacle = own_key.not_avoiding_obstacle != their_key.not_avoiding_obstacle
         if self._seen_stamp.get(j) != theirs.stamp_s:
             self._seen_stamp[j] = theirs.stamp_s
-            if in_conflict(mine, theirs, self.rules, ongoing=j in self._locked):
-                self._locked.setdefault(j, their_key < own_key)
-            else:
+            if not in_conflict(mine, theirs, self.rules, ongoing=j in self._locked):
                 self._locked.pop(j, None)
-        if own_key.not_avoiding_obstacle != their_key.not_avoiding_obstacle:
+            elif one_avoids_obstacle:  # the obstacle avoider takes priority, and keeps it to the encounter's end
+                self._locked[j] = own_key.not_avoiding_obstacle
+            else:
+                self._locked.setdefault(j, their_key < own_key)
+        if one_avoids_obstacle:
             return own_key.not_avoiding_obstacle  # the one avoiding an obstacle keeps its course
         locked = self._locked.get(j)
         return their_key < own_key if locked is None else locked

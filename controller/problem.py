@@ -70,6 +70,8 @@ class _CostTerms:
 
     def add(self, weight: float, *terms) -> None:
         """Add ``weight * term**2`` for each term, as the residual ``sqrt(weight) * term``."""
+        if weight == 0:
+            return
         root = math.sqrt(weight)
         self.residuals.extend(root * t for t in terms)
 
@@ -102,6 +104,8 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     obstacle_raw = _add_obstacles(cost, s, X, parts["obstacles"], n_obstacles)
     _add_neighbours(cost, s, X, parts["neighbours"])
 
+    speed_steps = ca.horzcat(u[0, 0] - parts["u_prev"][0], u[0, 1:] - u[0, :-1])
+    cost.add(s.weights.speed_command_change, *ca.horzsplit(speed_steps / s.speed_scale_m_s))
     r = ca.vertcat(*cost.residuals)
     f = ca.sumsqr(r) + (sum(cost.linear) if cost.linear else 0)
     u_prev_scaled = (parts["u_prev"] - u_mid_dm) / u_half_dm
@@ -201,7 +205,11 @@ def _add_neighbours(cost: _CostTerms, s: NmpcSettings, X, neighbour_params) -> N
     UAVs if both kept their velocities (the neighbour's from its prediction), its time clipped
     to [0, collision_lookahead_s]; a miss closer than d_D is penalised, so that the yielding UAV
     turns away long before the protected zones meet (the horizon alone sees 2.5 s). d_D, not
-    2 d_D: a UAV joining the paper's arrow passes 250 m from the slots beside its path.
+    2 d_D: a UAV joining the paper's arrow passes 250 m from the slots beside its path. The
+    miss is unsigned: the optimiser picks the side. A miss signed by a side chosen when the
+    look-ahead switched on (by the give-way rule, pass behind) was tried and measured worse:
+    37 of 100 paper_arrow seeds succeeded against 100 of 100, since a side fixed early can
+    become unreachable when other neighbours press from that side.
     """
     n = s.horizon_steps
     safe = s.safety

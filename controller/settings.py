@@ -66,6 +66,10 @@ class CostWeights:
     """P: weight on ((v_c - v_d) / V)^2."""
     roll_command: float = 0.05
     """P: weight on (roll_c - roll_d)^2, roll_d the slot's coordinated-turn roll."""
+    speed_command_change: float = 0.5
+    """Weight on ((v_c(k) - v_c(k-1)) / V)^2, from the last applied command on: damps the speed command
+    against a lagging, overshooting speed loop (JSBSim A-4: 42 m/s peak to peak after rendezvous
+    without it, 19 m/s with 0.5)."""
     terminal_position: float = 20.0
     """Q_N: weight on the squared position error at the end of the horizon."""
     lookahead_position: float = 20.0
@@ -74,7 +78,8 @@ class CostWeights:
     """How far past the horizon the terminal cost extrapolates both the UAV and its slot."""
 
     def __post_init__(self) -> None:
-        check_non_negative(self, "position", "heading", "speed", "speed_command", "roll_command", "terminal_position",
+        check_non_negative(self, "position", "heading", "speed", "speed_command", "roll_command", "speed_command_change",
+                           "terminal_position",
                            "lookahead_position", "lookahead_s")
 
 

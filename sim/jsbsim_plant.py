@@ -7,8 +7,11 @@ airspeed, altitude), starts its engines, trims it in level flight and engages th
 ``advance(command, duration_s)`` flies the command ``[airspeed_m_s, roll_rad]`` at the
 model's native rate and returns the states at every JSBSim step, like the kinematic plant.
 
-State ``[north_m, east_m, psi_rad, v_m_s, roll_rad]``: NED position about the origin, true
-heading (unwrapped, continuous), true airspeed (= ground speed: the atmosphere is still), roll.
+State ``[north_m, east_m, psi_rad, v_m_s, roll_rad]``: NED position about the origin, the
+course over ground (JSBSim's ground track, unwrapped, continuous), true airspeed (= ground
+speed: the atmosphere is still), roll. The course, not the heading: the model's psi is the
+direction of motion, and the two differ by the sideslip (about 0.8 deg in a 17 deg turn of the
+A-4, enough to hold every aircraft 15-17 m outside its slot). ``snapshot`` keeps the heading.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ __all__ = ["INNER_LOOP_XML", "JsbsimPlantParams", "JsbsimAircraft", "FlightDetai
 INNER_LOOP_XML = Path(__file__).with_name("systems") / "formation_inner_loop.xml"
 """The project's inner loop, appended as a JSBSim system to every model it flies."""
 _SYSTEM_NAME = INNER_LOOP_XML.stem
-_STATE_PROPERTIES = ("position/lat-geod-deg", "position/long-gc-deg", "attitude/psi-rad", "velocities/vtrue-fps",
+_STATE_PROPERTIES = ("position/lat-geod-deg", "position/long-gc-deg", "flight-path/psi-gt-rad", "velocities/vtrue-fps",
                      "attitude/phi-rad")
 _DETAIL_PROPERTIES = ("position/h-sl-ft", "aero/beta-rad", "attitude/theta-rad")
 

@@ -77,11 +77,12 @@ def cmd_sweep(args) -> int:
     """``formation sweep``: fly many seeds (and penalty modes) in parallel and write their summary."""
     from formation.run.sweep import run_sweep
 
-    scenario = load_scenario(args.scenario)  # validate before starting any process
+    load_scenario(args.scenario).with_overrides(plant=args.plant, solver=args.solver)  # refuse before starting processes
+    scenario = load_scenario(args.scenario)
     penalties = args.penalty or [scenario.nmpc.penalty]
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_sweep"
     run_sweep(Path(args.scenario), seeds=range(args.first_seed, args.first_seed + args.seeds), penalties=penalties,
-              solver=args.solver, out_dir=out, jobs=args.jobs, stream=sys.stdout)
+              solver=args.solver, out_dir=out, jobs=args.jobs, stream=sys.stdout, plant=args.plant)
     return 0
 
 
@@ -153,6 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--penalty", choices=PENALTY_MODES, action="append",
                        help="penalty mode; repeat to compare modes (default: the scenario's)")
     sweep.add_argument("--solver", choices=SOLVERS)
+    sweep.add_argument("--plant", help="kinematic, jsbsim or jsbsim:<aircraft> (default: the scenario's)")
     sweep.add_argument("--jobs", type=int, default=None, help="parallel processes (default: CPU count)")
     sweep.add_argument("--out", help="output directory (default runs/<scenario>_sweep)")
     sweep.set_defaults(func=cmd_sweep)

@@ -16,12 +16,12 @@ SUCCESS_RENDEZVOUS_S = 150.0
 """A run succeeds if it meets its formation within this many seconds, without collision or incursion."""
 
 
-def fly_seed(scenario_path: str, seed: int, penalty: str, solver: str | None) -> dict:
+def fly_seed(scenario_path: str, seed: int, penalty: str, solver: str | None, plant: str | None = None) -> dict:
     """One run (in a worker process); returns its metrics.json dict."""
     from formation.run.inprocess import fly_inprocess
     from formation.scenario import load_scenario
 
-    scenario = load_scenario(scenario_path).with_overrides(seed=seed, penalty=penalty, solver=solver)
+    scenario = load_scenario(scenario_path).with_overrides(seed=seed, penalty=penalty, solver=solver, plant=plant)
     metrics = fly_inprocess(scenario).metrics
     metrics["penalty"] = penalty
     return metrics
@@ -45,7 +45,8 @@ def summarise(runs: list[dict]) -> dict:
             "obstacle_incursions": m["obstacle_incursions"], "rendezvous_time_s": m["rendezvous_time_s"],
             "formation_error_max_m": m["formation_error_max_m"], "formation_error_rms_m": m["formation_error_rms_m"],
             "min_separation_m": m["min_separation_m"], "min_obstacle_clearance_m": m["min_obstacle_clearance_m"],
-            "solver_failures": m["solver"]["failures"], "success": _success(m),
+            "solver_failures": m["solver"]["failures"], "solves": m["solver"]["solves"],
+            "max_failures_in_row": m["solver"].get("max_failures_in_row"), "success": _success(m),
         })
     overall = {}
     for penalty in sorted({r["penalty"] for r in rows}):
@@ -60,6 +61,9 @@ def summarise(runs: list[dict]) -> dict:
             "worst_min_separation_m": min(r["min_separation_m"] for r in mine),
             "worst_min_obstacle_clearance_m": min(r["min_obstacle_clearance_m"] for r in mine),
             "median_formation_error_max_m": _median([r["formation_error_max_m"] for r in mine]),
+            "solves": sum(r["solves"] for r in mine),
+            "solver_failures": sum(r["solver_failures"] for r in mine),
+            "max_failures_in_row": max((r["max_failures_in_row"] or 0) for r in mine),
         }
     return {"success_rule": f"no collision, no incursion, rendezvous within {SUCCESS_RENDEZVOUS_S:.0f} s",
             "overall": overall, "runs": rows}
@@ -79,13 +83,15 @@ def _row(cells: list) -> str:
 def markdown_table(summary: dict) -> str:
     """summary.md: a Markdown table of the overall figures per penalty mode, then one of every run."""
     lines = ["| penalty | seeds | successes | with collision | with incursion | no rendezvous | median rendezvous (s) "
-             "| median error max (m) | worst min separation (m) | worst min clearance (m) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| median error max (m) | worst min separation (m) | worst min clearance (m) | failed solves "
+             "| most failed in a row |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for penalty, o in summary["overall"].items():
         lines.append(_row([penalty, o["seeds"], o["successes"], o["runs_with_collision"], o["runs_with_incursion"],
                            o["runs_without_rendezvous"], format_metric(o["median_rendezvous_time_s"]),
                            format_metric(o["median_formation_error_max_m"]), format_metric(o["worst_min_separation_m"]),
-                           format_metric(o["worst_min_obstacle_clearance_m"])]))
+                           format_metric(o["worst_min_obstacle_clearance_m"]),
+                           f"{o['solver_failures']} of {o['solves']}", o["max_failures_in_row"]]))
     lines += ["", "| penalty | seed | collisions | incursions | rendezvous (s) | error max (m) | min separation (m) "
               "| min clearance (m) | solver failures | success |",
               "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -98,7 +104,7 @@ def markdown_table(summary: dict) -> str:
 
 
 def run_sweep(scenario_path: Path, *, seeds: Iterable[int], penalties: list[str], solver: str | None,
-              out_dir: Path, jobs: int | None, stream: TextIO) -> dict:
+              out_dir: Path, jobs: int | None, stream: TextIO, plant: str | None = None) -> dict:
     """Fly every seed with every penalty mode on ``jobs`` processes (default: the CPU count); return the summary.
 
     Prints a line per finished run and the table to ``stream``; writes summary.json and
@@ -106,14 +112,14 @@ def run_sweep(scenario_path: Path, *, seeds: Iterable[int], penalties: list[str]
     """
     seeds = list(seeds)
     jobs = jobs or os.cpu_count() or 1
-    tasks = [(str(scenario_path), s, p, solver) for p in penalties for s in seeds]
+    tasks = [(str(scenario_path), s, p, solver, plant) for p in penalties for s in seeds]
     print(f"sweeping {len(tasks)} runs ({len(seeds)} seeds x {', '.join(penalties)}) on {jobs} processes",
           file=stream, flush=True)
     runs = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {pool.submit(fly_seed, *t): t for t in tasks}
         for done, fut in enumerate(as_completed(futures), start=1):
-            _, seed, penalty, _ = futures[fut]
+            _, seed, penalty, _, _ = futures[fut]
             m = fut.result()
             runs.append(m)
             print(f"  [{done:3d}/{len(tasks)}] {penalty:6s} seed {seed:3d}: "

@@ -122,10 +122,14 @@ def test_the_order_holds_through_an_encounter_while_the_errors_cross():
     assert yielded[0] == [False] * 26 and yielded[1] == [True] * 26  # decided at k = 0 (1 had the larger error)
 
 
-def test_an_obstacle_avoider_keeps_its_course_even_in_a_locked_encounter():
+def test_an_obstacle_avoider_takes_priority_in_an_encounter_and_keeps_it_to_its_end():
     order = PairOrders(0, RULES)
     assert not order.yields_to(prediction(0, 0.0, 0, 0, error=10.0), prediction(1, 0.0, 500, 0, error=20.0))
     assert order.yields_to(prediction(0, 0.5, 0, 0, error=10.0), prediction(1, 0.5, 500, 0, error=20.0, avoiding=True))
+    # the avoidance is over, the pair still 500 m apart: the order stays (no hand-back mid-encounter)
+    assert order.yields_to(prediction(0, 1.0, 0, 0, error=10.0), prediction(1, 1.0, 500, 0, error=20.0))
+    # once they are apart (and not closing) the errors decide again
+    assert not order.yields_to(prediction(0, 1.5, 0, 0, error=10.0), prediction(1, 1.5, 3000, 0, error=20.0))
 
 
 def test_a_vehicle_refuses_to_order_itself():

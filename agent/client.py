@@ -340,7 +340,8 @@ class _Pilot:
         key = result.priority
         self.log.row((t, t_ms, *state.tolist(), v_cmd, roll_cmd, *result.desired_ne.tolist(), result.distance_error_m,
                       int(key.not_avoiding_obstacle), key.error_cm, result.solve_time_s * 1e3, int(result.ok),
-                      int(result.avoiding_obstacle), int(result.avoiding_collision), len(heard), result.status))
+                      int(result.avoiding_obstacle), int(result.avoiding_collision), len({p.vehicle_id for p in heard}),
+                      result.status))
         if result.reinitialised:
             self.say(f"t = {t:.1f} s: {result.failures_in_row} failed solves in a row (last {result.status}); "
                      "plan re-initialised")

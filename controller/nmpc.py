@@ -327,7 +327,7 @@ class FormationNmpc:
         for vid, history in heard.items():
             newest = history[-1]
             positions = aligned_positions(newest, t_s, n)
-            if not self._yields_to(t_s, own_key, history):
+            if not self._yields_to(t_s, own_key, history) and not self._emergency(state, positions):
                 continue
             switches = self._pair_switches(state, guess_states, positions)
             if any(switches):
@@ -341,6 +341,20 @@ class FormationNmpc:
             block[2 * n:, slot] = (float(near), float(ahead), *((positions[1] - positions[0]) / ts))
             yielding.append(vid)
         return yielding, block
+
+    def _emergency(self, state: np.ndarray, positions: np.ndarray) -> bool:
+        """Safe mode's last resort: the CPA is closer than 0.75 d_D and less than ``emergency_lookahead_s`` away.
+
+        Then the UAV with priority avoids too, whatever the order says: the yielder alone can
+        no longer make it (it is squeezed between several neighbours, or the order changed late).
+        """
+        safe = self.settings.safety
+        if self.settings.penalty != "safe" or safe.emergency_lookahead_s <= 0:
+            return False
+        own_vel = state[3] * np.array([math.cos(state[2]), math.sin(state[2])])
+        their_vel = (positions[1] - positions[0]) / self.settings.sample_time_s
+        t_cpa, miss = closest_approach(positions[0] - state[:2], their_vel - own_vel, safe.collision_lookahead_s)
+        return t_cpa < safe.emergency_lookahead_s and miss < 0.75 * safe.protected_radius_m
 
     def _yields_to(self, t_s: float, own_key: PriorityKey, history: list[NeighbourPrediction]) -> bool:
         """Whether this UAV yields to the neighbour of ``history`` (its predictions, oldest first)."""

@@ -107,6 +107,9 @@ class SafetySettings:
     collision_lookahead_s: float = 20.0
     """Safe mode: a pair whose closest approach under constant velocity lies less than this many
     seconds ahead and closer than 2 d_D is avoided already (the horizon is too short, PAPER_NOTES); >= 0."""
+    emergency_lookahead_s: float = 6.0
+    """Safe mode: a pair whose closest approach is closer than 0.75 d_D and less than this many seconds
+    ahead is avoided by both UAVs, the one with priority too (a last resort; 0 switches it off; >= 0)."""
     encounter_radius_d_d: float = 6.0
     """Safe mode: a pair closer than this many d_D (or in conflict by the look-ahead) keeps the
     order it had when the conflict began (the priority's hysteresis); at least 2."""
@@ -114,7 +117,8 @@ class SafetySettings:
     def __post_init__(self) -> None:
         check_positive(self, "collision_radius_m", "protected_radius_m", "obstacle_check_distance_m", "obstacle_clearance_m",
                        "obstacle_weight", "collision_weight")
-        check_non_negative(self, "obstacle_lookahead_margin_m", "obstacle_lookahead_s", "collision_lookahead_s")
+        check_non_negative(self, "obstacle_lookahead_margin_m", "obstacle_lookahead_s", "collision_lookahead_s",
+                           "emergency_lookahead_s")
         check_above(self, "protected_radius_m", "collision_radius_m")
         check_above(self, "obstacle_check_distance_m", "obstacle_clearance_m")
         if not self.encounter_radius_d_d >= 2:

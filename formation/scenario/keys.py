@@ -196,6 +196,7 @@ SAFETY = Fields(SafetySettings, {
     "obstacle_lookahead_margin_m": Key("safety.obstacle_lookahead_margin_m"),
     "obstacle_lookahead_s": Key("safety.obstacle_lookahead_s"),
     "collision_lookahead_s": Key("safety.collision_lookahead_s"),
+    "emergency_lookahead_s": Key("safety.emergency_lookahead_s"),
     "encounter_radius_d_d": Key("safety.encounter_radius_d_d"),
 })
 NMPC = Fields(NmpcSettings, {

@@ -197,3 +197,21 @@ def test_failures_in_a_row_reinitialise_instead_of_freezing_the_command(monkeypa
     assert abs(steps[-1].command[1] - roll_d) < abs(steps[1].command[1] - roll_d)
     for a, b in zip(steps, steps[1:]):  # still within the rate limits
         assert abs(b.command[1] - a.command[1]) <= math.radians(10.0) + TOL
+
+
+def test_the_uav_with_priority_avoids_too_when_a_collision_is_seconds_away():
+    """Safe mode's last resort: a CPA closer than 0.75 d_D within 6 s makes both avoid, whatever the order."""
+    ref = ReferenceTrajectory(0.0, 0.0, 0.0, 150.0)
+    mission = VehicleMission(0, SlotOffset(0.0, 0.0), ref)
+    for gap_m, avoids in ((1500.0, True), (5000.0, False)):  # 5 s or 16.7 s to a head-on CPA at 300 m/s
+        nmpc = FormationNmpc(NmpcSettings(max_neighbours=1), mission)
+        x = np.array([0.0, 0.0, 0.0, 150.0, 0.0])
+        heard = []
+        for k in range(5):
+            t = 0.5 * k
+            result = nmpc.step(t, x, heard)
+            # the neighbour flies head-on at us 20 m to the side, with a far larger error: we have priority
+            pts = np.array([[x[0] + gap_m - 150.0 * k * 0.5 - 75.0 * s, 20.0] for s in range(6)])
+            heard.append(NeighbourPrediction(1, t, 0.5, pts, 5000.0, False))
+            x = result.predicted_states[1]
+        assert (1 in result.yielding_to) == avoids, gap_m

@@ -32,7 +32,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 sweep: $(STAMP)
-	$(BIN)/formation sweep paper_arrow --seeds 20 --penalty smooth --penalty paper --out runs/paper_arrow_sweep
+	$(BIN)/formation sweep paper_arrow --seeds 100 --penalty safe --penalty smooth --penalty paper --out runs/paper_arrow_sweep
 
 bench: $(STAMP)
 	$(BIN)/formation bench paper_arrow --out runs/bench.json

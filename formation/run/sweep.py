@@ -58,8 +58,8 @@ def summarise(runs: list[dict]) -> dict:
             "runs_with_incursion": sum(r["obstacle_incursions"] > 0 for r in mine),
             "runs_without_rendezvous": sum(r["rendezvous_time_s"] is None for r in mine),
             "median_rendezvous_time_s": _median([r["rendezvous_time_s"] for r in mine]),
-            "worst_min_separation_m": min(r["min_separation_m"] for r in mine),
-            "worst_min_obstacle_clearance_m": min(r["min_obstacle_clearance_m"] for r in mine),
+            "worst_min_separation_m": _min([r["min_separation_m"] for r in mine]),
+            "worst_min_obstacle_clearance_m": _min([r["min_obstacle_clearance_m"] for r in mine]),
             "median_formation_error_max_m": _median([r["formation_error_max_m"] for r in mine]),
             "solves": sum(r["solves"] for r in mine),
             "solver_failures": sum(r["solver_failures"] for r in mine),
@@ -67,6 +67,12 @@ def summarise(runs: list[dict]) -> dict:
         }
     return {"success_rule": f"no collision, no incursion, rendezvous within {SUCCESS_RENDEZVOUS_S:.0f} s",
             "overall": overall, "runs": rows}
+
+
+def _min(values):
+    """The smallest of the values that are not None (None if there are none: a scenario without obstacles)."""
+    vals = [v for v in values if v is not None]
+    return min(vals) if vals else None
 
 
 def _median(values):

@@ -11,8 +11,15 @@ k + 1 + d:
 - in free run, in wall time: it is released (1 + d) Ts / speedup after it arrived, minus the
   one step the network already took.
 For tests the link can also lose and duplicate messages (seeded). Released predictions go
-to a ``NeighbourTable``, which keeps the newest per neighbour and drops those older than the
-timeout.
+to a ``NeighbourTable``, which keeps them by neighbour and drops those older than the timeout.
+
+A prediction that no neighbour of this scenario could have sent is refused and counted
+(``LinkStats.implausible``) before anything is computed from it: a sample time other than the
+scenario's, a point count other than N + 1 (when ``points`` is given), a sender that is not
+one of the ``vehicles``, a stamp off the sample grid or more than ``FUTURE_STEPS`` steps ahead
+of the receiver's time, positions beyond ``MAX_POSITION_M``. (One fake prediction with a
+sample time of 1e-6 s once made every agent extend it step by step for (t - stamp) / Ts
+steps, and the simulated clock stopped.)
 """
 
 from __future__ import annotations
@@ -30,7 +37,12 @@ from mavlink.dialect import ONBOARD_COMPONENT, mavlink, new_codec, reset_parser
 from mavlink.signing import enable_signing
 from mission.delays import delay_steps
 
-__all__ = ["LinkFaults", "NeighbourLink", "LinkStats"]
+__all__ = ["LinkFaults", "NeighbourLink", "LinkStats", "FUTURE_STEPS", "MAX_POSITION_M"]
+
+FUTURE_STEPS = 2
+"""A neighbour may be this many steps ahead of the receiver (its step came first); more is refused."""
+MAX_POSITION_M = 1.0e7
+"""Farther from the formation's origin than this (10,000 km) is no aircraft of the scenario."""
 
 
 @dataclass(frozen=True)
@@ -56,6 +68,7 @@ class LinkStats:
     duplicated: int = 0
     refused: int = 0
     bad: int = 0
+    implausible: int = 0
     released: int = 0
     delays: list = field(default_factory=list)
 
@@ -65,7 +78,8 @@ class NeighbourLink:
 
     def __init__(self, vehicle_id: int, *, listen_port: int, peers: list[tuple[str, int]], seed: int,
                  max_delay_steps: int, timeout_s: float, lockstep: bool = True, speedup: float = 1.0,
-                 faults: LinkFaults = LinkFaults(), signing_key: bytes | None = None, host: str = "127.0.0.1") -> None:
+                 faults: LinkFaults = LinkFaults(), signing_key: bytes | None = None, host: str = "127.0.0.1",
+                 points: int | None = None, vehicles: int | None = None) -> None:
         self.vehicle_id = vehicle_id
         self.peers = peers
         self.seed = seed
@@ -73,6 +87,8 @@ class NeighbourLink:
         self.lockstep = lockstep
         self.speedup = speedup
         self.faults = faults
+        self.points = points
+        self.vehicles = vehicles
         self.table = NeighbourTable(vehicle_id, timeout_s)
         self.stats = LinkStats()
         self._rng = np.random.default_rng([seed, 2, vehicle_id])
@@ -110,7 +126,7 @@ class NeighbourLink:
                 break
             except OSError:
                 break
-            self._take(data, sample_time_s)
+            self._take(data, sample_time_s, now_s)
         clock = now_s if self.lockstep else time.monotonic()
         while self._held and self._held[0][0] <= clock + 1e-9:
             _, _, prediction = heapq.heappop(self._held)
@@ -118,7 +134,20 @@ class NeighbourLink:
             self.table.receive(prediction)
         return self.table.fresh(now_s)
 
-    def _take(self, data: bytes, sample_time_s: float) -> None:
+    def _plausible(self, p: NeighbourPrediction, sample_time_s: float, now_s: float) -> bool:
+        """Whether ``p`` could come from a neighbour of this scenario (see the module's doc)."""
+        if abs(p.sample_time_s - sample_time_s) > 1e-9 * sample_time_s:
+            return False
+        if self.points is not None and len(p.positions_ne) != self.points:
+            return False
+        if self.vehicles is not None and not 0 <= p.vehicle_id < self.vehicles:
+            return False
+        steps = p.stamp_s / sample_time_s
+        if abs(steps - round(steps)) > 1e-3 or p.stamp_s > now_s + FUTURE_STEPS * sample_time_s + 1e-9:
+            return False
+        return bool(np.abs(p.positions_ne).max() <= MAX_POSITION_M)
+
+    def _take(self, data: bytes, sample_time_s: float, now_s: float) -> None:
         try:
             messages = self.codec.parse_buffer(data) or []
         except Exception:
@@ -137,6 +166,9 @@ class NeighbourLink:
                 self.stats.bad += 1
                 continue
             if prediction.vehicle_id == self.vehicle_id:
+                continue
+            if not self._plausible(prediction, sample_time_s, now_s):
+                self.stats.implausible += 1
                 continue
             self.stats.received += 1
             if self.faults.loss and self._rng.random() < self.faults.loss:

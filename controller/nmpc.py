@@ -322,7 +322,7 @@ class FormationNmpc:
         n = self._n
         block = np.zeros((2 * n + NEIGHBOUR_EXTRA, self._n_nb))
         candidates = []
-        heard = _by_vehicle(neighbours, self.mission.vehicle_id)
+        heard = _by_vehicle(neighbours, self.mission.vehicle_id, self.settings.sample_time_s, t_s)
         self._orders.forget_all_but(heard)
         for vid, history in heard.items():
             newest = history[-1]
@@ -393,10 +393,18 @@ class FormationNmpc:
         )
 
 
-def _by_vehicle(predictions: Sequence[NeighbourPrediction], own_id: int) -> dict[int, list[NeighbourPrediction]]:
-    """The predictions of each other vehicle, oldest first (one stamp once)."""
+def _by_vehicle(predictions: Sequence[NeighbourPrediction], own_id: int, sample_time_s: float,
+                t_s: float) -> dict[int, list[NeighbourPrediction]]:
+    """The predictions of each other vehicle, oldest first (one stamp once).
+
+    Predictions of another sample time or stamped after ``t_s`` are left out: no neighbour
+    flying this scenario sends them (the exchange refuses them first; this is the controller's
+    own guard, since aligning one with a tiny sample time would take (t - stamp) / Ts steps).
+    """
     grouped: dict[int, dict[float, NeighbourPrediction]] = {}
     for p in predictions:
+        if abs(p.sample_time_s - sample_time_s) > 1e-9 * sample_time_s or p.stamp_s > t_s + 1e-9:
+            continue
         if p.vehicle_id != own_id:
             grouped.setdefault(p.vehicle_id, {})[p.stamp_s] = p
     return {vid: [by_stamp[s] for s in sorted(by_stamp)] for vid, by_stamp in sorted(grouped.items())}

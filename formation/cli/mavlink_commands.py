@@ -65,7 +65,8 @@ def cmd_agent(args) -> int:
         faults = LinkFaults(loss=args.loss, duplicate=args.duplicate)
         link = NeighbourLink(v, listen_port=args.exchange_port + v, peers=peers, seed=scenario.seed,
                              max_delay_steps=scenario.delay_max_steps, timeout_s=scenario.nmpc.neighbour_timeout_s,
-                             lockstep=args.speedup is None, speedup=args.speedup or 1.0, faults=faults, signing_key=key)
+                             lockstep=args.speedup is None, speedup=args.speedup or 1.0, faults=faults, signing_key=key,
+                             points=scenario.nmpc.horizon_steps + 1, vehicles=scenario.vehicles)
         config = AgentConfig(vehicle_id=v, mavlink_url=args.mavlink, origin=scenario.origin,
                              duration_s=args.duration or scenario.duration_s, arm=args.arm,
                              telemetry_timeout_s=args.telemetry_timeout, log_path=Path(args.log) if args.log else None,

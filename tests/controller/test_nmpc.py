@@ -215,3 +215,18 @@ def test_the_uav_with_priority_avoids_too_when_a_collision_is_seconds_away():
             heard.append(NeighbourPrediction(1, t, 0.5, pts, 5000.0, False))
             x = result.predicted_states[1]
         assert (1 in result.yielding_to) == avoids, gap_m
+
+
+def test_a_prediction_of_another_sample_time_is_left_out():
+    """One fake prediction with Ts = 1e-6 s would otherwise be extended (t - stamp) / Ts steps."""
+    import time
+
+    ref = ReferenceTrajectory(0.0, 0.0, 0.0, 150.0)
+    nmpc = FormationNmpc(NmpcSettings(max_neighbours=1, penalty="smooth"), VehicleMission(0, SlotOffset(0.0, 0.0), ref))
+    pts = np.array([[100.0 + s, 0.0] for s in range(6)])
+    fake = NeighbourPrediction(1, 0.0, 1e-6, pts, 0.0, False)
+    future = NeighbourPrediction(1, 60.0, 0.5, pts, 0.0, False)
+    started = time.perf_counter()
+    result = nmpc.step(49.0, np.array([0.0, 0.0, 0.0, 150.0, 0.0]), [fake, future])
+    assert time.perf_counter() - started < 1.0
+    assert result.ok and result.yielding_to == ()

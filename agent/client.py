@@ -308,11 +308,29 @@ class _Pilot:
             self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                          mavlink.MAV_STATE_ACTIVE)
             self.last_beat = now
-        if now - self.last_state_wall > self.config.telemetry_timeout_s:
+        if now - self.last_state_wall > self.config.telemetry_timeout_s and not self._telemetry_waiting():
             self.say(f"no telemetry from the vehicle for {self.config.telemetry_timeout_s:g} s: "
                      f"stopped commanding after {self.steps} steps")
             return AgentOutcome(EXIT_TELEMETRY_LOST, self.steps, "telemetry lost")
         return None
+
+    def _telemetry_waiting(self, most: int = 10_000) -> bool:
+        """Whether state telemetry from the vehicle is waiting unread (kept if so), with the clock restarted.
+
+        Checked before declaring the link lost: an agent paused (SIGSTOP, a stalled host) finds
+        its socket full when it runs again, and the vehicle did not stop sending meanwhile.
+        """
+        found = False
+        for _ in range(most):
+            msg = self.conn.recv_match(blocking=False)
+            if msg is None:
+                break
+            if msg.get_srcSystem() == self.config.system_id and msg.get_type() in ("GLOBAL_POSITION_INT", "ATTITUDE"):
+                self.telemetry.keep(msg)
+                found = True
+        if found:
+            self.last_state_wall = time.monotonic()
+        return found
 
     def _refused(self, ack) -> None:
         self.nacks += 1

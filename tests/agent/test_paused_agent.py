@@ -1,0 +1,50 @@
+"""An agent that was paused finds telemetry waiting and goes on, instead of declaring the link lost (issue 12, item 4)."""
+
+import io
+import socket
+import time
+
+import pytest
+
+from agent.client import AgentConfig, _Log, _Pilot
+from controller import FormationNmpc, NmpcSettings, VehicleMission
+from mavlink.connection import mavutil
+from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, new_codec
+from mission.geodetic import GeodeticOrigin
+from mission.geometry import SlotOffset
+from mission.reference import ReferenceTrajectory
+from tests.bridge.bridge_harness import free_base_port
+
+pytestmark = pytest.mark.mavlink
+
+
+def _pilot(port):
+    config = AgentConfig(vehicle_id=0, mavlink_url=f"udpin:127.0.0.1:{port}", origin=GeodeticOrigin(-35.0, 149.0, 500.0),
+                         duration_s=10.0, telemetry_timeout_s=3.0)
+    nmpc = FormationNmpc(NmpcSettings(max_neighbours=0), VehicleMission(0, SlotOffset(0, 0), ReferenceTrajectory(0, 0, 0, 150)))
+    conn = mavutil.mavlink_connection(config.mavlink_url, source_system=1, source_component=ONBOARD_COMPONENT)
+    return _Pilot(config, nmpc, None, conn, _Log(None), io.StringIO()), conn
+
+
+@pytest.mark.parametrize("waiting", [True, False])
+def test_a_paused_agent_takes_in_what_waited_before_it_declares_the_link_lost(waiting):
+    port = free_base_port()
+    pilot, conn = _pilot(port)
+    vehicle = new_codec(1, AUTOPILOT_COMPONENT)
+    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        if waiting:  # what the vehicle sent while the agent was stopped
+            for k in range(20):
+                out.sendto(vehicle.global_position_int_encode(500 * k, -350000000, 1490000000, 3500000, 3000000,
+                                                              15000, 0, 0, 9000).pack(vehicle), ("127.0.0.1", port))
+                out.sendto(vehicle.attitude_encode(500 * k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(vehicle), ("127.0.0.1", port))
+            time.sleep(0.2)  # on loopback
+        pilot.last_state_wall = time.monotonic() - 5.0  # the pause: 5 s without reading
+        outcome = pilot._keep_link()
+        if waiting:
+            assert outcome is None and pilot.telemetry.take_pair()[0] == 500 * 19  # the newest state is there
+        else:
+            assert outcome is not None and outcome.exit_code == 3
+    finally:
+        out.close()
+        conn.close()

@@ -6,11 +6,18 @@ The endpoint sends to ``udp:127.0.0.1:PORT`` from its own socket, as ArduPilot S
 frames came from. Anything received is decoded by the endpoint's own codec; bytes that
 are not MAVLink, frames with a bad CRC, and frames refused by signing are counted, never
 raised.
+
+A pass reads at most ``MAX_DATAGRAMS_PER_PASS`` datagrams, so that a flood on one vehicle's
+port cannot hold the world's loop (heartbeats sent as fast as possible to one vehicle once
+kept every other vehicle silent for 5 s). What the flood leaves waiting is read on later
+passes; what the kernel drops because the socket's buffer is full is counted
+(``LinkCounters.datagrams_dropped``, from Linux's SO_RXQ_OVFL; 0 where it is not offered).
 """
 
 from __future__ import annotations
 
 import socket
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,9 +27,12 @@ from mavlink.dialect import mavlink, reset_parser
 from mavlink.signing import refusal_reason
 from mavlink.tlog import TlogWriter
 
-__all__ = ["LinkCounters", "UdpEndpoint"]
+__all__ = ["LinkCounters", "UdpEndpoint", "MAX_DATAGRAMS_PER_PASS"]
 
 _MAX_DATAGRAM = 65535
+MAX_DATAGRAMS_PER_PASS = 64
+"""Datagrams one ``receive`` call reads at most; the rest wait for the next pass."""
+_SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40)  # Linux: the kernel's count of datagrams dropped on this socket
 
 
 @dataclass
@@ -38,6 +48,10 @@ class LinkCounters:
     unknown_messages: int = 0
     refused: dict = field(default_factory=lambda: {"unsigned": 0, "bad_signature": 0, "replay": 0})
     send_errors: int = 0
+    datagrams_dropped: int = 0
+    """Datagrams the kernel dropped because the receive buffer was full (a flood)."""
+    capped_passes: int = 0
+    """Passes that stopped at ``MAX_DATAGRAMS_PER_PASS`` with more waiting."""
 
 
 class UdpEndpoint:
@@ -58,6 +72,11 @@ class UdpEndpoint:
             self.sock.close()
             raise OSError(f"vehicle {plane.system_id}: cannot bind udp {host}:{bind_port}: {exc.strerror}") from None
         self.sock.setblocking(False)
+        try:
+            self.sock.setsockopt(socket.SOL_SOCKET, _SO_RXQ_OVFL, 1)
+            self._ancillary = socket.CMSG_SPACE(4)
+        except OSError:  # not Linux: drops are not counted
+            self._ancillary = 0
         self.tlog = TlogWriter(tlog_path) if tlog_path is not None else None
 
     @property
@@ -90,18 +109,23 @@ class UdpEndpoint:
                 self.tlog.write(sim_unix_us(now_s), frame)
 
     def receive(self, now_s: float) -> int:
-        """Read and handle every waiting datagram; returns how many frames were decoded."""
+        """Read and handle the waiting datagrams, at most ``MAX_DATAGRAMS_PER_PASS``; returns frames decoded."""
         decoded = 0
-        while True:
+        for _ in range(MAX_DATAGRAMS_PER_PASS):
             try:
-                data, sender = self.sock.recvfrom(_MAX_DATAGRAM)
+                data, ancillary, _, _ = self.sock.recvmsg(_MAX_DATAGRAM, self._ancillary)
             except (BlockingIOError, InterruptedError):
                 return decoded
             except OSError:  # e.g. ICMP port unreachable reported on a later recv: nothing to read
                 return decoded
+            for level, kind, value in ancillary:
+                if level == socket.SOL_SOCKET and kind == _SO_RXQ_OVFL and len(value) >= 4:
+                    self.counters.datagrams_dropped = struct.unpack("I", value[:4])[0]
             self.counters.datagrams_in += 1
             self.counters.bytes_in += len(data)
             decoded += self._handle_bytes(data, now_s)
+        self.counters.capped_passes += 1
+        return decoded
 
     def _handle_bytes(self, data: bytes, now_s: float) -> int:
         """Decode one datagram. A frame never spans datagrams, so a truncated tail is dropped, counted."""

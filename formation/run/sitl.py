@@ -100,6 +100,7 @@ def truth_summary(world: World) -> dict:
         "sim_time_s": world.time_s, "control_steps": world.stats.control_steps, **truth.to_json(),
         "links": [{"system_id": e.plane.system_id, "frames_in": e.counters.frames_in, "frames_out": e.counters.frames_out,
                    "bad_data": e.counters.bad_data, "refused": dict(e.counters.refused),
+                   "datagrams_dropped": e.counters.datagrams_dropped, "capped_passes": e.counters.capped_passes,
                    "nacked_commands": e.plane.counters.nacked_commands} for e in world.endpoints],
     }
 

@@ -13,6 +13,7 @@ from controller.solvers import SOLVERS
 from formation.cli.logs import add_log_commands
 from formation.cli.mavlink_commands import add_mavlink_commands
 from formation.cli.output import print_error, require_positive, summary_table, write_fitted_time_constants
+from formation.run.lifetime import Terminated, die_with_parent, terminate_on_sigterm
 from formation.scenario import ScenarioError, load_scenario
 
 __all__ = ["main", "build_parser"]
@@ -185,8 +186,10 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``formation`` with ``argv`` (default: the command line); return its exit status.
 
     0 on success, EXIT_BAD_INPUT (2) for refused input (a message on stderr, no traceback), 130 on
-    Ctrl-C, 1 for a MAVLink run that failed.
+    Ctrl-C, 143 on SIGTERM (both after the same clean-up), 1 for a MAVLink run that failed.
     """
+    terminate_on_sigterm()
+    die_with_parent()
     args = build_parser().parse_args(argv)
     if getattr(args, "seed", None) is not None and args.seed < 0:
         return print_error(f"--seed must be >= 0, got {args.seed}")
@@ -194,6 +197,9 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except ScenarioError as exc:
         return print_error(exc)
+    except Terminated:
+        print("formation: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("formation: interrupted", file=sys.stderr)
         return 130

@@ -34,6 +34,7 @@ from agent.client import state_from_telemetry
 from formation.results.metrics import compute_metrics
 from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary
+from formation.run.lifetime import PARENT_PID_ENV
 from formation.run.result import RunResult
 from formation.scenario import Scenario
 from mavlink.attitude import quaternion_to_euler
@@ -94,7 +95,8 @@ class _Process:
         self.log_path = log_path
         self._log = open(log_path, "w", encoding="utf-8")
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True)
+                                     env={**os.environ, "PYTHONUNBUFFERED": "1", PARENT_PID_ENV: str(os.getpid())},
+                                     start_new_session=True)
         self.lines: list[str] = []
         self.ready = threading.Event()
         self._reader = threading.Thread(target=self._read, daemon=True)

@@ -1,0 +1,55 @@
+"""SIGTERM or SIGKILL to ``formation run`` leaves nothing running (issue 12, item 5)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from formation.run.lifetime import PARENT_PID_ENV
+from tests.waiting import wait_until
+
+pytestmark = [pytest.mark.mavlink, pytest.mark.slow]
+
+FORMATION = str(Path(sys.executable).parent / "formation")
+
+
+def children_of(pid: int) -> list[int]:
+    """Processes started with ``PARENT_PID_ENV`` = ``pid`` (the run's bridge and agents), still alive."""
+    marker = f"{PARENT_PID_ENV}={pid}".encode()
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            if marker in (entry / "environ").read_bytes().split(b"\0") and b"Z" not in _state(entry):
+                found.append(int(entry.name))
+        except OSError:  # gone meanwhile, or not ours
+            continue
+    return found
+
+
+def _state(entry: Path) -> bytes:
+    return (entry / "stat").read_bytes().rsplit(b")", 1)[1].split()[0]
+
+
+@pytest.mark.skipif(not Path("/proc/self/environ").exists(), reason="needs /proc to find the run's processes")
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGKILL, -signal.SIGKILL)])
+def test_a_signal_to_the_run_leaves_no_bridge_and_no_agent(tmp_path, sig, code):
+    run = subprocess.Popen([FORMATION, "run", "paper_arrow", "--transport", "mavlink", "--speedup", "1",
+                            "--out", str(tmp_path / "run")], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        wait_until(lambda: len(children_of(run.pid)) >= 6, 60.0, interval_s=0.2, what="the bridge and 5 agents")
+        os.kill(run.pid, sig)
+        assert run.wait(timeout=30) == code
+        wait_until(lambda: not children_of(run.pid), 15.0, interval_s=0.2, what="every child gone")
+    finally:
+        if run.poll() is None:
+            run.kill()
+        for pid in children_of(run.pid):
+            os.kill(pid, signal.SIGKILL)
+    if sig == signal.SIGTERM:
+        assert "terminated" in run.stderr.read().decode()

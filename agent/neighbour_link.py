@@ -117,8 +117,8 @@ class NeighbourLink:
             except OSError:
                 pass  # a neighbour that is not listening (yet, or any more) is the network's loss
 
-    def poll(self, now_s: float, sample_time_s: float) -> list[NeighbourPrediction]:
-        """Take in what arrived, release what is due at ``now_s``; returns the table's fresh predictions."""
+    def take_in(self, now_s: float, sample_time_s: float) -> int:
+        """Read what arrived (judged plausible against ``now_s``) into the delay queue; returns ``stats.received``."""
         while True:
             try:
                 data, _ = self.sock.recvfrom(65535)
@@ -127,6 +127,11 @@ class NeighbourLink:
             except OSError:
                 break
             self._take(data, sample_time_s, now_s)
+        return self.stats.received
+
+    def poll(self, now_s: float, sample_time_s: float) -> list[NeighbourPrediction]:
+        """Take in what arrived, release what is due at ``now_s``; returns the table's fresh predictions."""
+        self.take_in(now_s, sample_time_s)
         clock = now_s if self.lockstep else time.monotonic()
         while self._held and self._held[0][0] <= clock + 1e-9:
             _, _, prediction = heapq.heappop(self._held)

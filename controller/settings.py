@@ -18,9 +18,11 @@ import numpy as np
 from controller.solvers import SOLVERS
 from mission.setting_error import SettingError, check_above, check_choice, check_integer, check_non_negative, check_positive
 
-__all__ = ["CommandLimits", "CostWeights", "SafetySettings", "NmpcSettings", "PENALTY_MODES"]
+__all__ = ["CommandLimits", "CostWeights", "SafetySettings", "NmpcSettings", "PENALTY_MODES", "MAX_HORIZON_STEPS"]
 
 PENALTY_MODES = ("safe", "smooth", "paper")
+MAX_HORIZON_STEPS = 25
+"""N at most: N + 1 predicted points must fit one neighbour message (27 points, ``agent/prediction_message.py``)."""
 
 
 @dataclass(frozen=True)
@@ -177,12 +179,22 @@ class NmpcSettings:
 
     def __post_init__(self) -> None:
         check_integer(self, "horizon_steps", 1, symbol="N")
+        if self.horizon_steps > MAX_HORIZON_STEPS:
+            raise SettingError("NmpcSettings", "horizon_steps", self.horizon_steps,
+                               f"must be at most {MAX_HORIZON_STEPS} (a prediction of N + 1 points must fit one "
+                               "DEBUG_FLOAT_ARRAY message)")
         check_positive(self, "sample_time_s", "alpha_v_s", "alpha_roll_s")
         check_choice(self, "penalty", PENALTY_MODES)
         check_choice(self, "solver", SOLVERS)
         check_integer(self, "max_neighbours", 0)
         check_positive(self, "neighbour_timeout_s", "length_scale_m", "speed_scale_m_s")
         check_integer(self, "model_substeps", 1)
+        rk4_step = self.sample_time_s / self.model_substeps
+        for name in ("alpha_v_s", "alpha_roll_s"):  # RK4 is stable for h / alpha below 2.78
+            if getattr(self, name) < rk4_step / 2.5:
+                raise SettingError("NmpcSettings", name, getattr(self, name),
+                                   f"must be at least {{0}} / {{1}} / 2.5 = {rk4_step / 2.5:g} s: the model's RK4 step "
+                                   "is unstable for a faster loop (raise the substeps)", ("sample_time_s", "model_substeps"))
         check_integer(self, "reinit_after_failures", 1)
         check_integer(self, "priority_lag_steps", 1)
 

@@ -53,9 +53,11 @@ def load_scenario(path: str | Path, *, check_plant_spec: bool = True) -> Scenari
         raise ScenarioError(f"{file}: cannot read: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     try:
         data = tomllib.loads(text)
+        scenario = read_scenario(file, data, check_plant_spec)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{file}: not valid TOML: {exc}") from None
-    scenario = read_scenario(file, data, check_plant_spec)
+    except RecursionError:
+        raise ScenarioError(f"{file}: nested too deeply (arrays or tables inside each other hundreds of times)") from None
     if check_plant_spec:
         check_plant(scenario)
     return scenario

@@ -7,6 +7,7 @@ the checks of one part live in that part's dataclass. The scenario file's reader
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -22,6 +23,10 @@ __all__ = ["ScenarioError", "GivenState", "StartBox", "Scenario", "KINEMATIC", "
            "check_plant", "jsbsim_plant_of"]
 
 KINEMATIC = "kinematic"
+MAX_DURATION_S = 86_400.0
+"""A scenario lasts at most a day of simulated time (a record of 10^9 s once grew 330 MB/s)."""
+MIN_PLANT_STEP_S = 1e-4
+"""The kinematic plant steps at 10 kHz at most (1e-7 s printed nothing for 60 s)."""
 """The plant spec of the kinematic plant (``sim/kinematic_plant.py``)."""
 
 class ScenarioError(ValueError):
@@ -124,6 +129,7 @@ class Scenario:
         check_positive(self, "duration_s", "plant_step_s")
         check_integer(self, "seed", 0)
         check_integer(self, "delay_max_steps", 0, symbol="d_max")
+        self._check_sizes()
         if self.plant_step_s > self.nmpc.sample_time_s:
             raise SettingError("Scenario", "plant_step_s", self.plant_step_s,
                                f"must not exceed {{0}} = {self.nmpc.sample_time_s}", ("nmpc.sample_time_s",))
@@ -139,6 +145,30 @@ class Scenario:
         if self.start.states and len(self.start.states) != len(self.slots):
             raise SettingError("Scenario", "start.states", f"{len(self.start.states)} states",
                                f"needs one per UAV ({len(self.slots)})")
+
+    def _check_sizes(self) -> None:
+        """Values that would hang a run or fly nonsense (issue 12): each refused with its reason."""
+        ts = self.nmpc.sample_time_s
+        if not 2 * ts <= self.duration_s <= MAX_DURATION_S:
+            raise SettingError("Scenario", "duration_s", self.duration_s,
+                               f"must lie within [2 {{0}}, {MAX_DURATION_S:g}] = [{2 * ts:g}, {MAX_DURATION_S:g}] s",
+                               ("nmpc.sample_time_s",))
+        if self.plant_step_s < MIN_PLANT_STEP_S:
+            raise SettingError("Scenario", "plant_step_s", self.plant_step_s, f"must be at least {MIN_PLANT_STEP_S:g} s")
+        if (1 + self.delay_max_steps) * ts > self.nmpc.neighbour_timeout_s:
+            raise SettingError("Scenario", "delay_max_steps", self.delay_max_steps,
+                               f"delays up to (1 + d_max) {{0}} = {(1 + self.delay_max_steps) * ts:g} s exceed "
+                               f"{{1}} = {self.nmpc.neighbour_timeout_s:g} s: every prediction would be dropped "
+                               "before it arrives", ("nmpc.sample_time_s", "nmpc.neighbour_timeout_s"))
+        collision_m = 2 * self.nmpc.safety.collision_radius_m
+        for i, a in enumerate(self.slots):
+            for j in range(i):
+                b = self.slots[j]
+                gap = math.hypot(a.right_m - b.right_m, a.forward_m - b.forward_m)
+                if gap < collision_m:
+                    raise SettingError("Scenario", "slots", list(self.slots),
+                                       f"slots {j} and {i} are {gap:g} m apart, closer than the collision distance "
+                                       f"2 {{0}} = {collision_m:g} m", ("nmpc.safety.collision_radius_m",))
 
     @property
     def plant(self):

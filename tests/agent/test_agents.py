@@ -49,8 +49,8 @@ def test_a_prediction_arrives_exactly_d_k_steps_late_over_udp():
     try:
         for k in range(20):
             a.publish(_prediction(0, k))
-        # at t = 0 nothing is due yet (the first release is at 0.5 s): this only takes the datagrams in
-        wait_until(lambda: _received(b, 0.0, 0.5) == 20, 5.0, what="the 20 predictions on loopback")
+        # taken in (as at 9.5 s, when all 20 are plausible) but not released: release happens in poll
+        wait_until(lambda: b.take_in(9.5, 0.5) == 20, 5.0, what="the 20 predictions on loopback")
         first_seen, heard_at_10_s = {}, None
         for m in range(0, 30):
             heard = b.poll(m * 0.5, 0.5)

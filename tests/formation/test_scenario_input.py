@@ -181,6 +181,22 @@ BAD_CASES = [
      "is missing"),
     ("behind_slot_reversed", _after(r"^min_separation_m = .*", "behind_slot_m = [3000.0, 2000.0]"), "start.behind_slot_m",
      "[3000.0, 2000.0]", "expected [low, high] with low <= high"),
+    # values that hung a run or flew nonsense (issue 12, item 6)
+    ("duration_huge", _sub(r"^duration_s = \S+", "duration_s = 1e9"), "duration_s", "1000000000.0",
+     "must lie within [2 controller.sample_time_s, 86400] = [1, 86400] s"),
+    ("duration_below_two_samples", _sub(r"^duration_s = \S+", "duration_s = 0.1"), "duration_s", "0.1",
+     "must lie within [2 controller.sample_time_s, 86400] = [1, 86400] s"),
+    ("horizon_huge", _sub(r"^horizon_steps = \S+", "horizon_steps = 1000"), "controller.horizon_steps", "1000",
+     "must be at most 25 (a prediction of N + 1 points must fit one DEBUG_FLOAT_ARRAY message)"),
+    ("plant_step_tiny", _sub(r"^plant_step_s = \S+", "plant_step_s = 1e-7"), "aircraft.plant_step_s", "1e-07",
+     "must be at least 0.0001 s"),
+    ("roll_loop_faster_than_the_model_step", _sub(r"^alpha_roll_s = \S+", "alpha_roll_s = 1e-9"), "aircraft.alpha_roll_s",
+     "1e-09", "must be at least controller.sample_time_s / controller.model_substeps / 2.5 = 0.1 s"),
+    ("slots_at_one_point", _sub(r"^slots_paper_km = .*", "slots_paper_km = [[0.0, 0.0], [0.0, 0.01]]"),
+     "formation.slots_paper_km", "[[0.0, 0.0], [0.0, 0.01]]",
+     "slots 0 and 1 are 10 m apart, closer than the collision distance 2 safety.collision_radius_m = 40 m"),
+    ("delays_beyond_the_timeout", _sub(r"^max_steps = \S+", "max_steps = 1000000"), "delay.max_steps", "1000000",
+     "delays up to (1 + d_max) controller.sample_time_s = 500000 s exceed delay.timeout_s = 3 s"),
     ("no_slots", _sub(r"^slots_paper_km = .*", "slots_paper_km = []"), "formation.slots_paper_km", "[]",
      "needs at least one slot"),
     ("empty_signing_key", _after(r"altitude_m = 584", '[mavlink]\nsigning_key = ""'), "mavlink.signing_key", "''",
@@ -307,3 +323,10 @@ def test_generated_formations_start_behind_their_own_slots(name, count, shape):
         assert 2000.0 <= behind <= 3000.0 and abs(side) <= 200.0
     gaps = np.linalg.norm(x0[:, None, :2] - x0[None, :, :2], axis=2) + np.eye(count) * 1e9
     assert gaps.min() >= s.start.min_separation_m
+
+
+def test_a_file_nested_too_deeply_is_refused_in_one_line(tmp_path):
+    path = tmp_path / "deep.toml"
+    path.write_text(ARROW.read_text(encoding="utf-8") + "\nnested = " + "[" * 1000 + "]" * 1000 + "\n", encoding="utf-8")
+    with pytest.raises(ScenarioError, match=r"nested too deeply"):
+        load_scenario(path)

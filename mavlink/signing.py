@@ -1,11 +1,18 @@
 """MAVLink 2 signing: keys as users write them, a codec's set-up, and why a frame was refused.
 
 Shared by the simulated vehicles and the agents, so that both sides agree on the key.
+
+The check of incoming frames is the project's own (:func:`_verified_first`): pymavlink 2.4.50's
+``check_signature`` stores a stream's time stamp before it checks the signature, so one forged
+frame with a fake signature and the time stamp 2^48 - 1 made every later genuine frame of that
+stream (system, component, link) a "replay", and it worked ahead of time on a stream not used
+yet. Here the signature is verified first, and only a verified frame moves the replay state.
 """
 
 from __future__ import annotations
 
 import hashlib
+import struct
 import time
 
 from mavlink.dialect import mavlink
@@ -32,6 +39,33 @@ def enable_signing(codec: "mavlink.MAVLink", key: bytes, *, link_id: int = 0,
     codec.signing.sign_outgoing = True
     codec.signing.timestamp = int((time.time() - SIGNING_EPOCH_UNIX_S) * 1e5)
     codec.signing.allow_unsigned_callback = lambda _codec, msg_id: msg_id in allow_unsigned
+    codec.check_signature = _verified_first(codec)
+
+
+NEW_STREAM_SLACK = 6000 * 1000
+"""A new stream's first time stamp may lag ours by one minute (in 10 us units), as MAVLink's signing spec says."""
+
+
+def _verified_first(codec: "mavlink.MAVLink"):
+    """``check_signature`` for ``codec``: the signature first, then the replay rule, then the state."""
+    signing = codec.signing
+
+    def check_signature(msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+        digest = hashlib.sha256(signing.secret_key + bytes(msgbuf[:-6])).digest()[:6]
+        if digest != bytes(msgbuf[-6:]):
+            return False
+        timestamp = struct.unpack("<Q", bytes(msgbuf[-12:-6]) + b"\0\0")[0]
+        stream = (msgbuf[-13], src_system, src_component)
+        last = signing.stream_timestamps.get(stream)
+        if last is not None and timestamp <= last:
+            return False  # a replay
+        if last is None and timestamp + NEW_STREAM_SLACK < signing.timestamp:
+            return False  # a new stream that starts more than a minute in the past
+        signing.stream_timestamps[stream] = timestamp
+        signing.timestamp = max(signing.timestamp, timestamp)
+        return True
+
+    return check_signature
 
 
 def refusal_reason(frame: bytes, key: bytes | None) -> str:

@@ -10,7 +10,7 @@ k + 1 + d:
   >= stamp + (1 + d) Ts;
 - in free run, in wall time: it is released (1 + d) Ts / speedup after it arrived, minus the
   one step the network already took.
-For tests the link can also lose and duplicate messages (seeded). Released predictions go
+The link can also lose, duplicate and reorder messages (seeded; ``LinkFaults``). Released predictions go
 to a ``NeighbourTable``, which keeps them by neighbour and drops those older than the timeout.
 
 A prediction that no neighbour of this scenario could have sent is refused and counted
@@ -50,10 +50,14 @@ class LinkFaults:
     """Faults injected on the receiving side, for tests."""
 
     loss: float = 0.0
+    """Probability that a prediction is lost."""
     duplicate: float = 0.0
+    """Probability that a prediction comes twice."""
+    reorder: float = 0.0
+    """Probability that a prediction is held 1-2 control steps longer, so that later ones overtake it."""
 
     def __post_init__(self) -> None:
-        for name in ("loss", "duplicate"):
+        for name in ("loss", "duplicate", "reorder"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"LinkFaults.{name} must be within [0, 1], got {getattr(self, name)}")
 
@@ -66,6 +70,7 @@ class LinkStats:
     received: int = 0
     lost: int = 0
     duplicated: int = 0
+    reordered: int = 0
     refused: int = 0
     bad: int = 0
     implausible: int = 0
@@ -184,6 +189,9 @@ class NeighbourLink:
             step = int(round(prediction.stamp_s / sample_time_s))
             d = delay_steps(self.seed, prediction.vehicle_id, self.vehicle_id, step, self.max_delay_steps)
             self.stats.delays.append(d)
+            if self.faults.reorder and self._rng.random() < self.faults.reorder:
+                self.stats.reordered += 1
+                d += int(self._rng.integers(1, 3))
             if self.lockstep:
                 release = prediction.stamp_s + (1 + d) * sample_time_s
             else:

@@ -45,6 +45,12 @@ def cmd_run(args) -> int:
     require_positive("--speedup", args.speedup)
     if args.speedup is not None and args.transport != "mavlink":
         raise ScenarioError("--speedup applies to --transport mavlink only")
+    faults = {name: getattr(args, name) for name in ("loss", "duplicate", "reorder")}
+    for name, value in faults.items():
+        if not 0.0 <= value <= 1.0:
+            raise ScenarioError(f"--{name} = {value:g}: must be a probability within [0, 1]")
+        if value and args.transport != "mavlink":
+            raise ScenarioError(f"--{name} applies to --transport mavlink only (the agents' UDP exchange)")
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     print(f"flying {scenario.name}: {scenario.vehicles} UAVs, {scenario.duration_s:.0f} s, seed {scenario.seed}, "
           f"{scenario.nmpc.penalty} penalty, solver {scenario.nmpc.solver}, plant {scenario.plant_spec}, "
@@ -55,7 +61,7 @@ def cmd_run(args) -> int:
 
         work = new_work_dir(out.resolve().parent)
         try:
-            result = fly_mavlink(scenario, work, MavlinkRunOptions(speedup=args.speedup), stream=sys.stdout)
+            result = fly_mavlink(scenario, work, MavlinkRunOptions(speedup=args.speedup, **faults), stream=sys.stdout)
             tlogs = work / "tlogs"
             write_run_dir(out, scenario, result.record, result.metrics, tlog_dir=tlogs)
         except RunFailure as exc:
@@ -146,6 +152,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="inprocess: one process; mavlink: the bridge and one agent process per vehicle")
     run.add_argument("--speedup", type=float, help="mavlink: free run at X times real time (default: lockstep)")
     run.add_argument("--delay-max", type=int, help="d_max, control steps (default: the scenario's)")
+    run.add_argument("--loss", type=float, default=0.0, help="probability a neighbour prediction is lost (mavlink)")
+    run.add_argument("--duplicate", type=float, default=0.0, help="probability a prediction comes twice (mavlink)")
+    run.add_argument("--reorder", type=float, default=0.0,
+                     help="probability a prediction is held 1-2 steps longer, overtaken by later ones (mavlink)")
     run.set_defaults(func=cmd_run)
 
     sweep = sub.add_parser("sweep", help="fly many seeds in parallel processes and summarise")

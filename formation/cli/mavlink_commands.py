@@ -62,7 +62,7 @@ def cmd_agent(args) -> int:
     peers = _peers(args.neighbours) if args.neighbours else [
         ("127.0.0.1", args.exchange_port + j) for j in range(scenario.vehicles) if j != v]
     try:
-        faults = LinkFaults(loss=args.loss, duplicate=args.duplicate)
+        faults = LinkFaults(loss=args.loss, duplicate=args.duplicate, reorder=args.reorder)
         link = NeighbourLink(v, listen_port=args.exchange_port + v, peers=peers, seed=scenario.seed,
                              max_delay_steps=scenario.delay_max_steps, timeout_s=scenario.nmpc.neighbour_timeout_s,
                              lockstep=args.speedup is None, speedup=args.speedup or 1.0, faults=faults, signing_key=key,
@@ -80,6 +80,10 @@ def cmd_agent(args) -> int:
         raise ScenarioError(f"--mavlink {args.mavlink}: {exc}") from None
     finally:
         link.close()
+        st = link.stats
+        print(f"UAV{v + 1}: neighbour link: sent {st.sent}, received {st.received}, released {st.released}; "
+              f"lost {st.lost}, duplicated {st.duplicated}, reordered {st.reordered} (injected); refused "
+              f"{st.refused} (signature), {st.implausible} (implausible), {st.bad} (bad data)", flush=True)
     return outcome.exit_code
 
 
@@ -138,6 +142,8 @@ def add_mavlink_commands(sub) -> None:
     agent.add_argument("--delay-max", type=int, help="d_max, control steps (default: the scenario's)")
     agent.add_argument("--loss", type=float, default=0.0, help="test: probability a prediction is lost")
     agent.add_argument("--duplicate", type=float, default=0.0, help="test: probability a prediction comes twice")
+    agent.add_argument("--reorder", type=float, default=0.0,
+                       help="test: probability a prediction is held 1-2 steps longer (later ones overtake it)")
     agent.add_argument("--telemetry-timeout", type=float, default=3.0, help="stop commanding after this many "
                                                                             "seconds without telemetry (default 3)")
     agent.add_argument("--duration", type=float, help="mission time to fly, s (default: the scenario's)")

@@ -58,6 +58,12 @@ class MavlinkRunOptions:
     """Lockstep: wall seconds the bridge waits for every vehicle to answer a step."""
     startup_timeout_s: float = 120.0
     """Wall seconds the bridge may take to say ``ready``; also a margin on the whole run's time limit."""
+    loss: float = 0.0
+    """Probability that a neighbour prediction is lost (every agent's exchange, seeded)."""
+    duplicate: float = 0.0
+    """Probability that a neighbour prediction comes twice."""
+    reorder: float = 0.0
+    """Probability that a neighbour prediction is held 1-2 steps longer."""
 
 
 def free_udp_base(count: int, spacing: int) -> int:
@@ -170,7 +176,8 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
             argv = [_formation(), "agent", *common, "--vehicle", str(v + 1),
                     "--mavlink", f"udpin:127.0.0.1:{base + 10 * v}", "--exchange-port", str(exchange),
                     "--seed", str(scenario.seed), "--penalty", scenario.nmpc.penalty, "--solver", scenario.nmpc.solver,
-                    "--delay-max", str(scenario.delay_max_steps), "--log", str(work_dir / f"agent{v + 1}.csv"), *clock]
+                    "--delay-max", str(scenario.delay_max_steps), "--log", str(work_dir / f"agent{v + 1}.csv"), *clock,
+                    "--loss", f"{options.loss:g}", "--duplicate", f"{options.duplicate:g}", "--reorder", f"{options.reorder:g}"]
             processes.append(_Process(f"agent {v + 1}", argv, work_dir / f"agent{v + 1}.log"))
         if stream is not None:
             print(f"  bridge and {n} agents started (vehicle ports {base}..{base + 10 * (n - 1)}, "

@@ -68,6 +68,9 @@ def cmd_run(args) -> int:
             print(f"formation: run failed: {exc}", file=sys.stderr)
             print(f"formation: the processes' logs are kept in {work}", file=sys.stderr)
             return 1
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: every process is stopped by now; say where their logs are
+            print(f"formation: the processes' logs are kept in {work}", file=sys.stderr)
+            raise
         shutil.rmtree(work, ignore_errors=True)
     else:
         from formation.run.inprocess import fly_inprocess

@@ -33,7 +33,11 @@ def _signing_key(key_file: str | None, scenario) -> bytes | None:
     if not key_file:
         return scenario.signing_key
     try:
-        return parse_signing_key(Path(key_file).read_text(encoding="utf-8"))
+        key = parse_signing_key(Path(key_file).read_text(encoding="utf-8"))
+        if Path(key_file).stat().st_mode & 0o044:
+            print(f"formation: warning: --signing-key {key_file} is readable by other users (chmod 600 it)",
+                  file=sys.stderr)
+        return key
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise ScenarioError(f"--signing-key {key_file}: {exc}") from None
 

@@ -51,4 +51,5 @@ def test_a_signal_to_the_run_leaves_no_bridge_and_no_agent(tmp_path, sig, code):
         for pid in children_of(run.pid):
             os.kill(pid, signal.SIGKILL)
     if sig == signal.SIGTERM:
-        assert "terminated" in run.stderr.read().decode()
+        said = run.stderr.read().decode()
+        assert "terminated" in said and "logs are kept in" in said

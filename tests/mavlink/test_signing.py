@@ -48,3 +48,25 @@ def test_a_replayed_genuine_frame_is_still_refused():
     frame = bytes(heartbeat(station))
     assert accepted(vehicle, frame)
     assert not accepted(vehicle, frame)
+
+
+@pytest.mark.parametrize("digits", [63, 65])
+def test_a_hex_key_with_a_digit_too_many_or_too_few_is_refused_not_hashed(digits):
+    from mavlink.signing_key import parse_signing_key
+
+    with pytest.raises(ValueError, match=f"64 digits, this one {digits}"):
+        parse_signing_key("a" * digits)
+    assert len(parse_signing_key("a" * 64)) == 32 and parse_signing_key("a" * 64) == bytes.fromhex("a" * 64)
+
+
+def test_a_key_file_readable_by_others_is_warned_about(tmp_path, capsys):
+    from formation.cli.mavlink_commands import _signing_key
+
+    path = tmp_path / "key"
+    path.write_text("ab" * 32, encoding="utf-8")
+    path.chmod(0o600)
+    assert _signing_key(str(path), None) == bytes.fromhex("ab" * 32)
+    assert capsys.readouterr().err == ""
+    path.chmod(0o644)
+    _signing_key(str(path), None)
+    assert "readable by other users" in capsys.readouterr().err

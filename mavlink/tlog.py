@@ -59,6 +59,8 @@ class TlogWriter:
 _V1, _V2 = 0xFE, 0xFD
 _MAGIC = (_V1, _V2)
 _DAY_US = 86_400 * 1_000_000
+_JUMP_US = 60 * 1_000_000
+"""A stamp more than this away from the record before, while the record after is back within it, is an outlier."""
 
 
 class TlogError(ValueError):
@@ -105,6 +107,8 @@ class TlogStats:
     """Bytes of a last record cut short by the end of the file."""
     not_wanted: int = 0
     """Intact frames of types the caller did not ask for (not decoded)."""
+    implausible_stamps: int = 0
+    """Records whose time stamp jumped away from both neighbours' (a flipped bit); given the previous stamp."""
     systems: Counter = field(default_factory=Counter)
     """(system id, component id) -> decoded frames."""
 
@@ -120,9 +124,18 @@ class TlogStats:
             skipped.append(f"{self.skipped_bytes} bytes that were no record")
         if self.truncated_tail_bytes:
             skipped.append(f"a last record cut short ({self.truncated_tail_bytes} bytes)")
+        if self.implausible_stamps:
+            skipped.append(f"{self.implausible_stamps} implausible time stamps (replaced by the one before)")
         parts.append("skipped: " + (", ".join(skipped) if skipped else "nothing"))
         systems = ", ".join(f"{s}:{c} ({n})" for (s, c), n in sorted(self.systems.items()))
         return f"{self.path}: " + "; ".join(parts) + f"; systems {systems or 'none'}"
+
+
+def _next_stamp_near(data: bytes, i: int, last_us: int) -> bool:
+    """Whether the record starting at ``i`` has a stamp within ``_JUMP_US`` of ``last_us`` (and a frame after it)."""
+    if i + 8 >= len(data) or _frame_length(data, i + 8) is None:
+        return False
+    return abs(int.from_bytes(data[i:i + 8], "big") - last_us) <= _JUMP_US
 
 
 def _frame_length(data: bytes, j: int) -> int | None:
@@ -209,6 +222,9 @@ def _decode_records(data: bytes, stats: TlogStats, wanted_ids: set[int] | None,
             continue
         if j + length > n:
             break
+        if last_us is not None and abs(stamp - last_us) > _JUMP_US and _next_stamp_near(data, j + length, last_us):
+            stats.implausible_stamps += 1
+            stamp = last_us
         stats.records += 1
         frame = bytearray(data[j:j + length])
         if wanted_ids is not None:

@@ -178,3 +178,14 @@ def test_resim_replays_the_commands_open_loop_and_compares(tmp_path, capsys):
     # a JSBSim airframe that cannot fly the log's 20 m/s says so, naming the aircraft and the limit
     assert main(["resim", str(REAL), "--plant", "jsbsim", "--out", str(tmp_path / "rj")]) == 2
     assert "jsbsim:A4 cannot fly" in capsys.readouterr().err
+
+
+def test_playback_cuts_long_gaps_and_counts_them():
+    from types import SimpleNamespace
+
+    from formation.logs.playback import MAX_GAP_S, _play_times
+
+    records = [SimpleNamespace(time_us=t) for t in (0, 100_000, 3_600_000_000, 3_600_200_000, 3_600_100_000)]
+    offsets, capped = _play_times(records)
+    assert capped == 1
+    assert offsets == pytest.approx([0.0, 0.1, 0.1 + MAX_GAP_S, 0.3 + MAX_GAP_S, 0.3 + MAX_GAP_S])  # backwards: at once

@@ -58,3 +58,21 @@ def test_reader_handles_mavlink_1_and_2_several_systems_and_unknown_ids(tmp_path
         read_tlog(_write(tmp_path / "e.tlog", b""))
     with pytest.raises(TlogError, match="no MAVLink message"):
         read_tlog(_write(tmp_path / "noise.tlog", bytes(range(256)) * 10))
+
+
+def test_one_flipped_bit_in_a_time_stamp_is_counted_and_given_the_stamp_before(tmp_path):
+    """Bit 34 of a stamp is +17,180 s: playback waited 4.8 hours on it while the summary said "skipped: nothing"."""
+    codec = new_codec(1, 1)
+    frame = codec.heartbeat_encode(1, 3, 0, 0, 0).pack(codec)
+    stamps = [1_700_000_000_000_000 + 100_000 * i for i in range(20)]
+    stamps[10] ^= 1 << 34
+    data = b"".join(s.to_bytes(8, "big") + frame for s in stamps)
+    records, stats = read_tlog(_write(tmp_path / "flipped.tlog", data))
+    assert len(records) == 20 and stats.implausible_stamps == 1
+    assert records[10].time_us == records[9].time_us
+    assert "1 implausible time stamps" in stats.summary()
+    # a real pause (every stamp after it is later too) is no outlier
+    paused = [s + (3_600_000_000 if i >= 10 else 0) for i, s in enumerate(1_700_000_000_000_000 + 100_000 * k
+                                                                       for k in range(20))]
+    records, stats = read_tlog(_write(tmp_path / "paused.tlog", b"".join(s.to_bytes(8, "big") + frame for s in paused)))
+    assert stats.implausible_stamps == 0 and records[10].time_us - records[9].time_us == 3_600_000_000 + 100_000

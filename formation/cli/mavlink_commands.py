@@ -1,4 +1,4 @@
-"""The MAVLink commands of ``formation``: sitl, agent, bench-bridge."""
+"""The MAVLink commands of ``formation``: sitl, agent, bench-bridge, fuzz."""
 
 from __future__ import annotations
 
@@ -91,6 +91,23 @@ def cmd_agent(args) -> int:
     return outcome.exit_code
 
 
+def cmd_fuzz(args) -> int:
+    """``formation fuzz``: hostile input against a bridge and the tlog reader; exit 1 if anything broke."""
+    from formation.bench.fuzz import run_fuzz
+    from formation.run.over_mavlink import free_udp_base
+
+    require_positive("--count", args.count)
+    scenario = load_scenario(args.scenario).with_overrides(plant=args.plant)
+    base = args.base_port or free_udp_base(scenario.vehicles, 10)
+    figures = run_fuzz(scenario, count=args.count, seed=args.seed, base_port=base, stream=sys.stdout)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(figures, indent=2) + "\n", encoding="utf-8")
+    b, r = figures["bridge"], figures["tlog_reader"]
+    broken = b["crashes"] + b["stalls"] + b["out_of_limits"] + abs(b["unaccounted"]) + r["crashes"]
+    return 1 if broken else 0
+
+
 def cmd_sitl(args) -> int:
     """``formation sitl``: serve every aircraft of a scenario as a MAVLink vehicle, until stopped or ``--duration``."""
     from formation.run.sitl import SitlOptions, run_sitl
@@ -162,6 +179,16 @@ def add_mavlink_commands(sub) -> None:
     bb.add_argument("--out-dir", default="runs/bench_bridge", help="where the benchmark's tlogs go")
     bb.add_argument("--out", help="write the figures as JSON here")
     bb.set_defaults(func=cmd_bench_bridge)
+
+    fz = sub.add_parser("fuzz", help="hostile input against a running bridge and the tlog reader; counts what broke")
+    fz.add_argument("scenario")
+    fz.add_argument("--count", type=int, default=100_000, help="inputs to the bridge (default 100000; the reader "
+                                                                "gets a twentieth as many damaged logs)")
+    fz.add_argument("--seed", type=int, default=1)
+    fz.add_argument("--plant", default="kinematic", help="the bridge's plant (default kinematic)")
+    fz.add_argument("--base-port", type=int, default=None, help="vehicle ports (default: free ones)")
+    fz.add_argument("--out", help="write the figures as JSON here")
+    fz.set_defaults(func=cmd_fuzz)
 
     sitl = sub.add_parser("sitl", help="serve every aircraft of a scenario as an ArduPlane-like MAVLink vehicle")
     sitl.add_argument("scenario")

@@ -67,17 +67,21 @@ def cmd_identify(args) -> int:
     for name, fit, paper, unit, scale in (("roll", ident.roll, PAPER_ALPHA_ROLL_S, "deg", math.degrees(1)),
                                           ("airspeed", ident.airspeed, PAPER_ALPHA_V_S, "m/s", 1.0)):
         if fit.tau_s is None:
-            print(f"  {name:8s}: no usable segment (command from {fit.command_source})")
+            print(f"  {name:8s}: no usable segment: no airborne stretch of at least 5 s in an automatic mode "
+                  f"(command from {fit.command_source})")
             continue
         modes = ", ".join(f"{s.mode} {s.end_s - s.start_s:.0f} s" for s in fit.segments)
         print(f"  {name:8s}: tau = {fit.tau_s:.2f} s (paper {paper:g} s), rmse {fit.rmse * scale:.2f} {unit}, "
               f"R^2 = {fit.r2:.3f}, from {len(fit.segments)} segment(s) [{modes}], {fit.samples} samples at 10 Hz; "
               f"command from {fit.command_source}")
+        if fit.refused:
+            print(f"  {name:8s}: refused: {fit.refused}")
+    usable = all(f.tau_s is not None and not f.refused for f in (ident.roll, ident.airspeed))
     if args.write:
-        if ident.roll.tau_s is None or ident.airspeed.tau_s is None:
-            raise ScenarioError("cannot write the scenario: a time constant could not be fitted")
+        if not usable:
+            raise ScenarioError(f"cannot write {args.write}: a time constant could not be fitted or was refused")
         write_fitted_time_constants(args.write, ident.roll.tau_s, ident.airspeed.tau_s)
-    return 0
+    return 0 if usable else 1
 
 
 def cmd_resim(args) -> int:

@@ -5,8 +5,13 @@ NAV_CONTROLLER_OUTPUT.nav_roll) against ATTITUDE.roll. Airspeed: commanded airsp
 (MAV_CMD_GUIDED_CHANGE_SPEED / DO_CHANGE_SPEED, or VFR_HUD.airspeed + aspd_error) against
 VFR_HUD.airspeed. Only the segments flown in GUIDED or in ArduPlane's fixed-wing automatic
 modes (AUTO, RTL, LOITER, CIRCLE, TAKEOFF) are used, each at least 5 s long and without a
-gap of telemetry over 1 s; QuadPlane (VTOL) modes and manual flight are not. One time
-constant is fitted to all segments together (each simulated from its own first sample).
+gap of telemetry over 1 s, and only while airborne (armed, and above 8 m/s of airspeed);
+QuadPlane (VTOL) modes, manual flight and the ground are not. One time constant is fitted
+to all segments together (each simulated from its own first sample). A fit is refused
+(``LogFit.refused`` says why, and ``--write`` writes nothing) when its time constant ends at
+a bound of the search or its R^2 is below ``MIN_R2``: a parked ArduPlane once gave 30.00 s
+(the bound) with R^2 = -688926784.8, and that went into the scenario. A copter's log is
+refused as a whole.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from formation.identify.first_order_fit import fit_quality, golden_section_tau, simulate_first_order
-from formation.logs.log_series import read_flight
+from formation.logs.log_series import not_a_fixed_wing, read_flight
 from mavlink.modes import FIXED_WING_AUTO_MODES
 
 __all__ = ["Segment", "LogFit", "LogIdentification", "identify_log"]
@@ -25,6 +30,10 @@ __all__ = ["Segment", "LogFit", "LogIdentification", "identify_log"]
 _GRID_S = 0.1
 _MIN_SEGMENT_S = 5.0
 _MAX_GAP_S = 1.0
+TAU_BOUNDS_S = (0.05, 30.0)
+"""The time constants searched."""
+MIN_R2 = 0.5
+"""A fit explaining less than this share of the response's variance is refused."""
 
 
 @dataclass(frozen=True)
@@ -53,6 +62,8 @@ class LogFit:
     """Samples fitted, on the 10 Hz grid."""
     command_source: str
     """Where the command came from (the message and field)."""
+    refused: str | None = None
+    """Why the fitted value must not be used (at a bound, a poor R^2), or None."""
 
 
 @dataclass(frozen=True)
@@ -72,13 +83,13 @@ def _joint_fit(pieces: list[tuple[np.ndarray, np.ndarray]], dt: float) -> tuple[
         """Squared error of the model with ``tau`` summed over the pieces."""
         return sum(float(np.sum((simulate_first_order(u, y[0], dt, tau) - y) ** 2)) for u, y in pieces)
 
-    tau = golden_section_tau(sse, (0.05, 30.0), 50)
+    tau = golden_section_tau(sse, TAU_BOUNDS_S, 50)
     rmse, r2 = fit_quality(sse(tau), np.concatenate([y for _, y in pieces]))
     return tau, rmse, r2
 
 
-def _segments(modes: list[tuple[float, int]], times: np.ndarray) -> list[Segment]:
-    """Spans in an automatic fixed-wing mode, cut at telemetry gaps."""
+def _segments(modes: list[tuple[float, int]], times: np.ndarray, airborne=lambda t: True) -> list[Segment]:
+    """Spans in an automatic fixed-wing mode, cut at telemetry gaps and where ``airborne(t)`` is false."""
     if not modes or len(times) == 0:
         return []
     spans, cur = [], None
@@ -92,6 +103,7 @@ def _segments(modes: list[tuple[float, int]], times: np.ndarray) -> list[Segment
     for a, b, mode in spans:
         b = min(b, float(times[-1]))
         inside = times[(times >= a) & (times <= b)]
+        inside = inside[np.array([airborne(float(t)) for t in inside], dtype=bool)] if len(inside) else inside
         if len(inside) < 2:
             continue
         cuts = np.where(np.diff(inside) > _MAX_GAP_S)[0]
@@ -130,7 +142,13 @@ def _fit(segments, command: list[tuple[float, float]], response: list[tuple[floa
     if not pieces:
         return LogFit(None, None, None, tuple(segments), 0, source)
     tau, rmse, r2 = _joint_fit(pieces, _GRID_S)
-    return LogFit(tau, rmse, r2, tuple(used), sum(len(y) for _, y in pieces), source)
+    refused = None
+    low, high = TAU_BOUNDS_S
+    if tau <= low * 1.01 or tau >= high * 0.99:
+        refused = f"tau = {tau:.2f} s is at a bound of the search [{low:g}, {high:g}] s: the log does not determine it"
+    elif r2 < MIN_R2:
+        refused = f"R^2 = {r2:.3f} is below {MIN_R2:g}: a first-order loop does not explain this response"
+    return LogFit(tau, rmse, r2, tuple(used), sum(len(y) for _, y in pieces), source, refused)
 
 
 def identify_log(path, system_id: int | None = None) -> LogIdentification:
@@ -139,7 +157,10 @@ def identify_log(path, system_id: int | None = None) -> LogIdentification:
     Raises TlogError for a file without MAVLink and ValueError for a log without a flight.
     """
     flight = read_flight(path, system_id)
-    segments = _segments(flight.modes, np.array([t for t, _ in flight.roll]))
+    why = not_a_fixed_wing(flight)
+    if why is not None:
+        raise ValueError(f"{path}: {why}")
+    segments = _segments(flight.modes, np.array([t for t, _ in flight.roll]), flight.airborne)
     roll_cmd, roll_src = flight.roll_command()
     speed_cmd, speed_src = flight.airspeed_command()
     return LogIdentification(flight.system_id, _fit(segments, roll_cmd, flight.roll, roll_src),

@@ -23,8 +23,8 @@ from mavlink.attitude import quaternion_to_euler
 from mavlink.dialect import AUTOPILOT_COMPONENT, mavlink
 from mavlink.tlog import read_tlog
 
-__all__ = ["LOG_TYPES", "SPEED_COMMANDS", "FlightSeries", "read_flight",
-           "is_airspeed_command"]
+__all__ = ["LOG_TYPES", "SPEED_COMMANDS", "COPTER_TYPES", "AIRBORNE_AIRSPEED_M_S", "FlightSeries", "read_flight",
+           "is_airspeed_command", "not_a_fixed_wing"]
 
 LOG_TYPES = {"HEARTBEAT", "ATTITUDE", "VFR_HUD", "NAV_CONTROLLER_OUTPUT", "SET_ATTITUDE_TARGET", "COMMAND_INT",
              "COMMAND_LONG", "GLOBAL_POSITION_INT", "SYSTEM_TIME"}
@@ -32,6 +32,12 @@ LOG_TYPES = {"HEARTBEAT", "ATTITUDE", "VFR_HUD", "NAV_CONTROLLER_OUTPUT", "SET_A
 SPEED_COMMANDS = (mavlink.MAV_CMD_GUIDED_CHANGE_SPEED, mavlink.MAV_CMD_DO_CHANGE_SPEED)
 """The COMMAND_INT / COMMAND_LONG commands that set the airspeed."""
 _TIMED = ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME")
+COPTER_TYPES = {mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_TYPE_HEXAROTOR, mavlink.MAV_TYPE_OCTOROTOR,
+                mavlink.MAV_TYPE_TRICOPTER, mavlink.MAV_TYPE_COAXIAL, mavlink.MAV_TYPE_HELICOPTER,
+                mavlink.MAV_TYPE_DODECAROTOR, mavlink.MAV_TYPE_DECAROTOR}
+"""HEARTBEAT types of rotorcraft: their logs hold no fixed-wing flight to fit or replay."""
+AIRBORNE_AIRSPEED_M_S = 8.0
+"""Below this airspeed an aircraft is taken to be on the ground (a parked ArduPlane reads 0-1.3 m/s)."""
 
 
 def is_airspeed_command(m) -> bool:
@@ -65,6 +71,15 @@ class FlightSeries:
     """Roll of the SET_ATTITUDE_TARGET sent to the vehicle, rad; timed by the message's own time_boot_ms."""
     cmd_airspeed: list = field(default_factory=list)
     """Airspeed of the speed commands sent to the vehicle, m/s."""
+    vehicle_type: int | None = None
+    """HEARTBEAT.type of the vehicle (MAV_TYPE), from its first HEARTBEAT."""
+    armed: list = field(default_factory=list)
+    """(time_s, armed) from HEARTBEAT.base_mode's safety-armed flag."""
+
+    def airborne(self, t_s: float) -> bool:
+        """Whether the vehicle was flying at ``t_s``: armed (when the log says) and at an airspeed above
+        ``AIRBORNE_AIRSPEED_M_S`` (the VFR_HUD before ``t_s``)."""
+        return _last_before(self.armed, t_s, True) and _last_before(self.airspeed, t_s, 0.0) >= AIRBORNE_AIRSPEED_M_S
 
     def roll_command(self) -> tuple[list, str]:
         """The commanded roll and where it came from: what was sent to the vehicle, else its own navigation."""
@@ -77,6 +92,24 @@ class FlightSeries:
         if self.cmd_airspeed:
             return self.cmd_airspeed, "MAV_CMD_GUIDED_CHANGE_SPEED"
         return self.nav_airspeed, "VFR_HUD.airspeed + NAV_CONTROLLER_OUTPUT.aspd_error"
+
+
+def _last_before(series: list, t_s: float, default):
+    """The value of the last (time, value) at or before ``t_s`` (``default`` if none; series in time order)."""
+    value = default
+    for t, v in series:
+        if t > t_s:
+            break
+        value = v
+    return value
+
+
+def not_a_fixed_wing(flight: FlightSeries) -> str | None:
+    """Why ``flight`` is no fixed-wing flight (a copter), or None."""
+    if flight.vehicle_type in COPTER_TYPES:
+        name = mavlink.enums["MAV_TYPE"][flight.vehicle_type].name
+        return f"system {flight.system_id} is a rotorcraft ({name}): the formation model is a fixed-wing aircraft's"
+    return None
 
 
 def read_flight(path: Path, system_id: int | None = None) -> FlightSeries:
@@ -105,10 +138,13 @@ def read_flight(path: Path, system_id: int | None = None) -> FlightSeries:
         if own:
             if kind == "HEARTBEAT" and m.type != mavlink.MAV_TYPE_GCS:
                 out.modes.append((clock, m.custom_mode))
+                out.armed.append((clock, bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)))
+                if out.vehicle_type is None:
+                    out.vehicle_type = m.type
             elif kind == "ATTITUDE":
                 out.roll.append((clock, m.roll))
                 out.attitude.append((clock, m))
-            elif kind == "GLOBAL_POSITION_INT":
+            elif kind == "GLOBAL_POSITION_INT" and not (m.lat == 0 and m.lon == 0):  # lat = lon = 0: no GPS fix yet
                 out.gpi.append((clock, m))
             elif kind == "VFR_HUD":
                 out.airspeed.append((clock, m.airspeed))

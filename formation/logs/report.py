@@ -68,6 +68,8 @@ class VehicleLog:
     """(time_boot_ms of the last state seen, airspeed in m/s) of the speed commands sent to it."""
     home: object = None
     """Its last HOME_POSITION, if any."""
+    no_fix: int = 0
+    """GLOBAL_POSITION_INT with lat = lon = 0 (sent before a GPS fix), left out."""
 
 
 def collect_logs(paths: list[Path]) -> tuple[dict[int, VehicleLog], list[TlogStats]]:
@@ -85,6 +87,9 @@ def collect_logs(paths: list[Path]) -> tuple[dict[int, VehicleLog], list[TlogSta
                                                         "NAV_CONTROLLER_OUTPUT", "HOME_POSITION"):
                 log = logs.setdefault(sysid, VehicleLog(sysid))
                 if kind == "GLOBAL_POSITION_INT":
+                    if m.lat == 0 and m.lon == 0:  # sent before a GPS fix: no position (lay 3.9e6 m away)
+                        log.no_fix += 1
+                        continue
                     log.gpi.append((m.time_boot_ms, m))
                     last_ms[sysid] = m.time_boot_ms
                 elif kind == "ATTITUDE":
@@ -261,6 +266,7 @@ def _replay_record(ts: float, time_s: np.ndarray, state: np.ndarray, command: np
         initial_command=held_command[0].copy(), desired_ne=np.where(np.isfinite(desired), desired, state[:, :, :2]),
         priority=_priorities(err), solve_time_ms=np.full((steps, nv), np.nan), solver_ok=np.ones((steps, nv), dtype=bool),
         obstacle_avoidance=np.zeros((steps, nv), dtype=bool), collision_avoidance=np.zeros((steps, nv), dtype=bool),
+        slots_known=bool(np.isfinite(desired).all()),
     )
 
 
@@ -327,6 +333,10 @@ def report(inputs: list[Path], scenario: Scenario | None, out_dir: Path, stream:
     if stream is not None:
         for s in stats:
             print(f"  {s.summary()}", file=stream)
+        for log in logs.values():
+            if log.no_fix:
+                print(f"  system {log.system_id}: {log.no_fix} GLOBAL_POSITION_INT before a GPS fix (lat = lon = 0) "
+                      "left out", file=stream)
     ids = _vehicle_ids(logs, scenario)
     ts = sample_time_s or (scenario.nmpc.sample_time_s if scenario else 0.5)
     ms, first = _control_times(logs, scenario, ts)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from formation.logs.log_series import read_flight
+from formation.logs.log_series import AIRBORNE_AIRSPEED_M_S, not_a_fixed_wing, read_flight
 from formation.results.plots import pyplot, save_figure
 from mavlink.modes import FIXED_WING_AUTO_MODES
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
@@ -67,6 +67,9 @@ def resim(path: Path, make_aircraft, plant_name: str, system_id: int | None = No
     ValueError for a log without positions, attitudes, commands or 1 s to replay.
     """
     flight = read_flight(path, system_id)
+    why = not_a_fixed_wing(flight)
+    if why is not None:
+        raise ValueError(f"{path}: {why}: nothing to replay into a fixed-wing plant")
     rows = {"gpi": flight.gpi, "att": flight.attitude, "vfr": flight.airspeed}
     if not rows["gpi"] or not rows["att"]:
         raise ValueError(f"{path}: no GLOBAL_POSITION_INT and ATTITUDE from an autopilot: nothing to replay")
@@ -85,6 +88,9 @@ def resim(path: Path, make_aircraft, plant_name: str, system_id: int | None = No
     times = np.arange(start, end, _STEP_S)
     if len(times) < 10:
         raise ValueError(f"{path}: less than 1 s of flight with commands to replay")
+    if not any(flight.airborne(float(t)) for t in times[:: max(1, len(times) // 200)]):
+        raise ValueError(f"{path}: system {flight.system_id} never flies in the stretch to replay (disarmed, or "
+                         f"below {AIRBORNE_AIRSPEED_M_S:g} m/s of airspeed): no airborne segment")
     g0 = rows["gpi"][0][1]
     origin = origin or GeodeticOrigin(g0.lat * 1e-7, g0.lon * 1e-7, (g0.alt - g0.relative_alt) * 1e-3)
     gt = np.array([t for t, _ in rows["gpi"]])

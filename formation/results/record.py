@@ -59,6 +59,9 @@ class RunRecord:
     """(K, V) bool: collision penalty on."""
     solver_status: np.ndarray | None = None
     """(K, V) str: the solver's return status ("" where unknown); None when the source has none (a log)."""
+    slots_known: bool = True
+    """False for a log replayed without a scenario: no slot, so trajectory.csv leaves x_des_m, y_des_m and
+    distance_error_m empty (metrics.json says null), and ``desired_ne`` holds the positions only for the plots."""
 
     @classmethod
     def blank(cls, sample_time_s: float, vehicles: int, steps: int, fill: float,
@@ -90,8 +93,9 @@ class RunRecord:
         for k, t in enumerate(self.time_s):
             for v, vid in enumerate(self.vehicle_ids):
                 s = self.state[k, v]
+                desired = ((self.desired_ne[k, v, 0], self.desired_ne[k, v, 1], err[k, v]) if self.slots_known
+                           else ("", "", ""))
                 yield (
                     float(t), vid, s[0], s[1], s[2], s[3], s[4], self.command[k, v, 0], self.command[k, v, 1],
-                    self.desired_ne[k, v, 0], self.desired_ne[k, v, 1], err[k, v], int(self.priority[k, v]),
-                    self.solve_time_ms[k, v], int(bool(self.solver_ok[k, v])),
+                    *desired, int(self.priority[k, v]), self.solve_time_ms[k, v], int(bool(self.solver_ok[k, v])),
                 )

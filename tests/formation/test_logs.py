@@ -162,8 +162,10 @@ def test_damaged_logs_give_clear_messages_and_partial_results(tmp_path, capsys, 
         assert "a last record cut short" in out.out
     else:
         assert "bytes that were no record" in out.out
-    assert main(["identify", str(bad)]) == 0
-    assert "tau =" in capsys.readouterr().out
+    code = main(["identify", str(bad)])
+    said = capsys.readouterr().out
+    assert "tau =" in said
+    assert code == 0 or (code == 1 and "refused: " in said)  # a poor fit of the shorter log is refused, with why
 
 
 

@@ -160,6 +160,10 @@ class Scenario:
                                f"delays up to (1 + d_max) {{0}} = {(1 + self.delay_max_steps) * ts:g} s exceed "
                                f"{{1}} = {self.nmpc.neighbour_timeout_s:g} s: every prediction would be dropped "
                                "before it arrives", ("nmpc.sample_time_s", "nmpc.neighbour_timeout_s"))
+        if self.nmpc.penalty == "safe" and self.nmpc.priority_lag_steps < 1 + self.delay_max_steps:
+            raise SettingError("Scenario", "nmpc.priority_lag_steps", self.nmpc.priority_lag_steps,
+                               f"must be at least 1 + {{0}} = {1 + self.delay_max_steps}: both UAVs of a pair must "
+                               "hold each other's prediction of the common stamp", ("delay_max_steps",))
         collision_m = 2 * self.nmpc.safety.collision_radius_m
         for i, a in enumerate(self.slots):
             for j in range(i):
@@ -200,6 +204,8 @@ class Scenario:
             check_plant(changed)
             return changed.with_overrides(seed=seed, penalty=penalty, solver=solver, delay_max_steps=delay_max_steps)
         nmpc_changes = {k: v for k, v in (("penalty", penalty), ("solver", solver)) if v is not None}
+        if delay_max_steps is not None and delay_max_steps + 1 > self.nmpc.priority_lag_steps:
+            nmpc_changes["priority_lag_steps"] = delay_max_steps + 1  # --delay-max D: the common stamp D + 1 steps back
         changes = {k: v for k, v in (("seed", seed), ("delay_max_steps", delay_max_steps)) if v is not None}
         try:
             return replace(self, nmpc=replace(self.nmpc, **nmpc_changes), **changes)

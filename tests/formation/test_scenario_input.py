@@ -197,6 +197,8 @@ BAD_CASES = [
      "slots 0 and 1 are 10 m apart, closer than the collision distance 2 safety.collision_radius_m = 40 m"),
     ("delays_beyond_the_timeout", _sub(r"^max_steps = \S+", "max_steps = 1000000"), "delay.max_steps", "1000000",
      "delays up to (1 + d_max) controller.sample_time_s = 500000 s exceed delay.timeout_s = 3 s"),
+    ("priority_lag_below_the_delays", _sub(r"^max_steps = \S+", "max_steps = 4"), "controller.priority_lag_steps",
+     "3 (the default)", "must be at least 1 + delay.max_steps = 5"),
     ("no_slots", _sub(r"^slots_paper_km = .*", "slots_paper_km = []"), "formation.slots_paper_km", "[]",
      "needs at least one slot"),
     ("empty_signing_key", _after(r"altitude_m = 584", '[mavlink]\nsigning_key = ""'), "mavlink.signing_key", "''",
@@ -330,3 +332,8 @@ def test_a_file_nested_too_deeply_is_refused_in_one_line(tmp_path):
     path.write_text(ARROW.read_text(encoding="utf-8") + "\nnested = " + "[" * 1000 + "]" * 1000 + "\n", encoding="utf-8")
     with pytest.raises(ScenarioError, match=r"nested too deeply"):
         load_scenario(path)
+
+
+def test_delay_max_on_the_command_line_moves_the_common_stamp_back():
+    s = load_scenario(ARROW).with_overrides(delay_max_steps=4)
+    assert s.delay_max_steps == 4 and s.nmpc.priority_lag_steps == 5

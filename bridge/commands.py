@@ -4,8 +4,10 @@
 params 5 to 7, with its frame; COMMAND_LONG has no frame) and returns the COMMAND_ACK result:
 
 - MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM;
-- MAV_CMD_GUIDED_CHANGE_SPEED and MAV_CMD_DO_CHANGE_SPEED: the airspeed, in GUIDED only, inside
-  AIRSPEED_MIN/MAX (else FAILED); ground speed targets are DENIED (not simulated);
+- MAV_CMD_GUIDED_CHANGE_SPEED and MAV_CMD_DO_CHANGE_SPEED, in GUIDED only: speed type airspeed
+  sets the airspeed, inside AIRSPEED_MIN/MAX (else FAILED); speed type ground speed sets the
+  minimum ground speed, as ArduPlane's MIN_GNDSPD (in still air the airspeed flown is at least
+  that, within the limits); other speed types (climb, descent) FAILED, as ArduPlane answers;
 - MAV_CMD_GUIDED_CHANGE_ALTITUDE: the altitude (relative to home, or AMSL in a GLOBAL frame),
   in GUIDED only, inside the vehicle's altitude limits (else FAILED);
 - MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE, MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
@@ -62,10 +64,15 @@ def _change_speed(plane: SimulatedPlane, command: int, p: tuple, frame: int | No
     if not plane.guided:
         plane.counters.ignored_not_guided += 1
         return mavlink.MAV_RESULT_FAILED
-    if int(speed_type) not in (mavlink.SPEED_TYPE_AIRSPEED,):
-        return mavlink.MAV_RESULT_DENIED  # ground speed targets are not simulated
+    if int(speed_type) not in (mavlink.SPEED_TYPE_AIRSPEED, mavlink.SPEED_TYPE_GROUNDSPEED):
+        return mavlink.MAV_RESULT_FAILED  # climb and descent speeds: ArduPlane fails them too
     if command == mavlink.MAV_CMD_DO_CHANGE_SPEED and speed == -1:
         return mavlink.MAV_RESULT_ACCEPTED  # -1: no change
+    if int(speed_type) == mavlink.SPEED_TYPE_GROUNDSPEED:
+        if speed < 0:
+            return _denied_invalid(plane)
+        plane.min_ground_speed_m_s = float(speed)
+        return mavlink.MAV_RESULT_ACCEPTED
     if speed <= 0:
         return _denied_invalid(plane)
     if not plane.param("AIRSPEED_MIN") <= speed <= plane.param("AIRSPEED_MAX"):

@@ -109,6 +109,8 @@ class SimulatedPlane:
         self.target_airspeed_m_s = self._clamp_airspeed(initial.airspeed_m_s)
         self.target_altitude_m = initial.altitude_m
         self.target_roll_rad = 0.0
+        self.min_ground_speed_m_s = 0.0
+        """DO_CHANGE_SPEED's ground speed (ArduPlane's MIN_GNDSPD); in still air a floor under the airspeed."""
         self.hold_heading_rad = initial.yaw_rad
         self.override_until_s = -math.inf  # GUIDED roll override valid until this simulated time
         self.holding = True
@@ -219,7 +221,8 @@ class SimulatedPlane:
             error = wrap_pi(self.hold_heading_rad - snapshot.yaw_rad)
             rate = _HEADING_HOLD_GAIN_1_S * error
             roll = math.atan(rate * max(snapshot.airspeed_m_s, 1.0) / GRAVITY_M_S2)
-        return self._clamp_airspeed(self.target_airspeed_m_s), self._clamp_roll(roll), self.target_altitude_m
+        airspeed = max(self.target_airspeed_m_s, self.min_ground_speed_m_s)  # still air: ground speed = airspeed
+        return self._clamp_airspeed(airspeed), self._clamp_roll(roll), self.target_altitude_m
 
     # ---------------------------------------------------------------- incoming
     def handle(self, msg, now_s: float) -> list:

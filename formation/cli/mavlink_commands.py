@@ -120,7 +120,8 @@ def cmd_sitl(args) -> int:
         options = SitlOptions(
             out_dir=Path(args.out) if args.out else Path("runs") / f"sitl_{scenario.name}",
             base_port=args.base_port, lockstep=args.speedup is None, speedup=args.speedup or 1.0,
-            deadline_s=args.deadline, start_when_guided=args.wait_guided, guided_timeout_s=args.guided_timeout,
+            deadline_s=args.deadline, guided_timeout_s=args.guided_timeout,
+            start_when_guided=args.wait_guided if args.wait_guided is not None else (1 if args.speedup is None else 0),
             signing_key=key, truth_path=Path(args.truth) if args.truth else None,
         )
         run_sitl(scenario, options, sys.stdout, until_s=args.duration)
@@ -204,7 +205,9 @@ def add_mavlink_commands(sub) -> None:
     sitl.add_argument("--signing-key", help="file holding a MAVLink 2 signing key (64 hex digits or a passphrase)")
     sitl.add_argument("--guided-timeout", type=float, default=3.0, help="GUID_TIMEOUT, s (default 3)")
     sitl.add_argument("--deadline", type=float, default=2.0, help="lockstep: wall seconds to answer a step (default 2)")
-    sitl.add_argument("--wait-guided", type=int, default=1, help="hold t = 0 until this many vehicles are in GUIDED")
+    sitl.add_argument("--wait-guided", type=int, default=None,
+                      help="hold t = 0 until this many vehicles are in GUIDED (default: 1 in lockstep, where the "
+                           "clock waits for commands anyway; 0 in free run, which streams from the start)")
     sitl.add_argument("--seed", type=int, help="seed of the initial positions (default: the scenario's)")
     sitl.add_argument("--duration", type=float, help="stop at this simulated time, s (default: run until stopped)")
     sitl.add_argument("--truth", help="write what was flown (separations, incursions, deadlines) here as JSON at the end")

@@ -120,6 +120,21 @@ def test_airspeed_commands_follow_arduplane():
     assert plane.target_airspeed_m_s == 170 and plane.flight_command(0.0, _snapshot())[0] == 170
 
 
+def test_speed_types_follow_arduplane():
+    """Ground speed (MAVSDK's set_current_speed) sets a floor, as MIN_GNDSPD; climb and descent speeds fail."""
+    plane = _plane()
+    _guided(plane)
+    ground = mavlink.SPEED_TYPE_GROUNDSPEED
+    assert _command(plane, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.SPEED_TYPE_AIRSPEED, 150) == mavlink.MAV_RESULT_ACCEPTED
+    assert _command(plane, mavlink.MAV_CMD_DO_CHANGE_SPEED, ground, 180) == mavlink.MAV_RESULT_ACCEPTED
+    assert plane.min_ground_speed_m_s == 180 and plane.flight_command(0.0, _snapshot())[0] == 180  # still air
+    assert _command(plane, mavlink.MAV_CMD_DO_CHANGE_SPEED, ground, 120) == mavlink.MAV_RESULT_ACCEPTED
+    assert plane.flight_command(0.0, _snapshot())[0] == 150  # a floor below the airspeed changes nothing
+    assert _command(plane, mavlink.MAV_CMD_DO_CHANGE_SPEED, ground, -3) == mavlink.MAV_RESULT_DENIED
+    for climb_or_descent in (mavlink.SPEED_TYPE_CLIMB_SPEED, mavlink.SPEED_TYPE_DESCENT_SPEED):
+        assert _command(plane, mavlink.MAV_CMD_DO_CHANGE_SPEED, climb_or_descent, 5) == mavlink.MAV_RESULT_FAILED
+
+
 def test_altitude_command_frames_and_limits():
     plane = _plane()
     _guided(plane)

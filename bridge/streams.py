@@ -23,12 +23,17 @@ DEFAULT_RATES_HZ = MappingProxyType({
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 4.0,
     mavlink.MAVLINK_MSG_ID_ATTITUDE: 4.0,
     mavlink.MAVLINK_MSG_ID_VFR_HUD: 4.0,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 4.0,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.2,
 })
 """What a vehicle streams from the start, and how often."""
-STREAMABLE = frozenset(DEFAULT_RATES_HZ) | {mavlink.MAVLINK_MSG_ID_HOME_POSITION}
+STREAMABLE = frozenset(DEFAULT_RATES_HZ)
 """The messages a client may ask to be streamed."""
 DATA_STREAMS = MappingProxyType({
-    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: (mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME),
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: (mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
+                                              mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+                                              mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE),
     mavlink.MAV_DATA_STREAM_POSITION: (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
     mavlink.MAV_DATA_STREAM_EXTRA1: (mavlink.MAVLINK_MSG_ID_ATTITUDE,),
     mavlink.MAV_DATA_STREAM_EXTRA2: (mavlink.MAVLINK_MSG_ID_VFR_HUD,),

@@ -56,6 +56,16 @@ def encode_telemetry(codec: "mavlink.MAVLink", msg_id: int, snapshot: AircraftSn
         return codec.sys_status_encode(sensors, sensors, healthy, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
     if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME:
         return codec.system_time_encode(sim_unix_us(now_s), ms)
+    if msg_id == mavlink.MAVLINK_MSG_ID_GPS_RAW_INT:  # a healthy 3D fix: the truth, as the simulated GPS has no error
+        lat, lon, _ = geodetic_from_ned(origin, s.north_m, s.east_m)
+        ground_speed = math.hypot(s.velocity_north_m_s, s.velocity_east_m_s)
+        course_cdeg = int(round(math.degrees(math.atan2(s.velocity_east_m_s, s.velocity_north_m_s)) * 100)) % 36000
+        return codec.gps_raw_int_encode(
+            int(round(now_s * 1e6)), mavlink.GPS_FIX_TYPE_3D_FIX, int(round(float(lat) * 1e7)),
+            int(round(float(lon) * 1e7)), int(round(s.altitude_m * 1000)), 80, 120,
+            min(int(round(ground_speed * 100)), 65534), course_cdeg, 12)
+    if msg_id == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:  # a fixed-wing in flight (the bench starts airborne)
+        return codec.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_FW, mavlink.MAV_LANDED_STATE_IN_AIR)
     if msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
         o = origin
         return codec.home_position_encode(int(round(o.latitude_deg * 1e7)), int(round(o.longitude_deg * 1e7)),

@@ -240,3 +240,24 @@ def test_telemetry_fields_are_in_wire_units_and_the_common_frame():
 def test_quaternion_round_trip():
     for roll, pitch, yaw in ((0.3, -0.1, 2.0), (-1.2, 0.4, -3.0), (0.0, 0.0, 0.0)):
         assert quaternion_to_euler(euler_to_quaternion(roll, pitch, yaw)) == pytest.approx((roll, pitch, yaw))
+
+
+def test_gps_raw_int_extended_sys_state_and_home_stream_from_the_start():
+    """What ground stations ask for (issue 13): a 3D fix at the true position, in-air fixed-wing state, home."""
+    from bridge.streams import DEFAULT_RATES_HZ
+    from bridge.telemetry import encode_telemetry
+    from mission.geodetic import geodetic_from_ned
+
+    for msg_id in (mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+                   mavlink.MAVLINK_MSG_ID_HOME_POSITION):
+        assert DEFAULT_RATES_HZ[msg_id] > 0
+    codec = new_codec(1, 1)
+    snap = _snapshot()
+    gps = encode_telemetry(codec, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, snap, ORIGIN, 12.5, 1)
+    lat, lon, _ = geodetic_from_ned(ORIGIN, snap.north_m, snap.east_m)
+    assert gps.fix_type == mavlink.GPS_FIX_TYPE_3D_FIX and gps.time_usec == 12_500_000
+    assert gps.lat == round(float(lat) * 1e7) and gps.lon == round(float(lon) * 1e7) and gps.alt == 3_000_000
+    assert gps.vel == 15000 and gps.cog == 9000  # 150 m/s east
+    state = encode_telemetry(codec, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, snap, ORIGIN, 12.5, 1)
+    assert state.vtol_state == mavlink.MAV_VTOL_STATE_FW and state.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
+    assert _wire(gps).get_type() == "GPS_RAW_INT"

@@ -289,6 +289,15 @@ class SimulatedPlane:
         self.set_param(name, float(msg.param_value))
         return [self.parameters.encode(self.codec, name)]  # the value in force, changed or not, as ArduPilot answers
 
+    def _on_file_transfer_protocol(self, msg, now_s):
+        """MAVLink FTP: every request answered with a NAK (no file system here), so a ground station falls back to
+        the parameter and mission protocols at once instead of waiting for its FTP timeouts."""
+        reply = ftp_nak(bytes(msg.payload))
+        if reply is None:
+            self.count("FILE_TRANSFER_PROTOCOL malformed")
+            return []
+        return [self.codec.file_transfer_protocol_encode(0, msg.get_srcSystem(), msg.get_srcComponent(), reply)]
+
     def _on_command_long(self, msg, now_s):
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         return [self._ack(msg.command, run_command(self, msg.command, params, None, now_s), msg)] + self.take_outbox()
@@ -323,3 +332,26 @@ class SimulatedPlane:
         if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             return self.heartbeat()
         return encode_telemetry(self.codec, msg_id, self.last_snapshot, self.origin, now_s, self.system_id)
+
+
+FTP_NAK = 129
+"""MAVLink FTP opcode of a negative answer."""
+FTP_ERR_FILE_NOT_FOUND = 10
+FTP_ERR_UNKNOWN_COMMAND = 7
+_FTP_FILE_OPCODES = {3, 4, 6, 7, 8, 9}  # ListDirectory, OpenFileRO, CreateFile, WriteFile, RemoveFile, CreateDirectory
+
+
+def ftp_nak(request: bytes) -> list[int] | None:
+    """The 251-byte FTP payload that NAKs ``request`` (None if it is shorter than the FTP header).
+
+    Header: seq (2 bytes), session, opcode, size, req_opcode, burst_complete, padding, offset
+    (4 bytes), then data. The answer's seq is the request's plus one; its data is one error
+    byte: FileNotFound for a file or directory operation, UnknownCommand for anything else.
+    """
+    if len(request) < 12:
+        return None
+    seq = (request[0] | (request[1] << 8)) + 1
+    opcode = request[3]
+    error = FTP_ERR_FILE_NOT_FOUND if opcode in _FTP_FILE_OPCODES else FTP_ERR_UNKNOWN_COMMAND
+    reply = [seq & 0xFF, (seq >> 8) & 0xFF, request[2], FTP_NAK, 1, opcode, 0, 0, 0, 0, 0, 0, error]
+    return reply + [0] * (251 - len(reply))

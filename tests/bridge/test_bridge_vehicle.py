@@ -261,3 +261,20 @@ def test_gps_raw_int_extended_sys_state_and_home_stream_from_the_start():
     state = encode_telemetry(codec, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, snap, ORIGIN, 12.5, 1)
     assert state.vtol_state == mavlink.MAV_VTOL_STATE_FW and state.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
     assert _wire(gps).get_type() == "GPS_RAW_INT"
+
+
+def test_mavlink_ftp_is_answered_with_a_nak():
+    """Issue 13: an FTP request unanswered made ground stations wait for their timeouts before the parameter fallback."""
+    from bridge.vehicle import FTP_ERR_FILE_NOT_FOUND, FTP_ERR_UNKNOWN_COMMAND, FTP_NAK
+
+    plane = _plane()
+    gcs = new_codec(255, 190)
+    for opcode, error in ((4, FTP_ERR_FILE_NOT_FOUND), (3, FTP_ERR_FILE_NOT_FOUND), (1, FTP_ERR_UNKNOWN_COMMAND)):
+        path = b"@PARAM/param.pck"
+        payload = [7, 0, 0, opcode, len(path), 0, 0, 0, 0, 0, 0, 0] + list(path)
+        request = gcs.file_transfer_protocol_encode(0, 1, 1, payload + [0] * (251 - len(payload)))
+        replies = plane.handle(_wire(request), 0.0)
+        assert len(replies) == 1
+        nak = list(replies[0].payload)
+        assert (nak[0], nak[3], nak[5], nak[12]) == (8, FTP_NAK, opcode, error)  # seq + 1, NAK of the opcode, why
+        assert replies[0].target_system == 255 and replies[0].target_component == 190

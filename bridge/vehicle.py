@@ -34,16 +34,18 @@ from bridge.streams import StreamSchedule
 from bridge.telemetry import encode_telemetry
 from mavlink.attitude import quaternion_to_euler
 from mavlink.dialect import mavlink
-from mavlink.modes import FBWA, GUIDED, MANUAL, mode_name
+from mavlink.modes import FBWA, GUIDED, LOITER, MANUAL, RTL, mode_name
 from mission.geodetic import GeodeticOrigin
 from mission.physics import GRAVITY_M_S2, wrap_pi
 from sim.snapshot import AircraftSnapshot
 
 __all__ = ["MODES", "VehicleLimits", "Counters", "SimulatedPlane"]
 
-MODES = MappingProxyType({"MANUAL": MANUAL, "FBWA": FBWA, "GUIDED": GUIDED})
+MODES = MappingProxyType({"MANUAL": MANUAL, "FBWA": FBWA, "GUIDED": GUIDED, "LOITER": LOITER, "RTL": RTL})
 """The ArduPlane modes this endpoint simulates."""
 _HEADING_HOLD_GAIN_1_S = 0.25  # commanded turn rate per radian of heading error, while holding
+_LOITER_ROLL_SHARE = 0.8  # the loiter circle is at least the radius flown at this share of the roll limit
+_LOITER_COURSE_GAIN_1_S = 1.0  # extra turn rate per radian between the course and the one aimed at, in a loiter
 _ATTITUDE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
 
 
@@ -104,6 +106,7 @@ class SimulatedPlane:
         self.parameters.add("AIRSPEED_MIN", v_min, limits.airspeed_min_m_s, limits.airspeed_max_m_s)
         self.parameters.add("AIRSPEED_MAX", v_max, limits.airspeed_min_m_s, limits.airspeed_max_m_s)
         self.parameters.add("ROLL_LIMIT_DEG", limits.roll_max_deg, 1.0, limits.roll_max_deg)
+        self.parameters.add("WP_LOITER_RAD", 60.0, 1.0, 32767.0)  # ArduPlane's default; a jet flies a wider circle
         for t in tunables:
             self.parameters.add(t.name, t.read(), t.minimum, t.maximum, t.write)
         self.target_airspeed_m_s = self._clamp_airspeed(initial.airspeed_m_s)
@@ -112,6 +115,8 @@ class SimulatedPlane:
         self.min_ground_speed_m_s = 0.0
         """DO_CHANGE_SPEED's ground speed (ArduPlane's MIN_GNDSPD); in still air a floor under the airspeed."""
         self.hold_heading_rad = initial.yaw_rad
+        self.loiter_center_ne: tuple[float, float] | None = None
+        """Where LOITER, RTL (home) and GUIDED after its timeout circle; None: fly the held heading."""
         self.override_until_s = -math.inf  # GUIDED roll override valid until this simulated time
         self.holding = True
         self.answered_ms: int | None = None  # time_boot_ms of the last SET_ATTITUDE_TARGET
@@ -195,6 +200,8 @@ class SimulatedPlane:
         if mode != self.mode:
             self.mode = mode
             self._start_hold(announce=False)
+            snap = self.last_snapshot
+            self.loiter_center_ne = {LOITER: (snap.north_m, snap.east_m), RTL: (0.0, 0.0)}.get(mode)  # home: the origin
             self.statustext(mavlink.MAV_SEVERITY_INFO, f"Mode {mode_name(mode)}")
         return mavlink.MAV_RESULT_ACCEPTED
 
@@ -203,10 +210,11 @@ class SimulatedPlane:
         self.override_until_s = -math.inf
         snap = self.last_snapshot
         self.hold_heading_rad = snap.yaw_rad
-        if announce:
+        if announce:  # GUIDED without a command for GUID_TIMEOUT: loiter about where it is, as ArduPlane does
             self.counters.guided_timeouts += 1
+            self.loiter_center_ne = (snap.north_m, snap.east_m)
             self.statustext(mavlink.MAV_SEVERITY_WARNING,
-                            f"Guided timeout: hold hdg {math.degrees(snap.yaw_rad):.0f} "
+                            f"Guided timeout: loiter {self.loiter_radius_m(snap.airspeed_m_s):.0f}m "
                             f"{self.target_airspeed_m_s:.0f}m/s {self.target_altitude_m:.0f}m")
 
     # ---------------------------------------------------------------- what to fly
@@ -217,12 +225,36 @@ class SimulatedPlane:
             self._start_hold(announce=True)
         if self.guided and not self.holding:
             roll = self.target_roll_rad
+        elif self.loiter_center_ne is not None:
+            roll = self._loiter_roll(snapshot)
         else:  # hold the heading: a coordinated turn at a rate proportional to the heading error
             error = wrap_pi(self.hold_heading_rad - snapshot.yaw_rad)
             rate = _HEADING_HOLD_GAIN_1_S * error
             roll = math.atan(rate * max(snapshot.airspeed_m_s, 1.0) / GRAVITY_M_S2)
         airspeed = max(self.target_airspeed_m_s, self.min_ground_speed_m_s)  # still air: ground speed = airspeed
         return self._clamp_airspeed(airspeed), self._clamp_roll(roll), self.target_altitude_m
+
+    def loiter_radius_m(self, airspeed_m_s: float) -> float:
+        """The circle flown: WP_LOITER_RAD, or the radius of a turn at 80 % of the roll limit if that is wider."""
+        tightest = max(airspeed_m_s, 1.0) ** 2 / (GRAVITY_M_S2 * math.tan(_LOITER_ROLL_SHARE * self.roll_limit_rad))
+        return max(self.param("WP_LOITER_RAD"), tightest)
+
+    def _loiter_roll(self, snapshot: AircraftSnapshot) -> float:
+        """Roll that circles clockwise about ``loiter_center_ne``: the circle's own bank, plus a turn towards it.
+
+        The course aimed at is the circle's tangent turned towards the centre by atan((d - R) / (R / 2)):
+        outside the circle it points in, inside it points out, on it it follows it.
+        """
+        v = max(snapshot.airspeed_m_s, 1.0)
+        radius = self.loiter_radius_m(v)
+        north, east = snapshot.north_m - self.loiter_center_ne[0], snapshot.east_m - self.loiter_center_ne[1]
+        distance = math.hypot(north, east)
+        bearing = math.atan2(east, north)  # from the centre to the aircraft
+        wanted = bearing + math.pi / 2 + math.atan2(distance - radius, radius / 2)
+        moving = math.hypot(snapshot.velocity_north_m_s, snapshot.velocity_east_m_s) > 1.0
+        course = math.atan2(snapshot.velocity_east_m_s, snapshot.velocity_north_m_s) if moving else snapshot.yaw_rad
+        rate = v / radius + _LOITER_COURSE_GAIN_1_S * wrap_pi(wanted - course)
+        return math.atan(rate * v / GRAVITY_M_S2)
 
     # ---------------------------------------------------------------- incoming
     def handle(self, msg, now_s: float) -> list:

@@ -6,7 +6,7 @@ from types import MappingProxyType
 
 from mavlink.dialect import mavlink
 
-__all__ = ["MANUAL", "FBWA", "GUIDED", "ARDUPLANE_MODE_NAMES", "FIXED_WING_AUTO_MODES", "mode_name"]
+__all__ = ["MANUAL", "FBWA", "GUIDED", "LOITER", "RTL", "ARDUPLANE_MODE_NAMES", "FIXED_WING_AUTO_MODES", "mode_name"]
 
 MANUAL = mavlink.PLANE_MODE_MANUAL
 """The pilot's sticks drive the surfaces directly."""
@@ -14,6 +14,10 @@ FBWA = mavlink.PLANE_MODE_FLY_BY_WIRE_A
 """The pilot's sticks command roll and pitch; the autopilot holds them."""
 GUIDED = mavlink.PLANE_MODE_GUIDED
 """The companion computer commands the vehicle: the mode the agents fly in."""
+LOITER = mavlink.PLANE_MODE_LOITER
+"""Circle about the point where the mode was entered (MAVSDK's hold)."""
+RTL = mavlink.PLANE_MODE_RTL
+"""Fly home and circle about it."""
 
 ARDUPLANE_MODE_NAMES = MappingProxyType({
     mavlink.PLANE_MODE_MANUAL: "MANUAL", mavlink.PLANE_MODE_CIRCLE: "CIRCLE", mavlink.PLANE_MODE_STABILIZE: "STABILIZE",

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from bridge.parameters import Tunable
@@ -149,7 +150,7 @@ def test_altitude_command_frames_and_limits():
     assert plane.target_altitude_m == 3500.0
 
 
-def test_guided_override_times_out_into_a_heading_hold_and_says_so():
+def test_guided_override_times_out_into_a_loiter_and_says_so():
     plane = _plane()
     _guided(plane)
     _roll(plane, math.radians(25), ms=0, now=0.0)
@@ -157,10 +158,9 @@ def test_guided_override_times_out_into_a_heading_hold_and_says_so():
     snap = _snapshot(yaw_rad=math.radians(120), roll_rad=math.radians(25))
     _, roll, _ = plane.flight_command(3.1, snap)
     texts = [m.text for m in plane.take_outbox() if m.get_type() == "STATUSTEXT"]
-    assert any("Guided timeout" in t for t in texts) and plane.counters.guided_timeouts == 1
-    assert roll == pytest.approx(0.0, abs=1e-9)  # holding the heading it had: wings level
-    _, roll, _ = plane.flight_command(3.2, _snapshot(yaw_rad=math.radians(110)))
-    assert roll > 0  # turned left of the held heading: banks right to come back
+    assert any("Guided timeout: loiter" in t for t in texts) and plane.counters.guided_timeouts == 1
+    assert plane.loiter_center_ne == (snap.north_m, snap.east_m)  # about where the timeout found it, as ArduPlane
+    assert abs(roll) <= plane.roll_limit_rad  # the loiter law flies it (its circle is tested below)
     _roll(plane, math.radians(-5), ms=3500, now=3.5)  # a new target ends the hold
     assert plane.flight_command(3.6, snap)[1] == pytest.approx(math.radians(-5), abs=1e-6)
 
@@ -278,3 +278,25 @@ def test_mavlink_ftp_is_answered_with_a_nak():
         nak = list(replies[0].payload)
         assert (nak[0], nak[3], nak[5], nak[12]) == (8, FTP_NAK, opcode, error)  # seq + 1, NAK of the opcode, why
         assert replies[0].target_system == 255 and replies[0].target_component == 190
+
+
+@pytest.mark.parametrize("mode, centre", [("LOITER", None), ("RTL", (0.0, 0.0))])
+def test_loiter_and_rtl_circle_their_point_at_a_radius_the_aircraft_can_fly(mode, centre):
+    from sim.kinematic_plant import KinematicAircraft, KinematicPlantParams
+
+    start = np.array([3000.0, -2000.0, 0.0, 150.0, 0.0])
+    aircraft = KinematicAircraft(start, KinematicPlantParams(), 3000.0)
+    plane = SimulatedPlane(1, new_codec(1, 1), ORIGIN, LIMITS, aircraft.snapshot(), airspeed_range_m_s=(100.0, 200.0))
+    assert _command(plane, mavlink.MAV_CMD_DO_SET_MODE, 1, MODES[mode]) == mavlink.MAV_RESULT_ACCEPTED
+    centre = centre or (3000.0, -2000.0)
+    assert plane.loiter_center_ne == centre
+    radius = plane.loiter_radius_m(150.0)
+    assert radius == pytest.approx(150.0**2 / (9.80665 * math.tan(0.8 * plane.roll_limit_rad)))  # wider than 60 m
+    distances = []
+    for k in range(6000):  # 600 s
+        airspeed, roll, _ = plane.flight_command(0.1 * k, aircraft.snapshot())
+        assert abs(roll) <= plane.roll_limit_rad + 1e-9
+        aircraft.advance(np.array([airspeed, roll]), 0.1)
+        distances.append(math.hypot(aircraft.state[0] - centre[0], aircraft.state[1] - centre[1]))
+    settled = np.array(distances[-1500:])  # the last 150 s
+    assert np.all(np.abs(settled - radius) < 0.05 * radius)

@@ -7,6 +7,11 @@ frames came from. Anything received is decoded by the endpoint's own codec; byte
 are not MAVLink, frames with a bad CRC, and frames refused by signing are counted, never
 raised.
 
+A client that sends to the vehicle from another address (a ``udpout:`` client, a second
+ground station) is answered there too: the endpoint sends to the client port and to up to
+``MAX_PEERS`` such senders, the newest replacing the oldest, as ArduPilot answers the address
+its frames came from. Only senders of intact MAVLink frames count.
+
 A pass reads at most ``MAX_DATAGRAMS_PER_PASS`` datagrams, so that a flood on one vehicle's
 port cannot hold the world's loop (heartbeats sent as fast as possible to one vehicle once
 kept every other vehicle silent for 5 s). What the flood leaves waiting is read on later
@@ -27,10 +32,12 @@ from mavlink.dialect import mavlink, reset_parser
 from mavlink.signing import refusal_reason
 from mavlink.tlog import TlogWriter
 
-__all__ = ["LinkCounters", "UdpEndpoint", "MAX_DATAGRAMS_PER_PASS"]
+__all__ = ["LinkCounters", "UdpEndpoint", "MAX_DATAGRAMS_PER_PASS", "MAX_PEERS"]
 
 _MAX_DATAGRAM = 65535
 MAX_DATAGRAMS_PER_PASS = 64
+MAX_PEERS = 4
+"""Senders (besides the client port) that the endpoint answers at most."""
 """Datagrams one ``receive`` call reads at most; the rest wait for the next pass."""
 _SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40)  # Linux: the kernel's count of datagrams dropped on this socket
 
@@ -78,6 +85,8 @@ class UdpEndpoint:
         except OSError:  # not Linux: drops are not counted
             self._ancillary = 0
         self.tlog = TlogWriter(tlog_path) if tlog_path is not None else None
+        self.peers: list[tuple[str, int]] = []
+        """Other addresses that sent the vehicle MAVLink, answered besides the client port (newest last)."""
 
     @property
     def address(self) -> str:
@@ -104,6 +113,11 @@ class UdpEndpoint:
             except OSError:
                 self.counters.send_errors += 1
                 continue
+            for peer in self.peers:
+                try:
+                    self.sock.sendto(frame, peer)
+                except OSError:  # a peer that went away: the network's loss
+                    self.counters.send_errors += 1
             self.counters.frames_out += 1
             if self.tlog is not None:
                 self.tlog.write(sim_unix_us(now_s), frame)
@@ -113,7 +127,7 @@ class UdpEndpoint:
         decoded = 0
         for _ in range(MAX_DATAGRAMS_PER_PASS):
             try:
-                data, ancillary, _, _ = self.sock.recvmsg(_MAX_DATAGRAM, self._ancillary)
+                data, ancillary, _, sender = self.sock.recvmsg(_MAX_DATAGRAM, self._ancillary)
             except (BlockingIOError, InterruptedError):
                 return decoded
             except OSError:  # e.g. ICMP port unreachable reported on a later recv: nothing to read
@@ -123,9 +137,19 @@ class UdpEndpoint:
                     self.counters.datagrams_dropped = struct.unpack("I", value[:4])[0]
             self.counters.datagrams_in += 1
             self.counters.bytes_in += len(data)
-            decoded += self._handle_bytes(data, now_s)
+            frames = self._handle_bytes(data, now_s)
+            if frames:
+                self._answer_there(sender)
+            decoded += frames
         self.counters.capped_passes += 1
         return decoded
+
+    def _answer_there(self, sender) -> None:
+        """Remember ``sender`` (an address that sent intact MAVLink) as a peer, unless it is the client port."""
+        if sender is None or tuple(sender[:2]) == self.client or tuple(sender[:2]) in self.peers:
+            return
+        self.peers.append(tuple(sender[:2]))
+        del self.peers[:-MAX_PEERS]
 
     def _handle_bytes(self, data: bytes, now_s: float) -> int:
         """Decode one datagram. A frame never spans datagrams, so a truncated tail is dropped, counted."""

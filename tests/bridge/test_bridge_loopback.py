@@ -194,3 +194,22 @@ def test_lockstep_is_deterministic_bit_for_bit(tmp_path):
     first, second = _scripted_flight(tmp_path, 1), _scripted_flight(tmp_path, 2)
     assert len(first) > 150  # 10 s at 4 Hz and 1 Hz
     assert first == second
+
+
+def test_a_client_that_sends_from_elsewhere_is_answered_where_it_sent_from(tmp_path):
+    """Issue 13: a ``udpout:`` client (or a second ground station) heard nothing; ArduPilot answers the sender."""
+    from mavlink.connection import mavutil
+
+    with served(tmp_path, plant="kinematic") as (world, base):
+        endpoint = world.endpoints[0]
+        out = mavutil.mavlink_connection(f"udpout:127.0.0.1:{endpoint.local_port}", source_system=254,
+                                         source_component=190)
+        try:
+            def heard():
+                out.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                return out.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+
+            beat = wait_until(heard, 10.0, interval_s=0.0, what="a HEARTBEAT back at the udpout client")
+            assert beat.get_srcSystem() == 1 and len(endpoint.peers) == 1
+        finally:
+            out.close()

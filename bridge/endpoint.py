@@ -26,6 +26,7 @@ import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bridge.tcp_server import TcpServer
 from bridge.telemetry import sim_unix_us
 from bridge.vehicle import SimulatedPlane
 from mavlink.dialect import mavlink, reset_parser
@@ -65,7 +66,7 @@ class UdpEndpoint:
     """Vehicle ``plane`` on the wire: bound to ``bind_port``, sending to ``client_port`` on loopback."""
 
     def __init__(self, plane: SimulatedPlane, *, client_port: int, bind_port: int = 0, host: str = "127.0.0.1",
-                 tlog_path: Path | None = None, signing_key: bytes | None = None) -> None:
+                 tlog_path: Path | None = None, signing_key: bytes | None = None, tcp_port: int | None = None) -> None:
         self.plane = plane
         self.codec = plane.codec
         self.signing_key = signing_key
@@ -84,6 +85,12 @@ class UdpEndpoint:
             self._ancillary = socket.CMSG_SPACE(4)
         except OSError:  # not Linux: drops are not counted
             self._ancillary = 0
+        try:
+            self.tcp = TcpServer(tcp_port, system_id=plane.system_id, host=host, signing_key=signing_key) \
+                if tcp_port is not None else None
+        except OSError:
+            self.sock.close()
+            raise
         self.tlog = TlogWriter(tlog_path) if tlog_path is not None else None
         self.peers: list[tuple[str, int]] = []
         """Other addresses that sent the vehicle MAVLink, answered besides the client port (newest last)."""
@@ -118,6 +125,8 @@ class UdpEndpoint:
                     self.sock.sendto(frame, peer)
                 except OSError:  # a peer that went away: the network's loss
                     self.counters.send_errors += 1
+            if self.tcp is not None:
+                self.tcp.send(frame)
             self.counters.frames_out += 1
             if self.tlog is not None:
                 self.tlog.write(sim_unix_us(now_s), frame)
@@ -151,6 +160,22 @@ class UdpEndpoint:
         self.peers.append(tuple(sender[:2]))
         del self.peers[:-MAX_PEERS]
 
+    def receive_tcp(self, now_s: float) -> int:
+        """Accept TCP clients and handle what they sent (frames may span reads); returns frames decoded."""
+        if self.tcp is None:
+            return 0
+        decoded = 0
+        for parser, data in self.tcp.poll():
+            self.counters.bytes_in += len(data)
+            try:
+                messages = parser.parse_buffer(data) or []
+            except Exception:  # as for datagrams: malformed input is counted, the stream goes on
+                self.counters.bad_data += 1
+                reset_parser(parser)
+                continue
+            decoded += self._handle_messages(messages, now_s)
+        return decoded
+
     def _handle_bytes(self, data: bytes, now_s: float) -> int:
         """Decode one datagram. A frame never spans datagrams, so a truncated tail is dropped, counted."""
         try:
@@ -162,6 +187,10 @@ class UdpEndpoint:
         if self.codec.buf_len() > 0:
             self.counters.bad_data += 1  # the datagram ended inside a frame
         reset_parser(self.codec)
+        return self._handle_messages(messages, now_s)
+
+    def _handle_messages(self, messages: list, now_s: float) -> int:
+        """Count, log and hand to the vehicle the decoded ``messages``, sending its replies; returns how many it took."""
         decoded = 0
         for msg in messages:
             if isinstance(msg, mavlink.MAVLink_bad_data):
@@ -186,7 +215,9 @@ class UdpEndpoint:
         return decoded
 
     def close(self) -> None:
-        """Close the socket and the tlog."""
+        """Close the sockets and the tlog."""
         self.sock.close()
+        if self.tcp is not None:
+            self.tcp.close()
         if self.tlog is not None:
             self.tlog.close()

@@ -123,7 +123,7 @@ class World:
         except InterruptedError:
             ready = []
         busy = time.perf_counter()
-        decoded = sum(e.receive(self.time_s) for e in ready)
+        decoded = sum(e.receive(self.time_s) for e in ready) + sum(e.receive_tcp(self.time_s) for e in self.endpoints)
         self.stats.bridge_s += time.perf_counter() - busy
         return decoded
 

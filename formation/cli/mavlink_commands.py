@@ -123,6 +123,7 @@ def cmd_sitl(args) -> int:
             deadline_s=args.deadline, guided_timeout_s=args.guided_timeout,
             start_when_guided=args.wait_guided if args.wait_guided is not None else (1 if args.speedup is None else 0),
             signing_key=key, truth_path=Path(args.truth) if args.truth else None,
+            tcp_base_port=args.tcp_base_port or None,
         )
         run_sitl(scenario, options, sys.stdout, until_s=args.duration)
     except (ValueError, OSError) as exc:
@@ -201,6 +202,8 @@ def add_mavlink_commands(sub) -> None:
                                                                "the flag only states it)")
     clock.add_argument("--speedup", type=float, help="free run at X times real time (1 = real time)")
     sitl.add_argument("--base-port", type=int, default=14550, help="vehicle i sends to 127.0.0.1:BASE+10i (default 14550)")
+    sitl.add_argument("--tcp-base-port", type=int, default=5760,
+                      help="vehicle i also serves TCP on 127.0.0.1:BASE+10i, as SITL's SERIAL0 (default 5760; 0: no TCP)")
     sitl.add_argument("--out", help="directory of the per-vehicle tlogs (default runs/sitl_<scenario>)")
     sitl.add_argument("--signing-key", help="file holding a MAVLink 2 signing key (64 hex digits or a passphrase)")
     sitl.add_argument("--guided-timeout", type=float, default=3.0, help="GUID_TIMEOUT, s (default 3)")

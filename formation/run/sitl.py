@@ -48,10 +48,14 @@ class SitlOptions:
     frame_s: float = 0.05
     truth_path: Path | None = None
     """Where to write what was flown (separations, incursions, deadlines) when the world stops."""
+    tcp_base_port: int | None = None
+    """Vehicle i also serves TCP on tcp_base_port + 10 i (ArduPilot SITL's SERIAL0: 5760); None: no TCP."""
 
     def __post_init__(self) -> None:
         if not 1024 <= self.base_port <= 65535 - 100:
             raise ValueError(f"base port must be in 1024..65435, got {self.base_port}")
+        if self.tcp_base_port is not None and not 1024 <= self.tcp_base_port <= 65535 - 100:
+            raise ValueError(f"tcp base port must be in 1024..65435, got {self.tcp_base_port}")
 
 
 def vehicle_limits(scenario: Scenario) -> VehicleLimits:
@@ -84,7 +88,8 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
                                                        min(hard.airspeed_max_m_s, limits.speed_max_m_s)))
             endpoints.append(UdpEndpoint(plane, client_port=options.base_port + 10 * i,
                                          tlog_path=options.out_dir / f"vehicle{i + 1}.tlog",
-                                         signing_key=options.signing_key))
+                                         signing_key=options.signing_key,
+                                         tcp_port=None if options.tcp_base_port is None else options.tcp_base_port + 10 * i))
     except BaseException:
         for e in endpoints:
             e.close()
@@ -119,8 +124,9 @@ def run_sitl(scenario: Scenario, options: SitlOptions, stream: TextIO, until_s: 
         print(f"sitl {scenario.name}: {len(world.aircraft)} vehicles, plant {scenario.plant_spec}, {mode}, "
               f"signing {'on' if options.signing_key else 'off'}", file=stream, flush=True)
         for e in world.endpoints:
+            tcp = f", tcp:127.0.0.1:{e.tcp.port}" if e.tcp is not None else ""
             print(f"vehicle {e.plane.system_id}: {e.address} sysid {e.plane.system_id} "
-                  f"(sent from udp:127.0.0.1:{e.local_port}), tlog {e.tlog.path}", file=stream, flush=True)
+                  f"(sent from udp:127.0.0.1:{e.local_port}){tcp}, tlog {e.tlog.path}", file=stream, flush=True)
         print("ready", file=stream, flush=True)
         world.run(lambda: stop["now"], until_s)
     finally:

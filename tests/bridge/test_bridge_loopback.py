@@ -213,3 +213,31 @@ def test_a_client_that_sends_from_elsewhere_is_answered_where_it_sent_from(tmp_p
             assert beat.get_srcSystem() == 1 and len(endpoint.peers) == 1
         finally:
             out.close()
+
+
+def test_tcp_clients_are_served_like_udp_ones(tmp_path):
+    """Issue 13: users' scripts say tcp:127.0.0.1:5760; several clients at once, frames split across reads."""
+    from mavlink.connection import mavutil
+    from tests.bridge.bridge_harness import free_base_port
+
+    tcp_base = free_base_port()
+    with served(tmp_path, plant="kinematic", tcp_base_port=tcp_base) as (world, base):
+        clients = [mavutil.mavlink_connection(f"tcp:127.0.0.1:{tcp_base + 10}", source_system=250 + i,
+                                              source_component=190) for i in range(2)]
+        try:
+            for conn in clients:
+                beat = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
+                assert beat is not None and beat.get_srcSystem() == 2  # vehicle 2 on tcp_base + 10
+            first = clients[0]
+            first.mav.command_long_send(2, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, GUIDED, 0, 0, 0, 0, 0)
+            ack = wait_for(first, lambda m: m.command == mavlink.MAV_CMD_DO_SET_MODE, types="COMMAND_ACK")
+            assert ack.result == mavlink.MAV_RESULT_ACCEPTED and world.endpoints[1].plane.guided
+            # one frame written in two pieces is still one command
+            gcs = new_codec(250, 190)
+            frame = gcs.command_long_encode(2, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 0, 0, 0, 0, 0, 0).pack(gcs)
+            first.port.send(frame[:5])
+            first.port.send(frame[5:])
+            wait_until(lambda: not world.endpoints[1].plane.guided, 5.0, what="MANUAL after the split frame")
+        finally:
+            for conn in clients:
+                conn.close()

@@ -45,6 +45,8 @@ def cmd_run(args) -> int:
     require_positive("--speedup", args.speedup)
     if args.speedup is not None and args.transport != "mavlink":
         raise ScenarioError("--speedup applies to --transport mavlink only")
+    if args.link != "udp" and args.transport != "mavlink":
+        raise ScenarioError("--link applies to --transport mavlink only")
     faults = {name: getattr(args, name) for name in ("loss", "duplicate", "reorder")}
     for name, value in faults.items():
         if not 0.0 <= value <= 1.0:
@@ -61,7 +63,8 @@ def cmd_run(args) -> int:
 
         work = new_work_dir(out.resolve().parent)
         try:
-            result = fly_mavlink(scenario, work, MavlinkRunOptions(speedup=args.speedup, **faults), stream=sys.stdout)
+            result = fly_mavlink(scenario, work, MavlinkRunOptions(speedup=args.speedup, link=args.link, **faults),
+                                 stream=sys.stdout)
             tlogs = work / "tlogs"
             write_run_dir(out, scenario, result.record, result.metrics, tlog_dir=tlogs)
         except RunFailure as exc:
@@ -155,6 +158,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="inprocess: one process; mavlink: the bridge and one agent process per vehicle")
     run.add_argument("--speedup", type=float, help="mavlink: free run at X times real time (default: lockstep)")
     run.add_argument("--delay-max", type=int, help="d_max, control steps (default: the scenario's)")
+    run.add_argument("--link", choices=("udp", "tcp"), default="udp",
+                     help="how the agents reach their vehicles (mavlink; tcp: the vehicles' 5760-style servers)")
     run.add_argument("--loss", type=float, default=0.0, help="probability a neighbour prediction is lost (mavlink)")
     run.add_argument("--duplicate", type=float, default=0.0, help="probability a prediction comes twice (mavlink)")
     run.add_argument("--reorder", type=float, default=0.0,

@@ -64,6 +64,12 @@ class MavlinkRunOptions:
     """Probability that a neighbour prediction comes twice."""
     reorder: float = 0.0
     """Probability that a neighbour prediction is held 1-2 steps longer."""
+    link: str = "udp"
+    """How the agents reach their vehicles: ``udp`` (udpin on 14550-style ports) or ``tcp`` (5760-style)."""
+
+    def __post_init__(self) -> None:
+        if self.link not in ("udp", "tcp"):
+            raise ValueError(f"link must be udp or tcp, got {self.link!r}")
 
 
 def free_udp_base(count: int, spacing: int) -> int:
@@ -158,12 +164,17 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     exchange = free_udp_base(n, 1)
     while any(base <= exchange + i <= base + 10 * (n - 1) for i in range(n)):  # the two ranges apart
         exchange = free_udp_base(n, 1)
+    tcp_base = None
+    if options.link == "tcp":
+        tcp_base = free_udp_base(n, 10)
+        while any(abs(tcp_base - p) < 10 * n for p in (base, exchange)):
+            tcp_base = free_udp_base(n, 10)
     common = [str(scenario.path)]
     clock = ["--speedup", f"{options.speedup:g}"] if options.speedup else []
     sitl_argv = [_formation(), "sitl", *common, "--plant", scenario.plant_spec, "--seed", str(scenario.seed),
                  "--base-port", str(base), "--out", str(work_dir / "tlogs"), "--wait-guided", str(n),
                  "--duration", f"{scenario.duration_s:g}", "--deadline", f"{options.deadline_s:g}",
-                 "--truth", str(work_dir / "truth.json"), *clock]
+                 "--truth", str(work_dir / "truth.json"), *clock, "--tcp-base-port", str(tcp_base or 0)]
     processes: list[_Process] = []
     try:
         sitl = _Process("sitl", sitl_argv, work_dir / "sitl.log")
@@ -174,7 +185,8 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
                 raise RunFailure(f"the bridge (formation sitl) did not start: {sitl.last_words()}")
         for v in range(n):
             argv = [_formation(), "agent", *common, "--vehicle", str(v + 1),
-                    "--mavlink", f"udpin:127.0.0.1:{base + 10 * v}", "--exchange-port", str(exchange),
+                    "--mavlink", (f"tcp:127.0.0.1:{tcp_base + 10 * v}" if tcp_base else f"udpin:127.0.0.1:{base + 10 * v}"),
+                    "--exchange-port", str(exchange),
                     "--seed", str(scenario.seed), "--penalty", scenario.nmpc.penalty, "--solver", scenario.nmpc.solver,
                     "--delay-max", str(scenario.delay_max_steps), "--log", str(work_dir / f"agent{v + 1}.csv"), *clock,
                     "--loss", f"{options.loss:g}", "--duplicate", f"{options.duplicate:g}", "--reorder", f"{options.reorder:g}"]

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 
 from bridge.commands import run_command
+from bridge.mission import MissionStore
 from bridge.parameters import ParameterTable, Tunable, param_id
 from bridge.streams import StreamSchedule
 from bridge.telemetry import encode_telemetry
@@ -122,6 +123,8 @@ class SimulatedPlane:
         self.answered_ms: int | None = None  # time_boot_ms of the last SET_ATTITUDE_TARGET
         self.last_snapshot = initial
         self.streams = StreamSchedule()
+        self.mission = MissionStore(int(round(origin.latitude_deg * 1e7)), int(round(origin.longitude_deg * 1e7)),
+                                    origin.altitude_m)
         self._outbox: list = []
 
     # ---------------------------------------------------------------- parameters
@@ -321,6 +324,31 @@ class SimulatedPlane:
         self.set_param(name, float(msg.param_value))
         return [self.parameters.encode(self.codec, name)]  # the value in force, changed or not, as ArduPilot answers
 
+    def _on_mission_request_list(self, msg, now_s):
+        return [self.mission.count(self.codec, msg.mission_type, _sender(msg))]
+
+    def _on_mission_request_int(self, msg, now_s):
+        return [self.mission.item(self.codec, msg.seq, msg.mission_type, _sender(msg))]
+
+    def _on_mission_request(self, msg, now_s):  # the older request, answered with MISSION_ITEM_INT as ArduPilot does
+        return [self.mission.item(self.codec, msg.seq, msg.mission_type, _sender(msg))]
+
+    def _on_mission_count(self, msg, now_s):
+        return [self.mission.begin_upload(self.codec, msg.count, msg.mission_type, _sender(msg))]
+
+    def _on_mission_item_int(self, msg, now_s):
+        reply = self.mission.take_item(self.codec, msg, _sender(msg))
+        return [reply] if reply is not None else []
+
+    def _on_mission_item(self, msg, now_s):
+        return self._on_mission_item_int(msg, now_s)
+
+    def _on_mission_clear_all(self, msg, now_s):
+        return [self.mission.clear(self.codec, msg.mission_type, _sender(msg))]
+
+    def _on_mission_ack(self, msg, now_s):
+        return []  # the station's end of a download
+
     def _on_file_transfer_protocol(self, msg, now_s):
         """MAVLink FTP: every request answered with a NAK (no file system here), so a ground station falls back to
         the parameter and mission protocols at once instead of waiting for its FTP timeouts."""
@@ -364,6 +392,11 @@ class SimulatedPlane:
         if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             return self.heartbeat()
         return encode_telemetry(self.codec, msg_id, self.last_snapshot, self.origin, now_s, self.system_id)
+
+
+def _sender(msg) -> tuple[int, int]:
+    """(system, component) of ``msg``'s sender: where an answer goes."""
+    return msg.get_srcSystem(), msg.get_srcComponent()
 
 
 FTP_NAK = 129

@@ -300,3 +300,37 @@ def test_loiter_and_rtl_circle_their_point_at_a_radius_the_aircraft_can_fly(mode
         distances.append(math.hypot(aircraft.state[0] - centre[0], aircraft.state[1] - centre[1]))
     settled = np.array(distances[-1500:])  # the last 150 s
     assert np.all(np.abs(settled - radius) < 0.05 * radius)
+
+
+def test_the_mission_protocol_lists_home_stores_an_upload_and_clears_it():
+    """Issue 13: MISSION_REQUEST_LIST went unanswered (ArduPlane always answers; MAVProxy's wp list asks it)."""
+    plane = _plane()
+    gcs = new_codec(255, 190)
+
+    def send(msg):
+        return plane.handle(_wire(msg), 0.0)
+
+    count = send(gcs.mission_request_list_encode(1, 1))[0]
+    assert count.get_type() == "MISSION_COUNT" and count.count == 1 and count.target_system == 255
+    home = send(gcs.mission_request_int_encode(1, 1, 0))[0]
+    assert home.get_type() == "MISSION_ITEM_INT" and home.seq == 0 and home.current == 1
+    assert (home.x, home.y) == (round(ORIGIN.latitude_deg * 1e7), round(ORIGIN.longitude_deg * 1e7))
+    # upload home + 2 waypoints, answering each request
+    request = send(gcs.mission_count_encode(1, 1, 3))[0]
+    points = [(0, 0), (-353600000, 1491600000), (-353500000, 1491500000)]
+    for _ in range(3):
+        assert request.get_type() == "MISSION_REQUEST_INT"
+        lat, lon = points[request.seq]
+        request = send(gcs.mission_item_int_encode(1, 1, request.seq, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                                   mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, lat, lon, 500.0))[0]
+    assert request.get_type() == "MISSION_ACK" and request.type == mavlink.MAV_MISSION_ACCEPTED
+    assert send(gcs.mission_request_list_encode(1, 1))[0].count == 3
+    second = send(gcs.mission_request_int_encode(1, 1, 2))[0]
+    assert (second.x, second.y, second.z) == (-353500000, 1491500000, 500.0)
+    assert send(gcs.mission_request_int_encode(1, 1, 9))[0].type == mavlink.MAV_MISSION_INVALID_SEQUENCE
+    # geofence and rally points hold nothing
+    fence = mavlink.MAV_MISSION_TYPE_FENCE
+    assert send(gcs.mission_request_list_encode(1, 1, fence))[0].count == 0
+    assert send(gcs.mission_count_encode(1, 1, 2, fence))[0].type == mavlink.MAV_MISSION_UNSUPPORTED
+    assert send(gcs.mission_clear_all_encode(1, 1))[0].type == mavlink.MAV_MISSION_ACCEPTED
+    assert send(gcs.mission_request_list_encode(1, 1))[0].count == 1  # home stays

@@ -107,3 +107,35 @@ def test_mavproxy_sees_an_arduplane_switches_it_to_guided_and_arms_it(tmp_path):
             last = msg
     assert last.type == mavutil.mavlink.MAV_TYPE_FIXED_WING and last.autopilot == mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
     assert last.custom_mode == 15 and last.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not MAVPROXY.exists(), reason=f"MAVProxy is not installed at {MAVPROXY} (make test installs it)")
+def test_mavproxy_over_tcp_lists_the_mission(tmp_path):
+    """Issue 13: users' scripts say tcp:127.0.0.1:5760, and MAVProxy's wp list asks MISSION_REQUEST_LIST."""
+    base, tcp_base = free_base_port(), free_base_port()
+    proc, _ = _start_sitl(tmp_path, base, "--speedup", "1", "--tcp-base-port", str(tcp_base))
+    try:
+        mp = subprocess.Popen([sys.executable, str(MAVPROXY), f"--master=tcp:127.0.0.1:{tcp_base}", "--non-interactive",
+                               "--cmd=repeat add 2 wp list", f"--state-basedir={tmp_path / 'mavproxy'}"],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
+                              env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        lines = []
+        reader = threading.Thread(target=lambda: lines.extend(mp.stdout), daemon=True)
+        reader.start()
+        try:
+            wait_until(lambda: mp.poll() is not None or any("Saved 1 waypoints" in line for line in lines), 30.0,
+                       interval_s=0.1, what="MAVProxy to save the 1-item mission (home)")
+        finally:
+            mp.send_signal(signal.SIGINT)
+            try:
+                mp.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                mp.kill()
+                mp.wait()
+            reader.join(timeout=5)
+    finally:
+        code, _, err = _stop(proc)
+    assert code == 0, err
+    output = "".join(lines)
+    assert "Detected vehicle 1:1" in output and "Saved 1 waypoints" in output, output

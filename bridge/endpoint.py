@@ -37,9 +37,9 @@ __all__ = ["LinkCounters", "UdpEndpoint", "MAX_DATAGRAMS_PER_PASS", "MAX_PEERS"]
 
 _MAX_DATAGRAM = 65535
 MAX_DATAGRAMS_PER_PASS = 64
+"""Datagrams one ``receive`` call reads at most; the rest wait for the next pass."""
 MAX_PEERS = 4
 """Senders (besides the client port) that the endpoint answers at most."""
-"""Datagrams one ``receive`` call reads at most; the rest wait for the next pass."""
 _SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40)  # Linux: the kernel's count of datagrams dropped on this socket
 
 
@@ -59,7 +59,7 @@ class LinkCounters:
     datagrams_dropped: int = 0
     """Datagrams the kernel dropped because the receive buffer was full (a flood)."""
     capped_passes: int = 0
-    """Passes that stopped at ``MAX_DATAGRAMS_PER_PASS`` with more waiting."""
+    """Passes that read ``MAX_DATAGRAMS_PER_PASS`` datagrams and stopped there (more may have been waiting)."""
 
 
 class UdpEndpoint:

@@ -53,3 +53,30 @@ def test_a_signal_to_the_run_leaves_no_bridge_and_no_agent(tmp_path, sig, code):
     if sig == signal.SIGTERM:
         said = run.stderr.read().decode()
         assert "terminated" in said and "logs are kept in" in said
+
+
+def _cmdline(pid: int) -> list[str]:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").split("\0")
+    except OSError:
+        return []
+
+
+@pytest.mark.skipif(not Path("/proc/self/environ").exists(), reason="needs /proc to find the run's processes")
+def test_a_killed_bridge_ends_the_run_with_its_reason_and_nothing_left(tmp_path):
+    """Issue 12: the bridge killed mid-flight: the run says so, exits 1, and every agent is gone."""
+    run = subprocess.Popen([FORMATION, "run", "paper_arrow", "--transport", "mavlink", "--speedup", "1",
+                            "--out", str(tmp_path / "run")], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        wait_until(lambda: len(children_of(run.pid)) >= 6, 60.0, interval_s=0.2, what="the bridge and 5 agents")
+        bridge = next(pid for pid in children_of(run.pid) if "sitl" in _cmdline(pid))
+        os.kill(bridge, signal.SIGKILL)
+        assert run.wait(timeout=30) == 1
+        wait_until(lambda: not children_of(run.pid), 15.0, interval_s=0.2, what="every agent gone")
+    finally:
+        if run.poll() is None:
+            run.kill()
+        for pid in children_of(run.pid):
+            os.kill(pid, signal.SIGKILL)
+    said = run.stderr.read().decode()
+    assert "sitl exited with status -9" in said and "logs are kept in" in said

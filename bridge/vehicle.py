@@ -184,7 +184,7 @@ class SimulatedPlane:
     def _ack(self, command: int, result: int, msg) -> object:
         if result != mavlink.MAV_RESULT_ACCEPTED:
             self.counters.nacked_commands += 1
-        return self.codec.command_ack_encode(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        return self.codec.command_ack_encode(command, result, 0, 0, *_sender(msg))
 
     def _for_me(self, msg) -> bool:
         target = getattr(msg, "target_system", 0)
@@ -356,7 +356,7 @@ class SimulatedPlane:
         if reply is None:
             self.count("FILE_TRANSFER_PROTOCOL malformed")
             return []
-        return [self.codec.file_transfer_protocol_encode(0, msg.get_srcSystem(), msg.get_srcComponent(), reply)]
+        return [self.codec.file_transfer_protocol_encode(0, *_sender(msg), reply)]
 
     def _on_command_long(self, msg, now_s):
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)

@@ -36,7 +36,7 @@ import numpy as np
 from controller.neighbours import NeighbourPrediction
 from controller.priority import PriorityKey, priority_key
 
-__all__ = ["EncounterRules", "closest_approach", "in_conflict", "PairOrders", "at_stamp"]
+__all__ = ["EncounterRules", "closest_approach", "in_conflict", "prediction_key", "PairOrders", "at_stamp"]
 
 
 @dataclass(frozen=True)
@@ -90,7 +90,8 @@ def in_conflict(a: NeighbourPrediction, b: NeighbourPrediction, rules: Encounter
     return miss < rules.conflict_miss_m
 
 
-def _key(p: NeighbourPrediction) -> PriorityKey:
+def prediction_key(p: NeighbourPrediction) -> PriorityKey:
+    """The priority key a prediction carries (its sender's id, error and obstacle flag)."""
     return priority_key(p.vehicle_id, p.distance_error_m, p.avoiding_obstacle)
 
 
@@ -117,7 +118,7 @@ class PairOrders:
         j = theirs.vehicle_id
         if j == self.own_id or mine.vehicle_id != self.own_id:
             raise ValueError(f"need the own prediction (id {self.own_id}) and a neighbour's, got ids {mine.vehicle_id}, {j}")
-        own_key, their_key = _key(mine), _key(theirs)
+        own_key, their_key = prediction_key(mine), prediction_key(theirs)
         one_avoids_obstacle = own_key.not_avoiding_obstacle != their_key.not_avoiding_obstacle
         if self._seen_stamp.get(j) != theirs.stamp_s:
             self._seen_stamp[j] = theirs.stamp_s

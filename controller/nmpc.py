@@ -25,7 +25,7 @@ from typing import Sequence
 
 import numpy as np
 
-from controller.encounters import EncounterRules, PairOrders, closest_approach
+from controller.encounters import EncounterRules, PairOrders, closest_approach, prediction_key
 from controller.neighbours import NeighbourPrediction, aligned_positions
 from controller.penalties import course_closest_approach
 from controller.priority import PriorityKey, has_priority_over, priority_key
@@ -324,14 +324,15 @@ class FormationNmpc:
         candidates = []
         heard = _by_vehicle(neighbours, self.mission.vehicle_id, self.settings.sample_time_s, t_s)
         self._orders.forget_all_but(heard)
+        safe_mode = self.settings.penalty == "safe"
         for vid, history in heard.items():
-            newest = history[-1]
-            positions = aligned_positions(newest, t_s, n)
-            if not self._yields_to(t_s, own_key, history) and not self._emergency(state, positions):
+            positions = aligned_positions(history[-1], t_s, n)
+            cpa = self._current_cpa(state, positions) if safe_mode else None
+            if not self._yields_to(t_s, own_key, history) and not self._emergency(cpa):
                 continue
-            switches = self._pair_switches(state, guess_states, positions)
+            d_now = float(np.hypot(*(state[:2] - positions[0])))
+            switches = self._pair_switches(d_now, guess_states, positions, cpa)
             if any(switches):
-                d_now = float(np.hypot(*(state[:2] - positions[0])))
                 candidates.append((d_now, vid, positions, switches))
         candidates.sort(key=lambda c: (c[0], c[1]))
         yielding = []
@@ -342,44 +343,43 @@ class FormationNmpc:
             yielding.append(vid)
         return yielding, block
 
-    def _emergency(self, state: np.ndarray, positions: np.ndarray) -> bool:
-        """Safe mode's last resort: the CPA is closer than 0.75 d_D and less than ``emergency_lookahead_s`` away.
+    def _current_cpa(self, state: np.ndarray, positions: np.ndarray) -> tuple[float, float]:
+        """(time, miss) of the closest approach now, both flying on: this UAV at its state, the neighbour as predicted."""
+        own_vel = state[3] * np.array([math.cos(state[2]), math.sin(state[2])])
+        their_vel = (positions[1] - positions[0]) / self.settings.sample_time_s
+        return closest_approach(positions[0] - state[:2], their_vel - own_vel, self.settings.safety.collision_lookahead_s)
+
+    def _emergency(self, cpa: tuple[float, float] | None) -> bool:
+        """Safe mode's last resort: the CPA (None outside safe mode) is closer than 0.75 d_D and less than
+        ``emergency_lookahead_s`` away.
 
         Then the UAV with priority avoids too, whatever the order says: the yielder alone can
         no longer make it (it is squeezed between several neighbours, or the order changed late).
         """
         safe = self.settings.safety
-        if self.settings.penalty != "safe" or safe.emergency_lookahead_s <= 0:
+        if cpa is None or safe.emergency_lookahead_s <= 0:
             return False
-        own_vel = state[3] * np.array([math.cos(state[2]), math.sin(state[2])])
-        their_vel = (positions[1] - positions[0]) / self.settings.sample_time_s
-        t_cpa, miss = closest_approach(positions[0] - state[:2], their_vel - own_vel, safe.collision_lookahead_s)
+        t_cpa, miss = cpa
         return t_cpa < safe.emergency_lookahead_s and miss < 0.75 * safe.protected_radius_m
 
     def _yields_to(self, t_s: float, own_key: PriorityKey, history: list[NeighbourPrediction]) -> bool:
         """Whether this UAV yields to the neighbour of ``history`` (its predictions, oldest first)."""
         if self.settings.penalty != "safe":  # the paper's rule: own error now against the neighbour's newest
-            newest = history[-1]
-            return not has_priority_over(own_key, priority_key(newest.vehicle_id, newest.distance_error_m,
-                                                               newest.avoiding_obstacle))
+            return not has_priority_over(own_key, prediction_key(history[-1]))
         lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
         decided = self._orders.yields_at(t_s - lag_s, self._own_history, history)
         return True if decided is None else decided  # undecided (the first lag steps): both sides yield
 
-    def _pair_switches(self, state: np.ndarray, guess_states: np.ndarray, positions: np.ndarray) -> tuple[bool, bool]:
-        """(near, look-ahead): whether the protected-zone penalty and the pair look-ahead are on at time k."""
+    def _pair_switches(self, d_now: float, guess_states: np.ndarray, positions: np.ndarray,
+                       cpa: tuple[float, float] | None) -> tuple[bool, bool]:
+        """(near, look-ahead): whether the protected-zone penalty and the pair look-ahead (safe mode: ``cpa``
+        given) are on at time k, the neighbour ``d_now`` away."""
         two_d_d = 2 * self.settings.safety.protected_radius_m
-        d_now = float(np.hypot(*(state[:2] - positions[0])))
         if self.settings.penalty == "paper":
             return d_now < two_d_d, False
         gaps = np.hypot(*(guess_states[:2, :] - positions.T))
         near = bool(d_now < two_d_d or gaps.min() < two_d_d)
-        if self.settings.penalty != "safe":
-            return near, False
-        own_vel = state[3] * np.array([math.cos(state[2]), math.sin(state[2])])
-        their_vel = (positions[1] - positions[0]) / self.settings.sample_time_s
-        _, miss = closest_approach(positions[0] - state[:2], their_vel - own_vel, self.settings.safety.collision_lookahead_s)
-        return near, miss < two_d_d
+        return near, cpa is not None and cpa[1] < two_d_d
 
     def prediction_message(self, t_s: float, result: NmpcStep) -> NeighbourPrediction:
         """What this UAV tells its neighbours after the step at ``t_s``."""

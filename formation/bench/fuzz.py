@@ -44,11 +44,9 @@ _FLOATS = (0.0, -0.0, math.nan, math.inf, -math.inf, 3.4e38, -3.4e38, 1e-45, 1.0
 
 
 def _value(kind: str, rng: random.Random, target: int):
-    """One field value of MAVLink type ``kind``: a boundary or a random one."""
+    """One numeric field value of MAVLink type ``kind``: a boundary or a random one (char fields: ``_frame``)."""
     if kind in ("float", "double"):
         return rng.choice(_FLOATS) if rng.random() < 0.6 else rng.uniform(-1e6, 1e6)
-    if kind == "char":
-        return bytes(rng.randrange(256) for _ in range(1))
     low, high = _INT_RANGES[kind]
     return rng.choice((low, high, 0, 1, target, rng.randint(low, high)))
 

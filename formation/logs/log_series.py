@@ -15,6 +15,7 @@ The series:
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +25,7 @@ from mavlink.dialect import AUTOPILOT_COMPONENT, mavlink
 from mavlink.tlog import read_tlog
 
 __all__ = ["LOG_TYPES", "SPEED_COMMANDS", "COPTER_TYPES", "AIRBORNE_AIRSPEED_M_S", "FlightSeries", "read_flight",
-           "is_airspeed_command", "not_a_fixed_wing"]
+           "is_airspeed_command", "not_a_fixed_wing", "has_gps_fix"]
 
 LOG_TYPES = {"HEARTBEAT", "ATTITUDE", "VFR_HUD", "NAV_CONTROLLER_OUTPUT", "SET_ATTITUDE_TARGET", "COMMAND_INT",
              "COMMAND_LONG", "GLOBAL_POSITION_INT", "SYSTEM_TIME"}
@@ -96,12 +97,13 @@ class FlightSeries:
 
 def _last_before(series: list, t_s: float, default):
     """The value of the last (time, value) at or before ``t_s`` (``default`` if none; series in time order)."""
-    value = default
-    for t, v in series:
-        if t > t_s:
-            break
-        value = v
-    return value
+    i = bisect.bisect_right(series, t_s, key=lambda sample: sample[0])
+    return series[i - 1][1] if i else default
+
+
+def has_gps_fix(gpi) -> bool:
+    """Whether a GLOBAL_POSITION_INT holds a position: before a GPS fix autopilots send lat = lon = 0."""
+    return not (gpi.lat == 0 and gpi.lon == 0)
 
 
 def not_a_fixed_wing(flight: FlightSeries) -> str | None:
@@ -144,7 +146,7 @@ def read_flight(path: Path, system_id: int | None = None) -> FlightSeries:
             elif kind == "ATTITUDE":
                 out.roll.append((clock, m.roll))
                 out.attitude.append((clock, m))
-            elif kind == "GLOBAL_POSITION_INT" and not (m.lat == 0 and m.lon == 0):  # lat = lon = 0: no GPS fix yet
+            elif kind == "GLOBAL_POSITION_INT" and has_gps_fix(m):
                 out.gpi.append((clock, m))
             elif kind == "VFR_HUD":
                 out.airspeed.append((clock, m.airspeed))

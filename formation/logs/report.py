@@ -30,7 +30,7 @@ from typing import TextIO
 import numpy as np
 
 from controller.priority import priority_key
-from formation.logs.log_series import is_airspeed_command
+from formation.logs.log_series import has_gps_fix, is_airspeed_command
 from formation.results.metrics import compute_metrics
 from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary
@@ -87,7 +87,7 @@ def collect_logs(paths: list[Path]) -> tuple[dict[int, VehicleLog], list[TlogSta
                                                         "NAV_CONTROLLER_OUTPUT", "HOME_POSITION"):
                 log = logs.setdefault(sysid, VehicleLog(sysid))
                 if kind == "GLOBAL_POSITION_INT":
-                    if m.lat == 0 and m.lon == 0:  # sent before a GPS fix: no position (lay 3.9e6 m away)
+                    if not has_gps_fix(m):  # no position (these lay 3.9e6 m away)
                         log.no_fix += 1
                         continue
                     log.gpi.append((m.time_boot_ms, m))

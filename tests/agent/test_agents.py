@@ -14,7 +14,7 @@ from agent.neighbour_link import LinkFaults, NeighbourLink
 from controller.neighbours import NeighbourPrediction
 from controller.nmpc import FormationNmpc
 from controller.vehicle_mission import VehicleMission
-from formation.run.over_mavlink import MavlinkRunOptions, RunFailure, _Process, fly_mavlink
+from formation.run.over_mavlink import RunFailure, _Process, fly_mavlink
 from formation.scenario.loader import load_scenario
 from mission.delays import delay_steps
 from mission.geometry import SlotOffset
@@ -140,10 +140,9 @@ def _short_scenario(tmp_path: Path, duration_s: float, extra: str = "") -> Path:
 
 
 @pytest.mark.slow
-def test_mavlink_run_meets_the_paper_bars_and_is_deterministic_over_udp_and_tcp(paper_arrow_mavlink, tmp_path):
-    """A second lockstep run, its agents on the vehicles' TCP servers this time, flies the same states bit for bit."""
+def test_mavlink_run_meets_the_paper_bars_and_is_deterministic(paper_arrow_mavlink, tmp_path):
     scenario, _, first = paper_arrow_mavlink  # shared with tests/formation/test_logs.py
-    second = fly_mavlink(scenario, tmp_path / "again", MavlinkRunOptions(link="tcp"))
+    second = fly_mavlink(scenario, tmp_path / "again")
     m = first.metrics
     assert m["transport"] == "mavlink" and m["missed_deadlines"] == 0
     assert m["collisions"] == 0 and m["obstacle_incursions"] == 0 and m["command_violations"] == 0

@@ -59,6 +59,28 @@ def test_sitl_announces_every_endpoint_and_stops_cleanly(tmp_path, sig):
     assert all((tmp_path / "tlogs" / f"vehicle{i + 1}.tlog").stat().st_size > 0 for i in range(5))
 
 
+def _mavproxy_until(tmp_path, master: str, commands: str, done, what: str) -> str:
+    """Run MAVProxy on ``master`` with ``--cmd=commands`` until ``done(lines)`` holds (or it exits); its output."""
+    mp = subprocess.Popen([sys.executable, str(MAVPROXY), f"--master={master}", "--non-interactive", f"--cmd={commands}",
+                           f"--state-basedir={tmp_path / 'mavproxy'}"],
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
+                          env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(mp.stdout), daemon=True)
+    reader.start()
+    try:
+        wait_until(lambda: mp.poll() is not None or done(lines), 30.0, interval_s=0.1, what=what)
+    finally:
+        mp.send_signal(signal.SIGINT)
+        try:
+            mp.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            mp.kill()
+            mp.wait()
+        reader.join(timeout=5)
+    return "".join(lines)
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not MAVPROXY.exists(), reason=f"MAVProxy is not installed at {MAVPROXY} (make test installs it)")
 def test_mavproxy_sees_an_arduplane_switches_it_to_guided_and_arms_it(tmp_path):
@@ -66,34 +88,13 @@ def test_mavproxy_sees_an_arduplane_switches_it_to_guided_and_arms_it(tmp_path):
     proc, _ = _start_sitl(tmp_path, base, "--speedup", "1")
     try:
         # --cmd runs before MAVProxy has seen a heartbeat, so the commands are repeated each second
-        mp = subprocess.Popen([sys.executable, str(MAVPROXY), f"--master=udp:127.0.0.1:{base}", "--non-interactive",
-                               "--cmd=repeat add 1 mode GUIDED; repeat add 1 arm throttle",
-                               f"--state-basedir={tmp_path / 'mavproxy'}"],
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
-                              env={**os.environ, "PYTHONUNBUFFERED": "1"})
-        lines = []
-        reader = threading.Thread(target=lambda: lines.extend(mp.stdout), daemon=True)
-        reader.start()
         # both commands acknowledged, and heartbeats since that say GUIDED and armed (MAVProxy's own lines
         # "Mode GUIDED" and "ARMED", not the vehicle's STATUSTEXT "AP: Mode GUIDED")
         wanted = ("Got COMMAND_ACK: DO_SET_MODE: ACCEPTED", "Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED",
                   "ARMED", "Mode GUIDED")
-
-        def seen_all():
-            said = {line.strip() for line in lines}
-            return mp.poll() is not None or all(w in said for w in wanted)
-
-        try:
-            wait_until(seen_all, 30.0, interval_s=0.1, what=f"MAVProxy to print {wanted}")
-        finally:
-            mp.send_signal(signal.SIGINT)
-            try:
-                mp.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                mp.kill()
-                mp.wait()
-            reader.join(timeout=5)
-        output = "".join(lines)
+        output = _mavproxy_until(tmp_path, f"udp:127.0.0.1:{base}", "repeat add 1 mode GUIDED; repeat add 1 arm throttle",
+                                 lambda said: all(w in {line.strip() for line in said} for w in wanted),
+                                 f"MAVProxy to print {wanted}")
     finally:
         code, _, err = _stop(proc)
     assert code == 0, err
@@ -116,26 +117,10 @@ def test_mavproxy_over_tcp_lists_the_mission(tmp_path):
     base, tcp_base = free_base_port(), free_base_port()
     proc, _ = _start_sitl(tmp_path, base, "--speedup", "1", "--tcp-base-port", str(tcp_base))
     try:
-        mp = subprocess.Popen([sys.executable, str(MAVPROXY), f"--master=tcp:127.0.0.1:{tcp_base}", "--non-interactive",
-                               "--cmd=repeat add 2 wp list", f"--state-basedir={tmp_path / 'mavproxy'}"],
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
-                              env={**os.environ, "PYTHONUNBUFFERED": "1"})
-        lines = []
-        reader = threading.Thread(target=lambda: lines.extend(mp.stdout), daemon=True)
-        reader.start()
-        try:
-            wait_until(lambda: mp.poll() is not None or any("Saved 1 waypoints" in line for line in lines), 30.0,
-                       interval_s=0.1, what="MAVProxy to save the 1-item mission (home)")
-        finally:
-            mp.send_signal(signal.SIGINT)
-            try:
-                mp.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                mp.kill()
-                mp.wait()
-            reader.join(timeout=5)
+        output = _mavproxy_until(tmp_path, f"tcp:127.0.0.1:{tcp_base}", "repeat add 2 wp list",
+                                 lambda said: any("Saved 1 waypoints" in line for line in said),
+                                 "MAVProxy to save the 1-item mission (home)")
     finally:
         code, _, err = _stop(proc)
     assert code == 0, err
-    output = "".join(lines)
     assert "Detected vehicle 1:1" in output and "Saved 1 waypoints" in output, output

@@ -4,6 +4,7 @@ import os
 import signal
 import subprocess
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -35,21 +36,31 @@ def _state(entry: Path) -> bytes:
     return (entry / "stat").read_bytes().rsplit(b")", 1)[1].split()[0]
 
 
-@pytest.mark.skipif(not Path("/proc/self/environ").exists(), reason="needs /proc to find the run's processes")
-@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGKILL, -signal.SIGKILL)])
-def test_a_signal_to_the_run_leaves_no_bridge_and_no_agent(tmp_path, sig, code):
+NEEDS_PROC = pytest.mark.skipif(not Path("/proc/self/environ").exists(), reason="needs /proc to find the run's processes")
+
+
+@contextmanager
+def free_run(tmp_path):
+    """A ``formation run`` over MAVLink in free run, yielded once its bridge and 5 agents are up; nothing outlives it."""
     run = subprocess.Popen([FORMATION, "run", "paper_arrow", "--transport", "mavlink", "--speedup", "1",
                             "--out", str(tmp_path / "run")], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         wait_until(lambda: len(children_of(run.pid)) >= 6, 60.0, interval_s=0.2, what="the bridge and 5 agents")
-        os.kill(run.pid, sig)
-        assert run.wait(timeout=30) == code
-        wait_until(lambda: not children_of(run.pid), 15.0, interval_s=0.2, what="every child gone")
+        yield run
     finally:
         if run.poll() is None:
             run.kill()
         for pid in children_of(run.pid):
             os.kill(pid, signal.SIGKILL)
+
+
+@NEEDS_PROC
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGKILL, -signal.SIGKILL)])
+def test_a_signal_to_the_run_leaves_no_bridge_and_no_agent(tmp_path, sig, code):
+    with free_run(tmp_path) as run:
+        os.kill(run.pid, sig)
+        assert run.wait(timeout=30) == code
+        wait_until(lambda: not children_of(run.pid), 15.0, interval_s=0.2, what="every child gone")
     if sig == signal.SIGTERM:
         said = run.stderr.read().decode()
         assert "terminated" in said and "logs are kept in" in said
@@ -62,21 +73,13 @@ def _cmdline(pid: int) -> list[str]:
         return []
 
 
-@pytest.mark.skipif(not Path("/proc/self/environ").exists(), reason="needs /proc to find the run's processes")
+@NEEDS_PROC
 def test_a_killed_bridge_ends_the_run_with_its_reason_and_nothing_left(tmp_path):
     """Issue 12: the bridge killed mid-flight: the run says so, exits 1, and every agent is gone."""
-    run = subprocess.Popen([FORMATION, "run", "paper_arrow", "--transport", "mavlink", "--speedup", "1",
-                            "--out", str(tmp_path / "run")], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        wait_until(lambda: len(children_of(run.pid)) >= 6, 60.0, interval_s=0.2, what="the bridge and 5 agents")
+    with free_run(tmp_path) as run:
         bridge = next(pid for pid in children_of(run.pid) if "sitl" in _cmdline(pid))
         os.kill(bridge, signal.SIGKILL)
         assert run.wait(timeout=30) == 1
         wait_until(lambda: not children_of(run.pid), 15.0, interval_s=0.2, what="every agent gone")
-    finally:
-        if run.poll() is None:
-            run.kill()
-        for pid in children_of(run.pid):
-            os.kill(pid, signal.SIGKILL)
     said = run.stderr.read().decode()
     assert "sitl exited with status -9" in said and "logs are kept in" in said

@@ -39,6 +39,7 @@ from mavlink.modes import GUIDED
 from mavlink.signing import enable_signing
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 from mission.physics import nearest_angle
+from mission.wind import WindEstimator, air_relative, wind_ne_from
 
 __all__ = ["AgentConfig", "AgentOutcome", "state_from_telemetry", "run_agent", "AGENT_LOG_COLUMNS",
            "EXIT_NO_VEHICLE", "EXIT_TELEMETRY_LOST"]
@@ -52,7 +53,7 @@ EXIT_TELEMETRY_LOST = 3
 AGENT_LOG_COLUMNS = ("time_s", "time_boot_ms", "north_m", "east_m", "psi_rad", "v_m_s", "roll_rad", "v_cmd_m_s",
                      "roll_cmd_rad", "north_des_m", "east_des_m", "distance_error_m", "not_avoiding_obstacle",
                      "error_cm", "solve_time_ms", "solver_ok", "avoiding_obstacle", "avoiding_collision",
-                     "neighbours_heard", "solver_status")
+                     "neighbours_heard", "solver_status", "wind_north_m_s", "wind_east_m_s")
 
 
 @dataclass(frozen=True)
@@ -95,20 +96,27 @@ class AgentOutcome:
     reason: str
 
 
-def state_from_telemetry(origin: GeodeticOrigin, gpi, attitude, previous_psi: float | None) -> np.ndarray:
-    """[north, east, psi, v, roll] from GLOBAL_POSITION_INT and ATTITUDE of the same instant.
+def state_from_telemetry(origin: GeodeticOrigin, gpi, attitude, previous_psi: float | None,
+                         wind_ne: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """[north, east, psi, v, roll] from GLOBAL_POSITION_INT and ATTITUDE of the same instant, in the wind ``wind_ne``.
 
-    psi is the course over ground, the direction of GLOBAL_POSITION_INT's velocity: the model's
-    psi is the direction the aircraft moves in, which differs from its heading (ATTITUDE.yaw)
-    by the sideslip (the JSBSim A-4 skids about 0.8 deg outwards in a 17 deg banked turn, which
-    put every aircraft 15-17 m outside its slot). Below 1 m/s, where the course means nothing,
-    the heading. psi is made continuous with ``previous_psi`` (no 2 pi jumps).
+    psi and v are those of the air velocity, GLOBAL_POSITION_INT's velocity minus the wind (the
+    wind triangle the model flies; in still air the course and speed over ground). The
+    direction of motion, not the heading (ATTITUDE.yaw): the two differ by the sideslip (the
+    JSBSim A-4 skids about 0.8 deg outwards in a 17 deg banked turn, which put every aircraft
+    15-17 m outside its slot). Below 1 m/s, where the course means nothing, the heading. psi
+    is made continuous with ``previous_psi`` (no 2 pi jumps).
     """
     north, east, _ = ned_from_geodetic(origin, gpi.lat * 1e-7, gpi.lon * 1e-7, gpi.alt * 1e-3)
-    psi = math.atan2(gpi.vy, gpi.vx) if math.hypot(gpi.vx, gpi.vy) >= 100 else float(attitude.yaw)
+    if wind_ne[0] == 0 and wind_ne[1] == 0:
+        moving = math.hypot(gpi.vx, gpi.vy) >= 100
+        psi = math.atan2(gpi.vy, gpi.vx) if moving else float(attitude.yaw)
+        speed = math.hypot(gpi.vx, gpi.vy) * 0.01
+    else:
+        course, speed = air_relative((gpi.vx * 0.01, gpi.vy * 0.01), wind_ne)
+        psi = course if speed >= 1.0 else float(attitude.yaw)
     if previous_psi is not None:
         psi = nearest_angle(psi, previous_psi)
-    speed = math.hypot(gpi.vx, gpi.vy) * 0.01
     return np.array([float(north), float(east), psi, speed, float(attitude.roll)])
 
 
@@ -217,6 +225,11 @@ class _Pilot:
         self.last_beat = 0.0
         self.last_speed_cmd: float | None = None
         self.psi: float | None = None
+        self.autopilot_wind_ne: tuple[float, float] | None = None
+        """The vehicle's own wind estimate (its WIND message), once one has come."""
+        self.own_wind = WindEstimator()
+        """The agent's estimate from ground velocity, airspeed and heading, while no WIND comes."""
+        self.airspeed_m_s: float | None = None
         self.steps = 0
         self.nacks = 0
 
@@ -240,8 +253,9 @@ class _Pilot:
         return heartbeat
 
     def request_state_streams(self) -> None:
-        """GLOBAL_POSITION_INT and ATTITUDE at the control rate (SET_MESSAGE_INTERVAL)."""
-        for msg_id in (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE):
+        """GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD (airspeed) and WIND at the control rate (SET_MESSAGE_INTERVAL)."""
+        for msg_id in (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE,
+                       mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_WIND):
             self.conn.mav.command_long_send(*self.target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, self.ts * 1e6,
                                             0, 0, 0, 0, 0)
 
@@ -286,6 +300,12 @@ class _Pilot:
             kind = msg.get_type()
             if kind == "COMMAND_ACK" and msg.result != mavlink.MAV_RESULT_ACCEPTED:
                 self._refused(msg)
+                continue
+            if kind == "WIND":
+                self._take_wind(msg)
+                continue
+            if kind == "VFR_HUD":
+                self.airspeed_m_s = float(msg.airspeed) if math.isfinite(msg.airspeed) else None
                 continue
             if kind not in ("GLOBAL_POSITION_INT", "ATTITUDE"):
                 continue
@@ -332,6 +352,21 @@ class _Pilot:
             self.last_state_wall = time.monotonic()
         return found
 
+    def _take_wind(self, msg) -> None:
+        """The vehicle's wind estimate from its WIND message (ignored unless finite and below 100 m/s)."""
+        if math.isfinite(msg.speed) and math.isfinite(msg.direction) and 0 <= msg.speed < 100:
+            w_n, w_e = wind_ne_from(float(msg.speed), float(msg.direction))
+            self.autopilot_wind_ne = (round(w_n, 2) + 0.0, round(w_e, 2) + 0.0)  # the message's float32, to 1 cm/s
+
+    def wind_ne(self, t: float, gpi, attitude) -> tuple[float, float]:
+        """The wind the model flies in: the vehicle's WIND if it sends one, else the agent's own estimate."""
+        if self.airspeed_m_s is not None:
+            self.own_wind.update(t, (gpi.vx * 0.01, gpi.vy * 0.01), self.airspeed_m_s, float(attitude.yaw))
+        if self.autopilot_wind_ne is not None:
+            return self.autopilot_wind_ne
+        w_n, w_e = self.own_wind.estimate_ne
+        return round(float(w_n), 2) + 0.0, round(float(w_e), 2) + 0.0
+
     def _refused(self, ack) -> None:
         self.nacks += 1
         if self.nacks <= 5:
@@ -347,10 +382,11 @@ class _Pilot:
         t = (t_ms - config.mission_start_ms) * 1e-3
         if t >= config.duration_s - 1e-9:
             return self._done()
-        state = state_from_telemetry(config.origin, gpi, attitude, self.psi)
+        wind = self.wind_ne(t, gpi, attitude)
+        state = state_from_telemetry(config.origin, gpi, attitude, self.psi, wind)
         self.psi = state[2]
         heard = self.link.poll(t, self.ts)
-        result = self.nmpc.step(t, state, heard)
+        result = self.nmpc.step(t, state, heard, wind)
         self.link.publish(self.nmpc.prediction_message(t, result))
         v_cmd, roll_cmd = self._command(t_ms, result.command)
         self.steps += 1
@@ -359,7 +395,7 @@ class _Pilot:
         self.log.row((t, t_ms, *state.tolist(), v_cmd, roll_cmd, *result.desired_ne.tolist(), result.distance_error_m,
                       int(key.not_avoiding_obstacle), key.error_cm, result.solve_time_s * 1e3, int(result.ok),
                       int(result.avoiding_obstacle), int(result.avoiding_collision), len({p.vehicle_id for p in heard}),
-                      result.status))
+                      result.status, *wind))
         if result.reinitialised:
             self.say(f"t = {t:.1f} s: {result.failures_in_row} failed solves in a row (last {result.status}); "
                      "plan re-initialised")

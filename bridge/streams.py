@@ -26,6 +26,7 @@ DEFAULT_RATES_HZ = MappingProxyType({
     mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 4.0,
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.2,
+    mavlink.MAVLINK_MSG_ID_WIND: 1.0,
 })
 """What a vehicle streams from the start, and how often."""
 STREAMABLE = frozenset(DEFAULT_RATES_HZ)
@@ -37,6 +38,7 @@ DATA_STREAMS = MappingProxyType({
     mavlink.MAV_DATA_STREAM_POSITION: (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
     mavlink.MAV_DATA_STREAM_EXTRA1: (mavlink.MAVLINK_MSG_ID_ATTITUDE,),
     mavlink.MAV_DATA_STREAM_EXTRA2: (mavlink.MAVLINK_MSG_ID_VFR_HUD,),
+    mavlink.MAV_DATA_STREAM_EXTRA3: (mavlink.MAVLINK_MSG_ID_WIND,),
 })
 """REQUEST_DATA_STREAM groups, as ArduPilot maps them."""
 

@@ -12,6 +12,7 @@ import math
 from mavlink.dialect import mavlink
 from mission.geodetic import GeodeticOrigin, geodetic_from_ned
 from mission.physics import wrap_pi
+from sim.sensors import GpsFix
 from sim.snapshot import AircraftSnapshot
 
 __all__ = ["SIM_EPOCH_UNIX_S", "sim_unix_us", "encode_telemetry"]
@@ -25,8 +26,11 @@ def sim_unix_us(now_s: float) -> int:
 
 
 def encode_telemetry(codec: "mavlink.MAVLink", msg_id: int, snapshot: AircraftSnapshot, origin: GeodeticOrigin,
-                     now_s: float, system_id: int):
-    """The message ``msg_id`` describing ``snapshot`` at simulated ``now_s`` (None if not a telemetry message)."""
+                     now_s: float, system_id: int, fix: GpsFix | None = None):
+    """The message ``msg_id`` describing ``snapshot`` at simulated ``now_s`` (None if not a telemetry message).
+
+    GPS_RAW_INT shows ``fix`` (the newest raw GPS fix, stamped with its own time) when given, else the snapshot.
+    """
     ms = int(round(now_s * 1000.0))
     s = snapshot
     if msg_id == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
@@ -56,13 +60,15 @@ def encode_telemetry(codec: "mavlink.MAVLink", msg_id: int, snapshot: AircraftSn
         return codec.sys_status_encode(sensors, sensors, healthy, 0, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
     if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME:
         return codec.system_time_encode(sim_unix_us(now_s), ms)
-    if msg_id == mavlink.MAVLINK_MSG_ID_GPS_RAW_INT:  # a healthy 3D fix: the truth, as the simulated GPS has no error
-        lat, lon, _ = geodetic_from_ned(origin, s.north_m, s.east_m)
-        ground_speed = math.hypot(s.velocity_north_m_s, s.velocity_east_m_s)
-        course_cdeg = int(round(math.degrees(math.atan2(s.velocity_east_m_s, s.velocity_north_m_s)) * 100)) % 36000
+    if msg_id == mavlink.MAVLINK_MSG_ID_GPS_RAW_INT:  # a healthy 3D fix, as the receiver delivered it
+        f = fix if fix is not None else GpsFix(now_s, s.north_m, s.east_m, s.altitude_m, s.velocity_north_m_s,
+                                               s.velocity_east_m_s, s.velocity_down_m_s)
+        lat, lon, _ = geodetic_from_ned(origin, f.north_m, f.east_m)
+        ground_speed = math.hypot(f.velocity_north_m_s, f.velocity_east_m_s)
+        course_cdeg = int(round(math.degrees(math.atan2(f.velocity_east_m_s, f.velocity_north_m_s)) * 100)) % 36000
         return codec.gps_raw_int_encode(
-            int(round(now_s * 1e6)), mavlink.GPS_FIX_TYPE_3D_FIX, int(round(float(lat) * 1e7)),
-            int(round(float(lon) * 1e7)), int(round(s.altitude_m * 1000)), 80, 120,
+            int(round(f.time_s * 1e6)), mavlink.GPS_FIX_TYPE_3D_FIX, int(round(float(lat) * 1e7)),
+            int(round(float(lon) * 1e7)), int(round(f.altitude_m * 1000)), 80, 120,
             min(int(round(ground_speed * 100)), 65534), course_cdeg, 12)
     if msg_id == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:  # a fixed-wing in flight (the bench starts airborne)
         return codec.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_FW, mavlink.MAV_LANDED_STATE_IN_AIR)

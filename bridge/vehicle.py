@@ -16,7 +16,11 @@ is due (``telemetry``). Everything it does follows ArduPlane where the controlle
   DENIED for NaN, infinite or impossible parameters): ``bridge.commands``. SET_MODE is
   acknowledged as ArduPilot does.
 - Parameters are a real set: changing one changes the flight (``bridge.parameters``).
-- Telemetry streams at rates a client sets (``bridge.streams``).
+- Telemetry streams at rates a client sets (``bridge.streams``). It shows what the autopilot
+  knows, not the truth: the sensors (``sim.sensors``, parameters SIM_GPS_HZ, SIM_GPS_LAG_MS,
+  SIM_GPS_NOISE, SIM_GPS_VNOISE, SIM_ARSPD_RND, SIM_ATT_RND_DEG) stand between the plant and
+  every message, and WIND carries the autopilot's own wind estimate (``mission.wind.WindEstimator``
+  over the sensed ground velocity, airspeed and heading, to 1 cm/s), as ArduPlane's does.
 
 The aircraft is airborne from the start (a simulator of formation flight, not of take-off);
 it starts in MANUAL, disarmed, and arming is a state the vehicle reports.
@@ -25,7 +29,7 @@ it starts in MANUAL, disarmed, and arming is a state the vehicle reports.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
 from bridge.commands import run_command
@@ -38,9 +42,12 @@ from mavlink.dialect import mavlink
 from mavlink.modes import FBWA, GUIDED, LOITER, MANUAL, RTL, mode_name
 from mission.geodetic import GeodeticOrigin
 from mission.physics import GRAVITY_M_S2, wrap_pi
+from mission.sensors import SensorParams
+from mission.wind import WindEstimator, from_deg_of
+from sim.sensors import Sensed, SensorModel
 from sim.snapshot import AircraftSnapshot
 
-__all__ = ["MODES", "VehicleLimits", "Counters", "SimulatedPlane"]
+__all__ = ["MODES", "SENSOR_PARAMS", "VehicleLimits", "Counters", "SimulatedPlane"]
 
 MODES = MappingProxyType({"MANUAL": MANUAL, "FBWA": FBWA, "GUIDED": GUIDED, "LOITER": LOITER, "RTL": RTL})
 """The ArduPlane modes this endpoint simulates."""
@@ -48,6 +55,17 @@ _HEADING_HOLD_GAIN_1_S = 0.25  # commanded turn rate per radian of heading error
 _LOITER_ROLL_SHARE = 0.8  # the loiter circle is at least the radius flown at this share of the roll limit
 _LOITER_COURSE_GAIN_1_S = 1.0  # extra turn rate per radian between the course and the one aimed at, in a loiter
 _ATTITUDE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+SENSOR_PARAMS = MappingProxyType({
+    "SIM_GPS_HZ": ("gps_rate_hz", 1.0, 100.0),
+    "SIM_GPS_LAG_MS": ("gps_lag_s", 1e-3, 2000.0),
+    "SIM_GPS_NOISE": ("gps_noise_m", 1.0, 100.0),
+    "SIM_GPS_VNOISE": ("gps_velocity_noise_m_s", 1.0, 10.0),
+    "SIM_ARSPD_RND": ("airspeed_noise_m_s", 1.0, 20.0),
+    "SIM_ATT_RND_DEG": ("attitude_noise_rad", math.pi / 180.0, 10.0),
+})
+"""Parameter -> (``SensorParams`` field, field units per parameter unit, largest value). SIM_GPS_HZ, SIM_GPS_LAG_MS,
+SIM_GPS_NOISE and SIM_ARSPD_RND are ArduPilot SITL's names; SIM_GPS_VNOISE and SIM_ATT_RND_DEG are the project's.
+SIM_GPS_HZ 0 is the ideal receiver (a fix at every message)."""
 
 
 @dataclass(frozen=True)
@@ -89,7 +107,7 @@ class SimulatedPlane:
 
     def __init__(self, system_id: int, codec: "mavlink.MAVLink", origin: GeodeticOrigin, limits: VehicleLimits,
                  initial: AircraftSnapshot, *, guided_timeout_s: float = 3.0, tunables: tuple[Tunable, ...] = (),
-                 airspeed_range_m_s: tuple[float, float] | None = None) -> None:
+                 airspeed_range_m_s: tuple[float, float] | None = None, sensors: SensorModel | None = None) -> None:
         if not (math.isfinite(guided_timeout_s) and guided_timeout_s > 0):
             raise ValueError(f"guided_timeout_s must be > 0, got {guided_timeout_s!r}")
         self.system_id = system_id
@@ -110,6 +128,13 @@ class SimulatedPlane:
         self.parameters.add("WP_LOITER_RAD", 60.0, 1.0, 32767.0)  # ArduPlane's default; a jet flies a wider circle
         for t in tunables:
             self.parameters.add(t.name, t.read(), t.minimum, t.maximum, t.write)
+        self.sensors = sensors if sensors is not None else SensorModel(SensorParams(), 0)
+        for name, (field_name, scale, maximum) in SENSOR_PARAMS.items():
+            self.parameters.add(name, getattr(self.sensors.params, field_name) / scale, 0.0, maximum,
+                                self._sensor_writer(field_name, scale))
+        self.wind_estimator = WindEstimator()
+        self.sensed = Sensed(initial, None)
+        """What the autopilot knows now: the telemetry's content."""
         self.target_airspeed_m_s = self._clamp_airspeed(initial.airspeed_m_s)
         self.target_altitude_m = initial.altitude_m
         self.target_roll_rad = 0.0
@@ -128,6 +153,11 @@ class SimulatedPlane:
         self._outbox: list = []
 
     # ---------------------------------------------------------------- parameters
+    def _sensor_writer(self, field_name: str, scale: float):
+        def write(value: float) -> None:
+            self.sensors.params = replace(self.sensors.params, **{field_name: value * scale})
+        return write
+
     def param(self, name: str) -> float:
         """The value in force of parameter ``name``."""
         return self.parameters.value(name)
@@ -368,8 +398,12 @@ class SimulatedPlane:
 
     # ---------------------------------------------------------------- telemetry
     def telemetry(self, now_s: float, snapshot: AircraftSnapshot, force: tuple[int, ...] = ()) -> list:
-        """The streamed messages due at ``now_s`` (plus ``force``d ones that are streamed at all)."""
+        """The streamed messages due at ``now_s`` (plus ``force``d ones that are streamed at all) of the aircraft
+        whose true state is ``snapshot``, as its sensors show it."""
         self.last_snapshot = snapshot
+        self.sensed = sensed = self.sensors.observe(now_s, snapshot)
+        nav = sensed.snapshot
+        self.wind_estimator.update(now_s, (nav.velocity_north_m_s, nav.velocity_east_m_s), nav.airspeed_m_s, nav.yaw_rad)
         return [self.message(mid, now_s) for mid in self.streams.due(now_s, force)] + self.take_outbox()
 
     def heartbeat(self):
@@ -391,7 +425,21 @@ class SimulatedPlane:
         """Message ``msg_id`` describing the vehicle at ``now_s`` (None if it is not one the vehicle sends)."""
         if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             return self.heartbeat()
-        return encode_telemetry(self.codec, msg_id, self.last_snapshot, self.origin, now_s, self.system_id)
+        if msg_id == mavlink.MAVLINK_MSG_ID_WIND:
+            return self.wind_message()
+        return encode_telemetry(self.codec, msg_id, self.sensed.snapshot, self.origin, now_s, self.system_id,
+                                self.sensed.fix)
+
+    def wind_estimate_ne(self) -> tuple[float, float]:
+        """The autopilot's (north, east) wind estimate, to 1 cm/s (finer means nothing; still air reads exactly 0)."""
+        w_n, w_e = self.wind_estimator.estimate_ne
+        return round(float(w_n), 2) + 0.0, round(float(w_e), 2) + 0.0
+
+    def wind_message(self):
+        """WIND (ardupilotmega) as ArduPlane sends it: where the wind comes from (deg), its speed, vertical speed."""
+        w_n, w_e = self.wind_estimate_ne()
+        speed = math.hypot(w_n, w_e)
+        return self.codec.wind_encode(from_deg_of((w_n, w_e)) if speed > 0 else 0.0, speed, 0.0)
 
 
 def _sender(msg) -> tuple[int, int]:

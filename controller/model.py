@@ -1,7 +1,10 @@
 """The paper's aircraft model, eq. (2.1), as named casadi Functions.
 
 State ``[north_m, east_m, psi_rad, v_m_s, roll_rad]`` (NED, PAPER_NOTES), control
-``[v_cmd_m_s, roll_cmd_rad]``. The roll loop uses alpha_roll (the paper's alpha_gamma).
+``[v_cmd_m_s, roll_cmd_rad]``, wind ``[north_m_s, east_m_s]`` (the air mass's velocity). The
+roll loop uses alpha_roll (the paper's alpha_gamma). In wind the model flies the wind
+triangle: psi and v are the air-relative course and the airspeed, the position moves with
+the air velocity plus the wind (PAPER_NOTES "Wind"); in still air it is eq. (2.1) as written.
 """
 
 from __future__ import annotations
@@ -16,11 +19,11 @@ STATE_NAMES = ("north_m", "east_m", "psi_rad", "v_m_s", "roll_rad")
 CONTROL_NAMES = ("v_cmd_m_s", "roll_cmd_rad")
 
 
-def _xdot(x, u, alpha_v_s: float, alpha_roll_s: float):
+def _xdot(x, u, w, alpha_v_s: float, alpha_roll_s: float):
     psi, v, roll = x[2], x[3], x[4]
     return ca.vertcat(
-        v * ca.cos(psi),
-        v * ca.sin(psi),
+        v * ca.cos(psi) + w[0],
+        v * ca.sin(psi) + w[1],
         GRAVITY_M_S2 * ca.tan(roll) / v,
         (u[0] - v) / alpha_v_s,
         (u[1] - roll) / alpha_roll_s,
@@ -28,31 +31,33 @@ def _xdot(x, u, alpha_v_s: float, alpha_roll_s: float):
 
 
 def model_function(alpha_v_s: float, alpha_roll_s: float) -> ca.Function:
-    """Continuous dynamics ``uav_model(x, u) -> xdot`` of eq. (2.1)."""
+    """Continuous dynamics ``uav_model(x, u, w) -> xdot`` of eq. (2.1) in the wind ``w``."""
     if not (alpha_v_s > 0 and alpha_roll_s > 0):
         raise ValueError(f"time constants must be > 0, got alpha_v_s={alpha_v_s}, alpha_roll_s={alpha_roll_s}")
     x = ca.SX.sym("x", 5)
     u = ca.SX.sym("u", 2)
+    w = ca.SX.sym("w", 2)
     return ca.Function(
-        "uav_model", [x, u], [_xdot(x, u, alpha_v_s, alpha_roll_s)], ["x", "u"], ["xdot"]
+        "uav_model", [x, u, w], [_xdot(x, u, w, alpha_v_s, alpha_roll_s)], ["x", "u", "w"], ["xdot"]
     )
 
 
 def discrete_model_function(
     alpha_v_s: float, alpha_roll_s: float, sample_time_s: float, substeps: int = 2
 ) -> ca.Function:
-    """``uav_step(x, u) -> x_next``: eq. (2.5), RK4 over one sample with the command held."""
+    """``uav_step(x, u, w) -> x_next``: eq. (2.5), RK4 over one sample with the command and the wind held."""
     if not sample_time_s > 0 or substeps < 1:
         raise ValueError(f"need sample_time_s > 0 and substeps >= 1, got {sample_time_s}, {substeps}")
     f = model_function(alpha_v_s, alpha_roll_s)
     x = ca.SX.sym("x", 5)
     u = ca.SX.sym("u", 2)
+    w = ca.SX.sym("w", 2)
     h = sample_time_s / substeps
     xk = x
     for _ in range(substeps):
-        k1 = f(xk, u)
-        k2 = f(xk + h / 2 * k1, u)
-        k3 = f(xk + h / 2 * k2, u)
-        k4 = f(xk + h * k3, u)
+        k1 = f(xk, u, w)
+        k2 = f(xk + h / 2 * k1, u, w)
+        k3 = f(xk + h / 2 * k2, u, w)
+        k4 = f(xk + h * k3, u, w)
         xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("uav_step", [x, u], [xk], ["x", "u"], ["x_next"])
+    return ca.Function("uav_step", [x, u, w], [xk], ["x", "u", "w"], ["x_next"])

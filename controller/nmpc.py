@@ -25,6 +25,7 @@ from typing import Sequence
 
 import numpy as np
 
+from controller.air_track import air_relative_track
 from controller.encounters import EncounterRules, PairOrders, closest_approach, prediction_key
 from controller.neighbours import NeighbourPrediction, aligned_positions
 from controller.penalties import course_closest_approach
@@ -122,6 +123,7 @@ class FormationNmpc:
         self._orders = PairOrders(mission.vehicle_id, EncounterRules(
             safe.encounter_radius_m, 2 * safe.protected_radius_m, safe.collision_lookahead_s))
         self._own_history: list[NeighbourPrediction] = []
+        self._wind = np.zeros(2)
 
     # ------------------------------------------------------------------ helpers
     def _scale(self, u: np.ndarray) -> np.ndarray:
@@ -155,28 +157,37 @@ class FormationNmpc:
         safe = self.settings.safety
         switches = np.zeros(self._n_obs)
         c, s_ = math.cos(state[2]), math.sin(state[2])
+        ground_speed = state[3]
+        if self._wind.any():  # the course line is the ground track
+            g_n, g_e = state[3] * c + self._wind[0], state[3] * s_ + self._wind[1]
+            ground_speed = math.hypot(g_n, g_e)
+            c, s_ = g_n / ground_speed, g_e / ground_speed
         for j, (on, oe, rad) in enumerate(self._obstacle_rows):
             l_s = math.hypot(state[0] - on, state[1] - oe) - rad
             along, l_sp = course_closest_approach(state[0], state[1], c, s_, on, oe, rad, sqrt=math.sqrt)
             if self.settings.penalty == "paper":
                 on_now = l_s < safe.obstacle_check_distance_m and along > 0 and l_sp < safe.obstacle_clearance_m
             else:
-                reach = state[3] * safe.obstacle_lookahead_s
+                reach = ground_speed * safe.obstacle_lookahead_s
                 conflict = 0 < along < reach and l_sp < safe.obstacle_clearance_m + safe.obstacle_lookahead_margin_m
                 on_now = l_s < safe.obstacle_check_distance_m or conflict
             switches[j] = float(on_now)
         return switches
 
     # ------------------------------------------------------------------ the step
-    def step(self, t_s: float, state: StateLike, neighbours: Sequence[NeighbourPrediction] = ()) -> NmpcStep:
+    def step(self, t_s: float, state: StateLike, neighbours: Sequence[NeighbourPrediction] = (),
+             wind_ne: Sequence[float] | None = None) -> NmpcStep:
         """Solve (3.9)-(3.10) at time ``t_s`` from ``state`` and return the command to apply.
 
         ``state`` is a :class:`~controller.state.VehicleState` or the model's 5-vector
-        ``[north_m, east_m, psi_rad, v_m_s, roll_rad]``; ``neighbours`` are the predictions
-        heard from the other vehicles (the newest of each is avoided; in safe mode the older
-        ones within the timeout let the priority look up the common stamp).
+        ``[north_m, east_m, psi_rad, v_m_s, roll_rad]`` (psi and v air-relative: in still air,
+        course and speed over ground); ``neighbours`` are the predictions heard from the other
+        vehicles (the newest of each is avoided; in safe mode the older ones within the timeout
+        let the priority look up the common stamp); ``wind_ne`` is the (north, east) wind the
+        model flies in (still air if None), as the autopilot or the agent estimates it.
         """
         state = self._checked_state(state)
+        self._wind = self._checked_wind(wind_ne)
         u_prev = self.last_command if self.last_command is not None else self.initial_command(state)
         track, desired_now, error_now = self._sample_reference(t_s, state)
         z_guess = self._warm_start(u_prev)
@@ -213,6 +224,16 @@ class FormationNmpc:
         keep_s = self.settings.neighbour_timeout_s + self.settings.priority_lag_steps * self.settings.sample_time_s
         self._own_history = [p for p in self._own_history if own.stamp_s - p.stamp_s <= keep_s + 1e-9] + [own]
 
+    @staticmethod
+    def _checked_wind(wind_ne: Sequence[float] | None) -> np.ndarray:
+        """``wind_ne`` as a float64 2-vector (zero if None); ValueError if it is not 2 finite numbers."""
+        if wind_ne is None:
+            return np.zeros(2)
+        w = np.asarray(wind_ne, dtype=float)
+        if w.shape != (2,) or not np.all(np.isfinite(w)):
+            raise ValueError(f"wind must be 2 finite numbers [north_m_s, east_m_s], got {w}")
+        return w
+
     def _checked_state(self, state: StateLike) -> np.ndarray:
         """``state`` as the model's float64 5-vector; ValueError if it is not 5 finite numbers."""
         x = state_vector(state)
@@ -223,7 +244,7 @@ class FormationNmpc:
     def _sample_reference(self, t_s: float, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """The slot's track over the horizon, its position now, and the distance to it now."""
         times = t_s + self.settings.sample_time_s * np.arange(self._n + 1)
-        track = self.mission.slot_track(times)
+        track = air_relative_track(self.mission.slot_track(times), self._wind)
         desired_now = track[0, :2]
         error_now = float(np.hypot(state[0] - desired_now[0], state[1] - desired_now[1]))
         return track, desired_now, error_now
@@ -239,6 +260,7 @@ class FormationNmpc:
         """p without the neighbour block, and whether an obstacle is being avoided."""
         p = np.zeros(self._n_param)
         self._put(p, "x0", state)
+        self._put(p, "wind", self._wind)
         self._put(p, "u_prev", u_prev)
         self._put(p, "track", track.T)
         switches = self._obstacle_switches(state)
@@ -345,7 +367,7 @@ class FormationNmpc:
 
     def _current_cpa(self, state: np.ndarray, positions: np.ndarray) -> tuple[float, float]:
         """(time, miss) of the closest approach now, both flying on: this UAV at its state, the neighbour as predicted."""
-        own_vel = state[3] * np.array([math.cos(state[2]), math.sin(state[2])])
+        own_vel = state[3] * np.array([math.cos(state[2]), math.sin(state[2])]) + self._wind
         their_vel = (positions[1] - positions[0]) / self.settings.sample_time_s
         return closest_approach(positions[0] - state[:2], their_vel - own_vel, self.settings.safety.collision_lookahead_s)
 

@@ -54,6 +54,7 @@ def parameter_layout(horizon_steps: int, n_obstacles: int, n_neighbours: int) ->
     n = horizon_steps
     return [
         ("x0", 5),
+        ("wind", 2),
         ("u_prev", 2),
         ("track", TRACK_COLUMNS * (n + 1)),
         ("obstacles", OBSTACLE_COLUMNS * n_obstacles),
@@ -97,12 +98,13 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     u_mid_dm = ca.DM(u_mid)
     u_half_dm = ca.DM(u_half)
     u = ca.repmat(u_mid_dm, 1, n) + ca.repmat(u_half_dm, 1, n) * z
-    X = _rollout_states(s, parts["x0"], u)
+    wind = parts["wind"]
+    X = _rollout_states(s, parts["x0"], u, wind)
 
     cost = _CostTerms()
     _add_tracking(cost, s, X, u, ca.reshape(parts["track"], TRACK_COLUMNS, n + 1))
-    obstacle_raw = _add_obstacles(cost, s, X, parts["obstacles"], n_obstacles)
-    _add_neighbours(cost, s, X, parts["neighbours"])
+    obstacle_raw = _add_obstacles(cost, s, X, wind, parts["obstacles"], n_obstacles)
+    _add_neighbours(cost, s, X, wind, parts["neighbours"])
 
     speed_steps = ca.horzcat(u[0, 0] - parts["u_prev"][0], u[0, 1:] - u[0, :-1])
     cost.add(s.weights.speed_command_change, *ca.horzsplit(speed_steps / s.speed_scale_m_s))
@@ -126,12 +128,12 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     )
 
 
-def _rollout_states(s: NmpcSettings, x0, u):
-    """X = [x0, x1, ..., xN] (5, N + 1): eq. (2.5) stepped under the commands u (2, N)."""
+def _rollout_states(s: NmpcSettings, x0, u, wind):
+    """X = [x0, x1, ..., xN] (5, N + 1): eq. (2.5) stepped under the commands u (2, N) in the wind (2,)."""
     step_fn = discrete_model_function(s.alpha_v_s, s.alpha_roll_s, s.sample_time_s, s.model_substeps)
     xs = [x0]
     for k in range(s.horizon_steps):
-        xs.append(step_fn(xs[-1], u[:, k]))
+        xs.append(step_fn(xs[-1], u[:, k], wind))
     return ca.horzcat(*xs)
 
 
@@ -167,8 +169,25 @@ def _add_tracking(cost: _CostTerms, s: NmpcSettings, X, u, track) -> None:
     )
 
 
-def _add_obstacles(cost: _CostTerms, s: NmpcSettings, X, obstacle_params, n_obstacles: int) -> list:
-    """The obstacle penalty (3.3), switched per obstacle by p; returns each one's un-switched value."""
+def _ground_velocity(X, k, wind):
+    """(north, east) ground velocity of the predicted state k: air velocity plus wind."""
+    return X[3, k] * ca.cos(X[2, k]) + wind[0], X[3, k] * ca.sin(X[2, k]) + wind[1]
+
+
+def _course_line(X, k, wind):
+    """(cos, sin, speed) of the ground track of the predicted state k; in still air exactly (cos psi, sin psi, v)."""
+    g_n, g_e = _ground_velocity(X, k, wind)
+    g_speed = ca.sqrt(g_n**2 + g_e**2 + 1e-6)
+    calm = (wind[0] == 0) * (wind[1] == 0)
+    return (ca.if_else(calm, ca.cos(X[2, k]), g_n / g_speed), ca.if_else(calm, ca.sin(X[2, k]), g_e / g_speed),
+            ca.if_else(calm, X[3, k], g_speed))
+
+
+def _add_obstacles(cost: _CostTerms, s: NmpcSettings, X, wind, obstacle_params, n_obstacles: int) -> list:
+    """The obstacle penalty (3.3), switched per obstacle by p; returns each one's un-switched value.
+
+    The course line is the ground track (air velocity plus wind), the reach the ground speed times the look-ahead.
+    """
     n = s.horizon_steps
     L = s.length_scale_m
     safe = s.safety
@@ -187,8 +206,9 @@ def _add_obstacles(cost: _CostTerms, s: NmpcSettings, X, obstacle_params, n_obst
                 raw += term
                 continue
             near = ca.fmax((l_m - l_s) / l_m, 0)
-            along, l_sp = course_closest_approach(X[0, k], X[1, k], ca.cos(X[2, k]), ca.sin(X[2, k]), on, oe, rad)
-            reach = within_reach(along, X[3, k] * safe.obstacle_lookahead_s)
+            c_k, s_k, g_speed = _course_line(X, k, wind)
+            along, l_sp = course_closest_approach(X[0, k], X[1, k], c_k, s_k, on, oe, rad)
+            reach = within_reach(along, g_speed * safe.obstacle_lookahead_s)
             wanted = l_m + safe.obstacle_lookahead_margin_m
             course = ahead_weight(along) * reach * ca.fmax((wanted - l_sp) / wanted, 0)
             cost.add(a_w, switch * near)
@@ -198,7 +218,7 @@ def _add_obstacles(cost: _CostTerms, s: NmpcSettings, X, obstacle_params, n_obst
     return obstacle_raw
 
 
-def _add_neighbours(cost: _CostTerms, s: NmpcSettings, X, neighbour_params) -> None:
+def _add_neighbours(cost: _CostTerms, s: NmpcSettings, X, wind, neighbour_params) -> None:
     """The collision penalty (3.6) against each neighbour slot, switched by p; in safe mode also the look-ahead.
 
     Look-ahead (safe mode): at each predicted step, the closest point of approach of the two
@@ -232,8 +252,9 @@ def _add_neighbours(cost: _CostTerms, s: NmpcSettings, X, neighbour_params) -> N
             # is inside this one's own protected circle (d < d_D)
             cost.add(b_w, switch * ca.fmax((d_d - d) / d_d, 0))
             if s.penalty == "safe":
-                w_n = vel_n - X[3, k] * ca.cos(X[2, k])
-                w_e = vel_e - X[3, k] * ca.sin(X[2, k])
+                g_n, g_e = _ground_velocity(X, k, wind)
+                w_n = vel_n - g_n
+                w_e = vel_e - g_e
                 t_cpa = ca.fmin(ca.fmax(-(rel_n * w_n + rel_e * w_e) / (w_n**2 + w_e**2 + 1e-6), 0),
                                 safe.collision_lookahead_s)
                 miss = ca.sqrt((rel_n + t_cpa * w_n) ** 2 + (rel_e + t_cpa * w_e) ** 2 + 1.0)

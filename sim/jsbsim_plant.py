@@ -8,10 +8,18 @@ airspeed, altitude), starts its engines, trims it in level flight and engages th
 model's native rate and returns the states at every JSBSim step, like the kinematic plant.
 
 State ``[north_m, east_m, psi_rad, v_m_s, roll_rad]``: NED position about the origin, the
-course over ground (JSBSim's ground track, unwrapped, continuous), true airspeed (= ground
-speed: the atmosphere is still), roll. The course, not the heading: the model's psi is the
+air-relative course (the direction of the velocity through the air mass, unwrapped,
+continuous), true airspeed, roll. In still air the course is JSBSim's ground track and the
+airspeed is the ground speed. The course, not the heading: the model's psi is the
 direction of motion, and the two differ by the sideslip (about 0.8 deg in a 17 deg turn of the
 A-4, enough to hold every aircraft 15-17 m outside its slot). ``snapshot`` keeps the heading.
+
+Wind (``mission.wind.Wind``): the steady wind is set through JSBSim's initial conditions, so
+that the trim is flown in it (the ground velocity set as air velocity plus wind: JSBSim
+1.3.3's ``ic/vt-fps`` reads the wind with the wrong sign, ``run_ic`` and the trim do not);
+gusts are the same one-minus-cosine gusts as the kinematic plant's, set each step as
+``atmosphere/gust-*``; turbulence is JSBSim's Tustin model with MIL-F-8785C intensities
+(``atmosphere/turb-type`` 4), seeded per aircraft by ``atmosphere/randomseed``.
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ import numpy as np
 
 from mission.geodetic import GeodeticOrigin, geodetic_from_ned, ned_from_geodetic, wrap_180
 from mission.physics import nearest_angle
+from mission.wind import Wind
 from sim.airframes import Airframe, AirframeError
 from sim.plant import checked_altitude, checked_initial_state
 from sim.snapshot import AircraftSnapshot
@@ -41,6 +50,12 @@ _SYSTEM_NAME = INNER_LOOP_XML.stem
 _STATE_PROPERTIES = ("position/lat-geod-deg", "position/long-gc-deg", "flight-path/psi-gt-rad", "velocities/vtrue-fps",
                      "attitude/phi-rad")
 _DETAIL_PROPERTIES = ("position/h-sl-ft", "aero/beta-rad", "attitude/theta-rad")
+_AIR_PROPERTIES = ("velocities/v-north-fps", "velocities/v-east-fps", "atmosphere/total-wind-north-fps",
+                   "atmosphere/total-wind-east-fps")
+TURBULENCE = {"light": (3, 15.0), "moderate": (4, 30.0), "severe": (6, 45.0)}
+"""Severity -> (JSBSim milspec severity: probability of exceedance 1e-2, 1e-3, 1e-5; wind at 20 ft, kt),
+MIL-F-8785C's light, moderate and severe turbulence."""
+_KT_TO_FPS = 1852.0 / 3600.0 / 0.3048
 
 
 class TrimError(AirframeError):
@@ -57,6 +72,8 @@ class JsbsimPlantParams:
     """Flight altitude above mean sea level, held by the inner loop."""
     rate_hz: float = 120.0
     """JSBSim integration rate (the shipped models' native 120 Hz)."""
+    wind: Wind = Wind()
+    """The weather every aircraft flies in (still air by default)."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate_hz) and 10.0 <= self.rate_hz <= 1000.0):
@@ -121,7 +138,8 @@ class JsbsimAircraft:
 
     kind = "jsbsim"
 
-    def __init__(self, initial_state: np.ndarray, params: JsbsimPlantParams, record_detail: bool = False) -> None:
+    def __init__(self, initial_state: np.ndarray, params: JsbsimPlantParams, record_detail: bool = False,
+                 turbulence_seed: int = 0) -> None:
         initial_state = checked_initial_state(initial_state)
         self.params = params
         airframe = params.airframe
@@ -135,6 +153,10 @@ class JsbsimAircraft:
         fdm["ic/vt-fps"] = m_s_to_fps(v)
         fdm["ic/phi-deg"] = 0.0
         fdm["ic/gamma-deg"] = 0.0
+        wind = params.wind
+        self._windy = not wind.still
+        if self._windy:
+            self._set_initial_wind(psi, v)
         if airframe.piston:
             fdm["fcs/mixture-cmd-norm"] = 1.0
             fdm["propulsion/magneto_cmd"] = 3
@@ -165,8 +187,20 @@ class JsbsimAircraft:
         rho_slug_ft3 = fdm["atmosphere/rho-slugs_ft3"]
         fdm["formation/gains/qbar-ref-psf"] = 0.5 * rho_slug_ft3 * m_s_to_fps(airframe.reference_airspeed_m_s) ** 2
         fdm["formation/engaged"] = 1
+        if wind.vertical_m_s:
+            fdm["atmosphere/wind-down-fps"] = m_s_to_fps(-wind.vertical_m_s)  # after the trim, which resets it
+        if wind.turbulence != "none":
+            severity, wind_20ft_kt = TURBULENCE[wind.turbulence]
+            fdm["atmosphere/randomseed"] = int(turbulence_seed)
+            fdm["atmosphere/turb-type"] = 4  # Tustin
+            fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = wind_20ft_kt * _KT_TO_FPS
+            fdm["atmosphere/turbulence/milspec/severity"] = severity
         manager = fdm.get_property_manager()
+        self._air_getters = tuple(manager.get_node(p).get_double_value for p in _AIR_PROPERTIES)
+        self._run = self._gusty_run if wind.gust_m_s > 0 else fdm.run
         self._state_getters = tuple(manager.get_node(p).get_double_value for p in _STATE_PROPERTIES)
+        if self._windy:
+            self._state_getters = (*self._state_getters[:2], self._air_course, *self._state_getters[3:])
         self._detail_getters = tuple(manager.get_node(p).get_double_value for p in _DETAIL_PROPERTIES)
         self._set_airspeed = manager.get_node("formation/airspeed-cmd-mps").set_double_value
         self._set_roll = manager.get_node("formation/roll-cmd-rad").set_double_value
@@ -177,6 +211,36 @@ class JsbsimAircraft:
         self.state = self._read_state(np.array([[g() for g in self._state_getters]]))[-1]
         self.record_detail = record_detail
         self.last_detail: FlightDetail | None = None
+
+    def _set_initial_wind(self, psi: float, airspeed_m_s: float) -> None:
+        """The steady wind into the initial conditions, the ground velocity = air velocity + wind."""
+        fdm = self.fdm
+        wind = self.params.wind
+        wind_n, wind_e = wind.steady_ne
+        if math.hypot(wind_n, wind_e) > 0:
+            fdm["ic/vw-mag-fps"] = m_s_to_fps(math.hypot(wind_n, wind_e))
+            fdm["ic/vw-dir-deg"] = math.degrees(math.atan2(wind_e, wind_n))  # where the air goes (JSBSim's sense)
+        fdm["ic/vn-fps"] = m_s_to_fps(airspeed_m_s * math.cos(psi) + wind_n)
+        fdm["ic/ve-fps"] = m_s_to_fps(airspeed_m_s * math.sin(psi) + wind_e)
+        fdm["ic/vd-fps"] = 0.0
+
+    def _air_course(self) -> float:
+        """The direction of the velocity through the air (ground velocity minus the total wind), rad."""
+        v_n, v_e, wind_n, wind_e = (g() for g in self._air_getters)
+        return math.atan2(v_e - wind_e, v_n - wind_n)
+
+    def _gusty_run(self) -> bool:
+        """One JSBSim step with the gust of this instant set first."""
+        wind = self.params.wind
+        gust_n, gust_e = wind.horizontal_ne(self.time_s) - wind.steady_ne
+        self.fdm["atmosphere/gust-north-fps"] = m_s_to_fps(gust_n)
+        self.fdm["atmosphere/gust-east-fps"] = m_s_to_fps(gust_e)
+        return self.fdm.run()
+
+    @property
+    def time_s(self) -> float:
+        """JSBSim's simulated time since the start (the gusts' clock)."""
+        return self.fdm["simulation/sim-time-sec"]
 
     def set_altitude(self, altitude_m: float) -> None:
         """The altitude (AMSL) the elevator holds; the inner loop clamps it to the airframe's band."""
@@ -203,7 +267,7 @@ class JsbsimAircraft:
         With ``record_detail``, ``last_detail`` holds altitude, sideslip and pitch at the same steps.
         """
         steps = self._command(command, duration_s)
-        run = self.fdm.run
+        run = self._run
         lat, lon, psi, vt, phi = self._state_getters
         rows = []
         append = rows.append
@@ -232,7 +296,7 @@ class JsbsimAircraft:
         state at the end, as after ``advance``.
         """
         steps = self._command(command, duration_s)
-        run = self.fdm.run
+        run = self._run
         lat, lon = self._state_getters[:2]
         rows = [(run(), lat(), lon()) for _ in range(steps)]  # a comprehension: the cheapest Python loop
         out = np.empty((steps + 1, 2))
@@ -248,7 +312,7 @@ class JsbsimAircraft:
         Nothing is read out but the final state (``state``, as after ``advance``).
         """
         steps = max(1, int(round(duration_s * self.params.rate_hz)))
-        run = self.fdm.run
+        run = self._run
         for _ in range(steps):
             run()
         lat, lon = self._state_getters[:2]

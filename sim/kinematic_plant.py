@@ -2,6 +2,9 @@
 
 Written independently of the NMPC's casadi model on purpose (a test makes them agree).
 State ``[north_m, east_m, psi_rad, v_m_s, roll_rad]`` (NED), command ``[v_cmd_m_s, roll_cmd_rad]``.
+In wind the plant flies the wind triangle: psi and v are the air-relative course and the
+airspeed, and the position moves with the air velocity plus the wind (steady and gusts,
+``mission.wind.Wind``; turbulence is JSBSim's).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import numpy as np
 
 from mission.physics import GRAVITY_M_S2
 from mission.setting_error import SettingError
+from mission.wind import Wind
 from sim.plant import checked_altitude, checked_initial_state
 from sim.snapshot import AircraftSnapshot
 
@@ -40,14 +44,15 @@ class KinematicPlantParams:
                 raise SettingError("KinematicPlantParams", name, value, "must be > 0")
 
 
-def kinematics(t_s: float, state: np.ndarray, command: np.ndarray, params: KinematicPlantParams) -> np.ndarray:
-    """d(state)/dt of eq. (2.1) (roll loop with alpha_roll, PAPER_NOTES)."""
+def kinematics(t_s: float, state: np.ndarray, command: np.ndarray, params: KinematicPlantParams,
+               wind_ne: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """d(state)/dt of eq. (2.1) (roll loop with alpha_roll, PAPER_NOTES) in the air mass moving at ``wind_ne``."""
     del t_s
     _, _, psi, v, roll = state
     return np.array(
         [
-            v * math.cos(psi),
-            v * math.sin(psi),
+            v * math.cos(psi) + wind_ne[0],
+            v * math.sin(psi) + wind_ne[1],
             GRAVITY_M_S2 * math.tan(roll) / v,
             (command[0] - v) / params.alpha_v_s,
             (command[1] - roll) / params.alpha_roll_s,
@@ -56,21 +61,30 @@ def kinematics(t_s: float, state: np.ndarray, command: np.ndarray, params: Kinem
 
 
 def propagate(
-    state: np.ndarray, command: np.ndarray, duration_s: float, params: KinematicPlantParams
+    state: np.ndarray, command: np.ndarray, duration_s: float, params: KinematicPlantParams,
+    wind: Wind | None = None, t0_s: float = 0.0,
 ) -> np.ndarray:
-    """States at every fine step over ``duration_s`` with the command held: shape (steps + 1, 5)."""
+    """States at every fine step over ``duration_s`` with the command held: shape (steps + 1, 5).
+
+    ``wind`` (still air if None) is evaluated at ``t0_s`` plus the time into the interval.
+    """
     steps = max(1, int(round(duration_s / params.step_s)))
     h = duration_s / steps
     out = np.empty((steps + 1, 5))
     x = np.asarray(state, dtype=float).copy()
     out[0] = x
     u = np.asarray(command, dtype=float)
+    still = (0.0, 0.0)
+    steady = wind is None or (wind.gust_m_s == 0 and wind.turbulence == "none")
+    w0 = w_half = w1 = still if wind is None else tuple(wind.steady_ne)
     for i in range(steps):
         t = i * h
-        k1 = kinematics(t, x, u, params)
-        k2 = kinematics(t + h / 2, x + h / 2 * k1, u, params)
-        k3 = kinematics(t + h / 2, x + h / 2 * k2, u, params)
-        k4 = kinematics(t + h, x + h * k3, u, params)
+        if not steady:
+            w0, w_half, w1 = (tuple(wind.horizontal_ne(t0_s + t + d)) for d in (0.0, h / 2, h))
+        k1 = kinematics(t, x, u, params, w0)
+        k2 = kinematics(t + h / 2, x + h / 2 * k1, u, params, w_half)
+        k3 = kinematics(t + h / 2, x + h / 2 * k2, u, params, w_half)
+        k4 = kinematics(t + h, x + h * k3, u, params, w1)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         out[i + 1] = x
     return out
@@ -81,9 +95,15 @@ class KinematicAircraft:
 
     kind = "kinematic"
 
-    def __init__(self, initial_state: np.ndarray, params: KinematicPlantParams, altitude_m: float = 0.0) -> None:
+    def __init__(self, initial_state: np.ndarray, params: KinematicPlantParams, altitude_m: float = 0.0,
+                 wind: Wind | None = None) -> None:
         initial_state = checked_initial_state(initial_state)
         self.params = params
+        self.wind = wind if wind is not None else Wind()
+        if self.wind.turbulence != "none":
+            raise ValueError("the kinematic plant has no turbulence model: fly turbulence on a JSBSim plant")
+        self.time_s = 0.0
+        """Time flown since the start (the gusts' clock)."""
         self.state = initial_state.copy()
         self.altitude_m = float(altitude_m)
         """Eq. (2.1) is planar; altitude is bookkeeping: it moves toward ``set_altitude``'s target at
@@ -94,7 +114,8 @@ class KinematicAircraft:
 
     def advance(self, command: np.ndarray, duration_s: float) -> np.ndarray:
         """Fly ``duration_s`` holding ``command``; returns the fine-step states (first = now)."""
-        path = propagate(self.state, command, duration_s, self.params)
+        path = propagate(self.state, command, duration_s, self.params, self.wind, self.time_s)
+        self.time_s += duration_s
         self.state = path[-1].copy()
         self._last_command = np.asarray(command, dtype=float).copy()
         climb = CLIMB_RATE_M_S * duration_s
@@ -118,11 +139,13 @@ class KinematicAircraft:
     def snapshot(self) -> AircraftSnapshot:
         """The state as telemetry shows it: level flight, yaw rate and roll rate of eq. (2.1)."""
         north, east, psi, v, roll = (float(x) for x in self.state)
+        wind_n, wind_e = self.wind.horizontal_ne(self.time_s)
         rates = kinematics(0.0, self.state, self._last_command, self.params)
         return AircraftSnapshot(
             north_m=north, east_m=east, altitude_m=self.altitude_m, roll_rad=roll, pitch_rad=0.0,
             yaw_rad=psi % (2.0 * math.pi), roll_rate_rad_s=float(rates[4]), pitch_rate_rad_s=0.0,
             yaw_rate_rad_s=float(rates[2]) * math.cos(roll), airspeed_m_s=v,
-            velocity_north_m_s=v * math.cos(psi), velocity_east_m_s=v * math.sin(psi), velocity_down_m_s=-self._climb_rate_m_s,
+            velocity_north_m_s=v * math.cos(psi) + wind_n, velocity_east_m_s=v * math.sin(psi) + wind_e,
+            velocity_down_m_s=-self._climb_rate_m_s,
             throttle=0.0,  # no engine in eq. (2.1)
         )

@@ -12,7 +12,7 @@ from controller.settings import PENALTY_MODES
 from controller.solvers import SOLVERS
 from formation.cli.logs import add_log_commands
 from formation.cli.mavlink_commands import add_mavlink_commands
-from formation.cli.output import print_error, require_positive, summary_table, write_fitted_time_constants
+from formation.cli.output import parse_wind, print_error, require_positive, summary_table, write_fitted_time_constants
 from formation.run.lifetime import Terminated, die_with_parent, terminate_on_sigterm
 from formation.scenario import ScenarioError, load_scenario
 
@@ -41,7 +41,8 @@ def cmd_run(args) -> int:
     from formation.results.run_dir import write_run_dir
 
     scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, penalty=args.penalty, solver=args.solver,
-                                                           plant=args.plant, delay_max_steps=args.delay_max)
+                                                           plant=args.plant, delay_max_steps=args.delay_max,
+                                                           wind=parse_wind(args.wind))
     require_positive("--speedup", args.speedup)
     if args.speedup is not None and args.transport != "mavlink":
         raise ScenarioError("--speedup applies to --transport mavlink only")
@@ -90,12 +91,13 @@ def cmd_sweep(args) -> int:
     """``formation sweep``: fly many seeds (and penalty modes) in parallel and write their summary."""
     from formation.run.sweep import run_sweep
 
-    load_scenario(args.scenario).with_overrides(plant=args.plant, solver=args.solver)  # refuse before starting processes
+    wind = parse_wind(args.wind)
+    load_scenario(args.scenario).with_overrides(plant=args.plant, solver=args.solver, wind=wind)  # refuse before starting
     scenario = load_scenario(args.scenario)
     penalties = args.penalty or [scenario.nmpc.penalty]
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_sweep"
     run_sweep(Path(args.scenario), seeds=range(args.first_seed, args.first_seed + args.seeds), penalties=penalties,
-              solver=args.solver, out_dir=out, jobs=args.jobs, stream=sys.stdout, plant=args.plant)
+              solver=args.solver, out_dir=out, jobs=args.jobs, stream=sys.stdout, plant=args.plant, wind=wind)
     return 0
 
 
@@ -158,6 +160,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="inprocess: one process; mavlink: the bridge and one agent process per vehicle")
     run.add_argument("--speedup", type=float, help="mavlink: free run at X times real time (default: lockstep)")
     run.add_argument("--delay-max", type=int, help="d_max, control steps (default: the scenario's)")
+    run.add_argument("--wind", metavar="SPEED@FROM",
+                     help="steady wind, m/s from degrees (e.g. 10@270); default: the scenario's [wind]")
     run.add_argument("--link", choices=("udp", "tcp"), default="udp",
                      help="how the agents reach their vehicles (mavlink; tcp: the vehicles' 5760-style servers)")
     run.add_argument("--loss", type=float, default=0.0, help="probability a neighbour prediction is lost (mavlink)")
@@ -174,6 +178,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="penalty mode; repeat to compare modes (default: the scenario's)")
     sweep.add_argument("--solver", choices=SOLVERS)
     sweep.add_argument("--plant", help="kinematic, jsbsim or jsbsim:<aircraft> (default: the scenario's)")
+    sweep.add_argument("--wind", metavar="SPEED@FROM",
+                       help="steady wind, m/s from degrees (e.g. 10@270); default: the scenario's [wind]")
     sweep.add_argument("--jobs", type=int, default=None, help="parallel processes (default: CPU count)")
     sweep.add_argument("--out", help="output directory (default runs/<scenario>_sweep)")
     sweep.set_defaults(func=cmd_sweep)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from controller.settings import PENALTY_MODES
 from controller.solvers import SOLVERS
-from formation.cli.output import require_positive
+from formation.cli.output import parse_wind, require_positive
 from formation.scenario import ScenarioError, jsbsim_plant_of, load_scenario
 
 __all__ = ["add_mavlink_commands"]
@@ -113,7 +113,8 @@ def cmd_sitl(args) -> int:
     from formation.run.sitl import SitlOptions, run_sitl
 
     scenario = load_scenario(args.scenario)
-    scenario = scenario.with_overrides(plant=_jsbsim_plant(args.plant, scenario), seed=args.seed)
+    scenario = scenario.with_overrides(plant=_jsbsim_plant(args.plant, scenario), seed=args.seed,
+                                       wind=parse_wind(args.wind))
     key = _signing_key(args.signing_key, scenario)
     require_positive("--speedup", args.speedup)
     try:
@@ -201,6 +202,8 @@ def add_mavlink_commands(sub) -> None:
                                                                "answered the current step (the default; "
                                                                "the flag only states it)")
     clock.add_argument("--speedup", type=float, help="free run at X times real time (1 = real time)")
+    sitl.add_argument("--wind", metavar="SPEED@FROM",
+                      help="steady wind, m/s from degrees (e.g. 10@270); default: the scenario's [wind]")
     sitl.add_argument("--base-port", type=int, default=14550, help="vehicle i sends to 127.0.0.1:BASE+10i (default 14550)")
     sitl.add_argument("--tcp-base-port", type=int, default=5760,
                       help="vehicle i also serves TCP on 127.0.0.1:BASE+10i, as SITL's SERIAL0 (default 5760; 0: no TCP)")

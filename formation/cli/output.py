@@ -21,6 +21,21 @@ def print_error(message) -> int:
     return EXIT_BAD_INPUT
 
 
+def parse_wind(text: str | None) -> tuple[float, float] | None:
+    """``--wind SPEED@FROM`` (m/s, degrees the wind blows from, as ArduPilot's SIM_WIND_SPD / SIM_WIND_DIR) -> the pair."""
+    if text is None:
+        return None
+    speed, sep, from_deg = text.partition("@")
+    try:
+        pair = (float(speed), float(from_deg)) if sep else None
+    except ValueError:
+        pair = None
+    if pair is None or not all(math.isfinite(x) for x in pair) or pair[0] < 0:
+        raise ScenarioError(f"--wind {text!r}: expected SPEED@FROM, a speed >= 0 in m/s and the direction it blows "
+                            "from in degrees (e.g. 10@270: 10 m/s from the west)")
+    return pair
+
+
 def require_positive(option: str, value: float | None) -> None:
     """ScenarioError unless ``value`` (of the command-line ``option``) is None or a finite number > 0."""
     if value is not None and not (math.isfinite(value) and value > 0):

@@ -3,9 +3,16 @@
 Each controller sees only its own state and the predictions its neighbours sent it
 through ``DelayedExchange``; the loop reads like the physics:
 
-    command = nmpc.step(t, own_state, heard_predictions)
+    command = nmpc.step(t, own_state, heard_predictions, wind_estimate)
     exchange.publish(prediction)
     plant.advance(command, Ts)
+
+The controller gets what an agent would: the state as the vehicle's sensors show it
+(``sim.sensors``, seeded as the endpoints seed theirs) and the autopilot's wind estimate
+(``mission.wind.WindEstimator``, to 1 cm/s, as the endpoint's WIND message carries it). With
+ideal sensors in still air that is the plant's own state. The record and the truth keep the
+true states. One difference stays: the endpoints sense every 50 ms frame, this loop once a
+control step (fixes between are taken back along the velocity; see ``SensorModel``).
 """
 
 from __future__ import annotations
@@ -21,9 +28,12 @@ from formation.results.metrics import compute_metrics
 from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary
 from formation.run.exchange import DelayedExchange
-from formation.run.plants import build_aircraft
+from formation.run.plants import build_aircraft, sensor_seed
 from formation.run.result import RunResult
 from formation.scenario import Scenario, initial_states
+from mission.physics import nearest_angle
+from mission.wind import WindEstimator, air_relative
+from sim.sensors import SensorModel
 from sim.truth import TruthMonitor
 
 __all__ = ["fly_inprocess"]
@@ -44,6 +54,7 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
     tables = [NeighbourTable(v, scenario.nmpc.neighbour_timeout_s) for v in ids]
     exchange = DelayedExchange(ids, scenario.delay_max_steps, scenario.seed)
     truth = TruthMonitor(len(ids), scenario.obstacles, 2 * scenario.nmpc.safety.collision_radius_m)
+    views = [_VehicleView(SensorModel(scenario.sensors, sensor_seed(scenario, v))) for v in ids]
 
     steps = scenario.steps
     rec = RunRecord.blank(ts, len(ids), steps, 0.0, initial_command=np.array(
@@ -55,7 +66,8 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
             for message in exchange.deliver(k, v):
                 tables[v].receive(message)
             state = aircraft[v].state.copy()
-            result = controllers[v].step(t, state, tables[v].fresh(t))
+            seen, wind = views[v].observe(t, aircraft[v], state)
+            result = controllers[v].step(t, seen, tables[v].fresh(t), wind)
             results.append(result)
             rec.state[k, v] = state
             rec.command[k, v] = result.command
@@ -80,3 +92,26 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
         limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start,
     )
     return RunResult(rec, metrics, summary)
+
+
+class _VehicleView:
+    """What one vehicle's controller is shown: its sensed state and the autopilot's wind estimate."""
+
+    def __init__(self, sensors: SensorModel) -> None:
+        self.sensors = sensors
+        self.wind = WindEstimator()
+        self.psi: float | None = None
+
+    def observe(self, t_s: float, aircraft, true_state: np.ndarray) -> tuple[np.ndarray, tuple[float, float]]:
+        """(state as sensed, wind estimate) of ``aircraft`` at ``t_s``."""
+        nav = self.sensors.observe(t_s, aircraft.snapshot()).snapshot
+        ground = (nav.velocity_north_m_s, nav.velocity_east_m_s)
+        w_n, w_e = self.wind.update(t_s, ground, nav.airspeed_m_s, nav.yaw_rad)
+        wind = (round(float(w_n), 2) + 0.0, round(float(w_e), 2) + 0.0)
+        if self.sensors.params.ideal and wind == (0.0, 0.0):
+            self.psi = float(true_state[2])
+            return true_state, wind
+        psi, v = air_relative(ground, wind)
+        psi = psi if self.psi is None else nearest_angle(psi, self.psi)
+        self.psi = psi
+        return np.array([nav.north_m, nav.east_m, psi, v, nav.roll_rad]), wind

@@ -174,7 +174,8 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     sitl_argv = [_formation(), "sitl", *common, "--plant", scenario.plant_spec, "--seed", str(scenario.seed),
                  "--base-port", str(base), "--out", str(work_dir / "tlogs"), "--wait-guided", str(n),
                  "--duration", f"{scenario.duration_s:g}", "--deadline", f"{options.deadline_s:g}",
-                 "--truth", str(work_dir / "truth.json"), *clock, "--tcp-base-port", str(tcp_base or 0)]
+                 "--truth", str(work_dir / "truth.json"), *clock, "--tcp-base-port", str(tcp_base or 0),
+                 "--wind", f"{scenario.wind.speed_m_s!r}@{scenario.wind.from_deg!r}"]
     processes: list[_Process] = []
     try:
         sitl = _Process("sitl", sitl_argv, work_dir / "sitl.log")

@@ -20,11 +20,12 @@ from bridge.tunables import tunables_for
 from bridge.vehicle import SimulatedPlane, VehicleLimits
 from bridge.world import World, WorldSettings
 from formation.results.truth import TruthSummary
-from formation.run.plants import build_aircraft, scenario_airframe
+from formation.run.plants import build_aircraft, scenario_airframe, sensor_seed
 from formation.scenario import KINEMATIC, Scenario, initial_states
 from mavlink.dialect import AUTOPILOT_COMPONENT, new_codec
 from mavlink.signing import enable_signing
 from mission.geodetic import ALTITUDE_RANGE_M
+from sim.sensors import SensorModel
 from sim.truth import TruthMonitor
 
 __all__ = ["SitlOptions", "build_world", "run_sitl", "vehicle_limits", "truth_summary"]
@@ -84,6 +85,7 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
                 enable_signing(codec, options.signing_key)
             plane = SimulatedPlane(i + 1, codec, scenario.origin, hard, a.snapshot(),
                                    guided_timeout_s=options.guided_timeout_s, tunables=tunables_for(a),
+                                   sensors=SensorModel(scenario.sensors, sensor_seed(scenario, i)),
                                    airspeed_range_m_s=(max(hard.airspeed_min_m_s, limits.speed_min_m_s),
                                                        min(hard.airspeed_max_m_s, limits.speed_max_m_s)))
             endpoints.append(UdpEndpoint(plane, client_port=options.base_port + 10 * i,

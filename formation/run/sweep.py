@@ -16,12 +16,14 @@ SUCCESS_RENDEZVOUS_S = 150.0
 """A run succeeds if it meets its formation within this many seconds, without collision or incursion."""
 
 
-def fly_seed(scenario_path: str, seed: int, penalty: str, solver: str | None, plant: str | None = None) -> dict:
+def fly_seed(scenario_path: str, seed: int, penalty: str, solver: str | None, plant: str | None = None,
+             wind: tuple[float, float] | None = None) -> dict:
     """One run (in a worker process); returns its metrics.json dict."""
     from formation.run.inprocess import fly_inprocess
     from formation.scenario import load_scenario
 
-    scenario = load_scenario(scenario_path).with_overrides(seed=seed, penalty=penalty, solver=solver, plant=plant)
+    scenario = load_scenario(scenario_path).with_overrides(seed=seed, penalty=penalty, solver=solver, plant=plant,
+                                                           wind=wind)
     metrics = fly_inprocess(scenario).metrics
     metrics["penalty"] = penalty
     return metrics
@@ -110,7 +112,8 @@ def markdown_table(summary: dict) -> str:
 
 
 def run_sweep(scenario_path: Path, *, seeds: Iterable[int], penalties: list[str], solver: str | None,
-              out_dir: Path, jobs: int | None, stream: TextIO, plant: str | None = None) -> dict:
+              out_dir: Path, jobs: int | None, stream: TextIO, plant: str | None = None,
+              wind: tuple[float, float] | None = None) -> dict:
     """Fly every seed with every penalty mode on ``jobs`` processes (default: the CPU count); return the summary.
 
     Prints a line per finished run and the table to ``stream``; writes summary.json and
@@ -118,14 +121,14 @@ def run_sweep(scenario_path: Path, *, seeds: Iterable[int], penalties: list[str]
     """
     seeds = list(seeds)
     jobs = jobs or os.cpu_count() or 1
-    tasks = [(str(scenario_path), s, p, solver, plant) for p in penalties for s in seeds]
+    tasks = [(str(scenario_path), s, p, solver, plant, wind) for p in penalties for s in seeds]
     print(f"sweeping {len(tasks)} runs ({len(seeds)} seeds x {', '.join(penalties)}) on {jobs} processes",
           file=stream, flush=True)
     runs = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {pool.submit(fly_seed, *t): t for t in tasks}
         for done, fut in enumerate(as_completed(futures), start=1):
-            _, seed, penalty, _, _ = futures[fut]
+            _, seed, penalty, *_ = futures[fut]
             m = fut.result()
             runs.append(m)
             print(f"  [{done:3d}/{len(tasks)}] {penalty:6s} seed {seed:3d}: "

@@ -25,6 +25,8 @@ from mission.geodetic import GeodeticOrigin
 from mission.geometry import SlotOffset
 from mission.obstacles import Obstacle
 from mission.reference import ReferenceTrajectory, TurnSegment
+from mission.sensors import SensorParams
+from mission.wind import Wind
 
 __all__ = ["Kind", "Key", "Items", "Fields", "NUMBER", "INTEGER", "STRING", "PAIR", "SLOTS", "SCENARIO", "SHAPE",
            "SCENARIO_UNCHECKED_PLANT", "SETTINGS", "key_path"]
@@ -255,6 +257,20 @@ ORIGIN = Fields(GeodeticOrigin, {
     "longitude_deg": Key("origin.longitude_deg", required=True),
     "altitude_m": Key("origin.altitude_m"),  # the reader's default: start.altitude_m
 })
+WIND = Fields(Wind, {
+    **_same_names(Wind, "wind"),
+    "turbulence": Key("wind.turbulence", STRING),
+})
+"""``[wind]``: steady speed and direction (from, degrees), vertical, gusts, turbulence severity."""
+SENSORS = Fields(SensorParams, {
+    "gps_rate_hz": Key("sensors.gps_rate_hz"),
+    "gps_lag_s": Key("sensors.gps_lag_ms", convert=lambda ms: ms / 1000.0),
+    "gps_noise_m": Key("sensors.gps_noise_m"),
+    "gps_velocity_noise_m_s": Key("sensors.gps_velocity_noise_m_s"),
+    "airspeed_noise_m_s": Key("sensors.airspeed_noise_m_s"),
+    "attitude_noise_rad": Key("sensors.attitude_noise_deg", convert=math.radians),
+})
+"""``[sensors]``: GPS rate, lag (ms, as SIM_GPS_LAG_MS) and noise; airspeed and attitude noise."""
 SCENARIO = Fields(Scenario, {
     "name": Key("name", STRING, required=True),
     "description": Key("description", STRING),
@@ -270,6 +286,8 @@ SCENARIO = Fields(Scenario, {
     "plant_step_s": Key("aircraft.plant_step_s"),
     "plant_spec": Key("aircraft.plant", STRING, normalise_plant_spec),
     "signing_key": Key("mavlink.signing_key", STRING, parse_signing_key),
+    "wind": WIND,
+    "sensors": SENSORS,
 })
 """Every key of a scenario file (``Scenario.path`` is the file itself)."""
 

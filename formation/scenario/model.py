@@ -17,7 +17,9 @@ from mission.geodetic import ALTITUDE_RANGE_M, GeodeticOrigin
 from mission.geometry import SlotOffset
 from mission.obstacles import Obstacle
 from mission.reference import ReferenceTrajectory
+from mission.sensors import SensorParams
 from mission.setting_error import SettingError, check_integer, check_non_negative, check_positive
+from mission.wind import Wind
 
 __all__ = ["ScenarioError", "GivenState", "StartBox", "Scenario", "KINEMATIC", "normalise_plant_spec", "plant_airframe",
            "check_plant", "jsbsim_plant_of"]
@@ -124,6 +126,10 @@ class Scenario:
     """``kinematic`` or ``jsbsim:<aircraft>`` (RESULTS.md's ``plant`` key)."""
     signing_key: bytes | None = None
     """MAVLink 2 signing key of the scenario's links (``[mavlink] signing_key``), if any."""
+    wind: Wind = Wind()
+    """The weather (``[wind]``); still air by default."""
+    sensors: SensorParams = SensorParams()
+    """The sensors behind every autopilot (``[sensors]``); ideal by default."""
 
     def __post_init__(self) -> None:
         check_positive(self, "duration_s", "plant_step_s")
@@ -142,6 +148,7 @@ class Scenario:
             raise SettingError("Scenario", "reference.speed_m_s", self.reference.speed_m_s,
                                f"must lie within [{{0}}, {{1}}] = [{low}, {high}] m/s",
                                ("nmpc.limits.speed_min_m_s", "nmpc.limits.speed_max_m_s"))
+        self._check_wind()
         if self.start.states and len(self.start.states) != len(self.slots):
             raise SettingError("Scenario", "start.states", f"{len(self.start.states)} states",
                                f"needs one per UAV ({len(self.slots)})")
@@ -174,6 +181,22 @@ class Scenario:
                                        f"slots {j} and {i} are {gap:g} m apart, closer than the collision distance "
                                        f"2 {{0}} = {collision_m:g} m", ("nmpc.safety.collision_radius_m",))
 
+    def _check_wind(self) -> None:
+        """The wind must leave the slots flyable: the reference's ground speed within the airspeed bounds, into and
+        with the wind; turbulence needs JSBSim."""
+        w = self.wind.speed_m_s + self.wind.gust_m_s
+        low, high = self.nmpc.limits.speed_min_m_s, self.nmpc.limits.speed_max_m_s
+        v_r = self.reference.speed_m_s
+        if v_r + w > high or v_r - w < low:
+            raise SettingError("Scenario", "wind.speed_m_s", self.wind.speed_m_s,
+                               f"with the gusts ({self.wind.gust_m_s:g} m/s) the slots need airspeeds "
+                               f"{v_r - w:g}..{v_r + w:g} m/s, outside [{{0}}, {{1}}] = [{low:g}, {high:g}] m/s",
+                               ("nmpc.limits.speed_min_m_s", "nmpc.limits.speed_max_m_s"))
+        if self.wind.turbulence != "none" and self.plant_spec == KINEMATIC:
+            raise SettingError("Scenario", "wind.turbulence", self.wind.turbulence,
+                               "needs a JSBSim plant (aircraft.plant = \"jsbsim\"): the kinematic plant has no "
+                               "turbulence model")
+
     @property
     def plant(self):
         """The kinematic plant's parameters (sim/ is imported only when a plant is wanted: agents never do)."""
@@ -197,10 +220,24 @@ class Scenario:
         return VehicleMission(vehicle_id, self.slots[vehicle_id], self.reference, self.obstacles)
 
     def with_overrides(self, *, seed: int | None = None, penalty: str | None = None, solver: str | None = None,
-                       delay_max_steps: int | None = None, plant: str | None = None) -> "Scenario":
-        """The same scenario with the command line's choices; ``ScenarioError`` if one is refused."""
+                       delay_max_steps: int | None = None, plant: str | None = None,
+                       wind: tuple[float, float] | None = None) -> "Scenario":
+        """The same scenario with the command line's choices; ``ScenarioError`` if one is refused.
+
+        ``wind`` is (speed_m_s, from_deg) of the steady wind (``--wind SPEED@FROM``); gusts and turbulence stay.
+        """
+        if wind is not None:
+            try:
+                changed = replace(self, wind=replace(self.wind, speed_m_s=float(wind[0]), from_deg=float(wind[1])))
+            except SettingError as exc:
+                raise ScenarioError(f"--wind {wind[0]:g}@{wind[1]:g}: {exc.reason()}") from None
+            return changed.with_overrides(seed=seed, penalty=penalty, solver=solver, delay_max_steps=delay_max_steps,
+                                          plant=plant)
         if plant is not None:
-            changed = replace(self, plant_spec=normalise_plant_spec(plant))
+            try:
+                changed = replace(self, plant_spec=normalise_plant_spec(plant))
+            except SettingError as exc:
+                raise ScenarioError(f"--plant {plant}: {exc.reason()}") from None
             check_plant(changed)
             return changed.with_overrides(seed=seed, penalty=penalty, solver=solver, delay_max_steps=delay_max_steps)
         nmpc_changes = {k: v for k, v in (("penalty", penalty), ("solver", solver)) if v is not None}

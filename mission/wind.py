@@ -1,0 +1,135 @@
+"""Wind: what a scenario asks for, the wind triangle, and an autopilot-style wind estimate.
+
+Directions follow meteorology and ArduPilot (``SIM_WIND_DIR``, the WIND message): the
+direction the wind blows *from*, degrees clockwise from north. The vector the plants and
+the controller use is the velocity of the air mass in NED, the direction it blows *to*:
+a 10 m/s wind from the north is ``(-10, 0)``.
+
+The wind triangle: ground velocity = air velocity + wind, the air velocity being the
+airspeed along the air-relative course psi (PAPER_NOTES "Wind").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mission.setting_error import SettingError, check_choice, check_non_negative
+
+__all__ = ["TURBULENCE_SEVERITIES", "Wind", "wind_ne_from", "from_deg_of", "air_relative", "WindEstimator"]
+
+TURBULENCE_SEVERITIES = ("none", "light", "moderate", "severe")
+"""MIL-F-8785C's severities (JSBSim's milspec/Tustin turbulence), as a scenario names them."""
+
+
+def wind_ne_from(speed_m_s: float, from_deg: float) -> np.ndarray:
+    """The air mass's (north, east) velocity of a wind of ``speed_m_s`` blowing from ``from_deg``."""
+    rad = math.radians(from_deg)
+    return np.array([-speed_m_s * math.cos(rad), -speed_m_s * math.sin(rad)])
+
+
+def from_deg_of(wind_ne) -> float:
+    """The direction, degrees in [0, 360), that the (north, east) air velocity ``wind_ne`` blows from."""
+    return math.degrees(math.atan2(-float(wind_ne[1]), -float(wind_ne[0]))) % 360.0
+
+
+@dataclass(frozen=True)
+class Wind:
+    """The weather of a scenario (``[wind]``): a steady wind, gusts and turbulence."""
+
+    speed_m_s: float = 0.0
+    """Steady horizontal wind speed (>= 0)."""
+    from_deg: float = 0.0
+    """Where the steady wind blows from, degrees clockwise from north."""
+    vertical_m_s: float = 0.0
+    """Steady vertical wind, positive up (JSBSim only: eq. (2.1) is planar)."""
+    gust_m_s: float = 0.0
+    """Peak of one-minus-cosine gusts from the steady wind's direction (>= 0; JSBSim's cosine gust)."""
+    gust_period_s: float = 30.0
+    """A gust starts every ``gust_period_s`` (> 0)."""
+    gust_duration_s: float = 6.0
+    """Rise and fall of one gust (> 0, at most ``gust_period_s``)."""
+    turbulence: str = "none"
+    """MIL-F-8785C severity: none, light, moderate or severe (JSBSim's Tustin model, seeded)."""
+
+    def __post_init__(self) -> None:
+        for name in ("speed_m_s", "from_deg", "vertical_m_s", "gust_m_s", "gust_period_s", "gust_duration_s"):
+            if not math.isfinite(getattr(self, name)):
+                raise SettingError("Wind", name, getattr(self, name), "must be finite")
+        check_non_negative(self, "speed_m_s", "gust_m_s")
+        if not self.gust_period_s > 0:
+            raise SettingError("Wind", "gust_period_s", self.gust_period_s, "must be > 0")
+        if not 0 < self.gust_duration_s <= self.gust_period_s:
+            raise SettingError("Wind", "gust_duration_s", self.gust_duration_s,
+                               f"must lie within (0, {{0}}] = (0, {self.gust_period_s:g}] s", ("gust_period_s",))
+        check_choice(self, "turbulence", TURBULENCE_SEVERITIES)
+
+    @property
+    def steady_ne(self) -> np.ndarray:
+        """The steady wind's (north, east) air-mass velocity, m/s."""
+        return wind_ne_from(self.speed_m_s, self.from_deg)
+
+    @property
+    def still(self) -> bool:
+        """Whether the air is still: no wind, no gust, no turbulence."""
+        return self.speed_m_s == 0 and self.vertical_m_s == 0 and self.gust_m_s == 0 and self.turbulence == "none"
+
+    def gust_factor(self, t_s: float) -> float:
+        """The one-minus-cosine gust's fraction of ``gust_m_s`` at ``t_s`` (0 between gusts)."""
+        if self.gust_m_s == 0:
+            return 0.0
+        phase = t_s % self.gust_period_s
+        if phase >= self.gust_duration_s:
+            return 0.0
+        return 0.5 * (1.0 - math.cos(2.0 * math.pi * phase / self.gust_duration_s))
+
+    def horizontal_ne(self, t_s: float) -> np.ndarray:
+        """Steady wind plus gust at ``t_s`` (no turbulence): what the kinematic plant flies."""
+        gust = self.gust_m_s * self.gust_factor(t_s)
+        return wind_ne_from(self.speed_m_s + gust, self.from_deg)
+
+
+def air_relative(ground_ne, wind_ne) -> tuple[float, float]:
+    """(course_rad, airspeed_m_s) of the air velocity ``ground_ne - wind_ne``: the wind triangle solved for the air."""
+    air_n = float(ground_ne[0]) - float(wind_ne[0])
+    air_e = float(ground_ne[1]) - float(wind_ne[1])
+    return math.atan2(air_e, air_n), math.hypot(air_n, air_e)
+
+
+class WindEstimator:
+    """An autopilot's wind estimate: ground velocity minus airspeed along the heading, low-passed.
+
+    What ArduPlane's estimate amounts to without its EKF: each sample gives one triangle,
+    ``wind = v_ground - airspeed (cos yaw, sin yaw)``; they are averaged with time constant
+    ``time_constant_s``, which keeps sensor noise out and lets the estimate lag a change
+    of wind. Sideslip and airspeed error go into the estimate, as they do on the aircraft.
+    """
+
+    def __init__(self, time_constant_s: float = 10.0) -> None:
+        if not (math.isfinite(time_constant_s) and time_constant_s > 0):
+            raise ValueError(f"WindEstimator time_constant_s must be > 0, got {time_constant_s!r}")
+        self.time_constant_s = time_constant_s
+        self._estimate: np.ndarray | None = None
+        self._last_t_s: float | None = None
+
+    @property
+    def estimate_ne(self) -> np.ndarray:
+        """The (north, east) wind estimate now (zero before the first sample)."""
+        return np.zeros(2) if self._estimate is None else self._estimate.copy()
+
+    def update(self, t_s: float, ground_ne, airspeed_m_s: float, yaw_rad: float) -> np.ndarray:
+        """Take in one sample at ``t_s``; returns the estimate after it. Non-finite samples are ignored."""
+        sample = np.array([float(ground_ne[0]) - airspeed_m_s * math.cos(yaw_rad),
+                           float(ground_ne[1]) - airspeed_m_s * math.sin(yaw_rad)])
+        if not np.all(np.isfinite(sample)):
+            return self.estimate_ne
+        if self._estimate is None or self._last_t_s is None:
+            self._estimate = sample
+        else:
+            dt = max(0.0, t_s - self._last_t_s)
+            gain = 1.0 - math.exp(-dt / self.time_constant_s)
+            self._estimate = self._estimate + gain * (sample - self._estimate)
+        self._last_t_s = t_s
+        return self.estimate_ne

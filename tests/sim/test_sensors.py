@@ -1,0 +1,97 @@
+"""The sensors behind an autopilot: GPS rate, lag and noise statistics; seeded; the wind estimate."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from mission.sensors import SensorParams
+from mission.wind import Wind, WindEstimator
+from sim.kinematic_plant import KinematicAircraft, KinematicPlantParams
+from sim.sensors import SensorModel
+from sim.snapshot import AircraftSnapshot
+
+
+def _truth(t: float, v_east: float = 150.0) -> AircraftSnapshot:
+    """An aircraft flying east at ``v_east`` from the origin at t = 0."""
+    return AircraftSnapshot(north_m=0.0, east_m=v_east * t, altitude_m=100.0, roll_rad=0.0, pitch_rad=0.0,
+                            yaw_rad=math.pi / 2, roll_rate_rad_s=0.0, pitch_rate_rad_s=0.0, yaw_rate_rad_s=0.0,
+                            airspeed_m_s=v_east, velocity_north_m_s=0.0, velocity_east_m_s=v_east,
+                            velocity_down_m_s=0.0, throttle=0.5)
+
+
+def test_ideal_sensors_pass_the_truth_through():
+    model = SensorModel(SensorParams(), seed=1)
+    truth = _truth(3.0)
+    sensed = model.observe(3.0, truth)
+    assert sensed.snapshot is truth and sensed.fix.time_s == 3.0
+
+
+def test_gps_fix_arrives_lag_late_at_its_rate_and_is_dead_reckoned():
+    """5 Hz, 200 ms: at t the newest fix was taken at the last 0.2 s mark no later than t - 0.2."""
+    model = SensorModel(SensorParams(gps_rate_hz=5.0, gps_lag_s=0.2), seed=1)
+    for k in range(0, 200):
+        t = 0.05 * k
+        sensed = model.observe(t, _truth(t))
+        if t < 0.2 - 1e-9:
+            assert sensed.fix is None
+            continue
+        expected_fix_time = math.floor((t - 0.2) / 0.2 + 1e-9) * 0.2
+        assert sensed.fix.time_s == pytest.approx(expected_fix_time)
+        assert sensed.fix.east_m == pytest.approx(150.0 * expected_fix_time)  # the position of its own instant
+        assert sensed.snapshot.east_m == pytest.approx(150.0 * t)  # dead-reckoned to now: exact in straight flight
+
+
+def test_gps_noise_statistics_and_seed():
+    params = SensorParams(gps_rate_hz=10.0, gps_noise_m=1.0, gps_velocity_noise_m_s=0.2, airspeed_noise_m_s=0.5,
+                          attitude_noise_rad=math.radians(0.5))
+    model = SensorModel(params, seed=7)
+    fixes, airspeeds, rolls = {}, [], []
+    for k in range(20000):
+        t = 0.1 * k
+        sensed = model.observe(t, _truth(t))
+        fixes[round(sensed.fix.time_s, 3)] = sensed.fix
+        airspeeds.append(sensed.snapshot.airspeed_m_s)
+        rolls.append(sensed.snapshot.roll_rad)
+    errors = np.array([[f.north_m, f.east_m - 150.0 * f.time_s, f.velocity_east_m_s - 150.0] for f in fixes.values()])
+    assert len(errors) == 20000
+    assert errors[:, 0].std() == pytest.approx(1.0, rel=0.03) and abs(errors[:, 0].mean()) < 0.03
+    assert errors[:, 1].std() == pytest.approx(1.0, rel=0.03)
+    assert errors[:, 2].std() == pytest.approx(0.2, rel=0.03)
+    assert np.std(airspeeds) == pytest.approx(0.5, rel=0.03) and np.mean(airspeeds) == pytest.approx(150.0, abs=0.02)
+    assert np.std(rolls) == pytest.approx(math.radians(0.5), rel=0.03)
+
+
+def test_same_seed_same_readings_other_seed_other_readings():
+    params = SensorParams(gps_rate_hz=5.0, gps_lag_s=0.1, gps_noise_m=1.0, airspeed_noise_m_s=1.0)
+    runs = []
+    for seed in (3, 3, 4):
+        model = SensorModel(params, seed)
+        runs.append([model.observe(0.05 * k, _truth(0.05 * k)) for k in range(100)])
+    assert runs[0] == runs[1]
+    assert runs[0] != runs[2]
+
+
+@pytest.mark.parametrize("speed,from_deg", [(10.0, 0.0), (15.0, 135.0)])
+def test_wind_estimate_converges_within_1_m_s_with_noisy_sensors(speed, from_deg):
+    """A kinematic aircraft circling in a steady wind, sensed with noise: the estimate is within 1 m/s in 60 s."""
+    wind = Wind(speed, from_deg)
+    aircraft = KinematicAircraft(np.array([0.0, 0.0, 0.0, 150.0, math.radians(15)]), KinematicPlantParams(), 100.0, wind)
+    model = SensorModel(SensorParams(gps_rate_hz=5.0, gps_lag_s=0.2, gps_noise_m=1.0, gps_velocity_noise_m_s=0.3,
+                                     airspeed_noise_m_s=1.0, attitude_noise_rad=math.radians(0.5)), seed=2)
+    estimator = WindEstimator()
+    for k in range(1200):
+        t = 0.05 * k
+        nav = model.observe(t, aircraft.snapshot()).snapshot
+        estimate = estimator.update(t, (nav.velocity_north_m_s, nav.velocity_east_m_s), nav.airspeed_m_s, nav.yaw_rad)
+        aircraft.advance(np.array([150.0, math.radians(15)]), 0.05)
+    assert np.hypot(*(estimate - wind.steady_ne)) < 1.0
+
+
+def test_sensor_params_refuse_nonsense():
+    with pytest.raises(ValueError, match="gps_noise_m"):
+        SensorParams(gps_noise_m=-1.0)
+    with pytest.raises(ValueError, match="gps_rate_hz"):
+        SensorParams(gps_rate_hz=0.01)
+    assert SensorParams().ideal and not replace(SensorParams(), gps_lag_s=0.1).ideal

@@ -5,7 +5,8 @@
 - ``mavlink.modes``: ArduPlane's flight-mode numbers and names;
 - ``mavlink.attitude``: quaternions and Euler angles as the messages carry them;
 - ``mavlink.signing``: MAVLink 2 signing set-up and refusal reasons; ``mavlink.signing_key``: keys as users write them;
-- ``mavlink.tlog``: .tlog writing and reading.
+- ``mavlink.tlog``: .tlog writing and reading;
+- ``mavlink.dataflash``: ArduPilot DataFlash (.bin) logs, read with pymavlink's DFReader.
 
 Imports no other package of the project: what is said over MAVLink is defined here.
 """

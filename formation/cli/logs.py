@@ -13,9 +13,9 @@ __all__ = ["add_log_commands"]
 
 
 def cmd_report(args) -> int:
-    """``formation report``: rebuild a run directory from tlogs, against a scenario if one is known."""
+    """``formation report``: rebuild a run directory from logs of any format, against a scenario if one is known."""
+    from formation.logs.log_summary import LogError
     from formation.logs.report import inputs_of, report, scenario_for
-    from mavlink.tlog import TlogError
 
     try:
         inputs, metrics_path = inputs_of(args.inputs)
@@ -23,10 +23,10 @@ def cmd_report(args) -> int:
         first = Path(args.inputs[0])
         out = Path(args.out) if args.out else (first / "report" if first.is_dir() else Path("runs") / f"report_{first.stem}")
         if any(out.resolve() == p.resolve() or out.resolve() in p.resolve().parents for p in inputs):
-            raise ScenarioError(f"--out {out} holds the tlogs being read: the report would replace them")
-        print(f"report of {len(inputs)} tlog(s){f' against {scenario.name}' if scenario else ' (no scenario)'}")
+            raise ScenarioError(f"--out {out} holds the logs being read: the report would replace them")
+        print(f"report of {len(inputs)} log(s){f' against {scenario.name}' if scenario else ' (no scenario)'}")
         metrics = report(inputs, scenario, out, stream=sys.stdout)
-    except TlogError as exc:
+    except LogError as exc:
         return print_error(exc)
     print(summary_table(metrics))
     print(f"wrote {out}/ (metrics.json, trajectory.csv, trajectories.png, controls.png, distance_error.png, separation.png)")
@@ -51,19 +51,23 @@ def cmd_playback(args) -> int:
 
 
 def cmd_identify(args) -> int:
-    """``formation identify``: fit the NMPC's roll and airspeed time constants to a tlog, and write them if asked."""
+    """``formation identify``: fit the NMPC's roll and airspeed time constants to a log, and write them if asked."""
     from formation.identify.airframe import PAPER_ALPHA_ROLL_S, PAPER_ALPHA_V_S
     from formation.identify.log import identify_log
-    from mavlink.tlog import TlogError
 
     if args.write:
         load_scenario(args.write)  # a scenario that cannot be written is refused before the fit
     try:
-        ident = identify_log(Path(args.tlog), args.system)
-    except (TlogError, ValueError) as exc:
+        ident = identify_log(Path(args.log), args.system)
+    except ValueError as exc:  # LogError among them
         return print_error(exc)
     print(f"  {ident.skipped}")
-    print(f"identified system {ident.system_id} of {args.tlog}:")
+    if ident.refused is not None:
+        print(f"identify: refused: {args.log}: {ident.refused}; no airborne stretch to fit, nothing identified")
+        if args.write:
+            raise ScenarioError(f"cannot write {args.write}: nothing was identified")
+        return 1
+    print(f"identified system {ident.system_id} of {args.log}:")
     for name, fit, paper, unit, scale in (("roll", ident.roll, PAPER_ALPHA_ROLL_S, "deg", math.degrees(1)),
                                           ("airspeed", ident.airspeed, PAPER_ALPHA_V_S, "m/s", 1.0)):
         if fit.tau_s is None:
@@ -85,10 +89,9 @@ def cmd_identify(args) -> int:
 
 
 def cmd_resim(args) -> int:
-    """``formation resim``: replay a tlog's commands open loop into a plant, and compare with the log."""
+    """``formation resim``: replay a log's commands open loop into a plant, and compare with the log."""
     from formation.logs.resim import resim, write_resim
     from formation.scenario import KINEMATIC, normalise_plant_spec
-    from mavlink.tlog import TlogError
 
     spec = normalise_plant_spec(args.plant)
 
@@ -107,19 +110,19 @@ def cmd_resim(args) -> int:
         airframe = plant_airframe(spec)
         try:
             airframe.check_flyable(airspeed_min_m_s=state[3], airspeed_max_m_s=state[3], roll_max_rad=0.0,
-                                   altitude_m=altitude_m, what=f"the flight of {args.tlog}")
+                                   altitude_m=altitude_m, what=f"the flight of {args.log}")
         except AirframeError as exc:
             raise ScenarioError(str(exc)) from None
         return JsbsimAircraft(state, JsbsimPlantParams(airframe, GeodeticOrigin(0.0, 0.0, 0.0), altitude_m))
 
     try:
-        result = resim(Path(args.tlog), make, spec, args.system)
-    except (TlogError, ValueError) as exc:
+        result = resim(Path(args.log), make, spec, args.system)
+    except ValueError as exc:  # LogError among them
         if isinstance(exc, ScenarioError):
             raise
         return print_error(exc)
-    out = Path(args.out) if args.out else Path("runs") / f"resim_{Path(args.tlog).stem}"
-    plot = write_resim(out, result, f"{Path(args.tlog).name}: logged vs {spec}, open loop")
+    out = Path(args.out) if args.out else Path("runs") / f"resim_{Path(args.log).stem}"
+    plot = write_resim(out, result, f"{Path(args.log).name}: logged vs {spec}, open loop")
     e = result.errors()
     print(f"replayed {result.time_s[-1]:.1f} s of commands into {spec}: roll error rms {e['roll_rms_deg']:.2f} deg, "
           f"airspeed error rms {e['airspeed_rms_m_s']:.2f} m/s, position error {e['position_final_m']:.0f} m at the end")
@@ -128,24 +131,24 @@ def cmd_resim(args) -> int:
 
 
 def cmd_bench_report(args) -> int:
-    """``formation bench-report``: measure ``formation report`` on a large tlog made of copies of one."""
+    """``formation bench-report``: measure ``formation report`` on a large log (copies of a smaller one)."""
     from formation.bench.report_bench import bench_report
-    from mavlink.tlog import TlogError
+    from formation.logs.log_summary import LogError
 
-    print("formation report on a large tlog:")
+    print("formation report on a large log:")
     try:
-        bench_report(Path(args.tlog), args.megabytes, sys.stdout)
-    except (OSError, TlogError) as exc:
-        raise ScenarioError(f"bench-report {args.tlog}: {exc}") from None
+        bench_report(Path(args.log), args.megabytes, sys.stdout)
+    except (OSError, LogError) as exc:
+        raise ScenarioError(f"bench-report {args.log}: {exc}") from None
     return 0
 
 
 def add_log_commands(sub) -> None:
     """Add report, playback, identify, resim and bench-report to the subcommands ``sub`` of ``formation``."""
-    rep = sub.add_parser("report", help="rebuild a run directory (metrics, trajectory, plots) from tlogs alone")
-    rep.add_argument("inputs", nargs="+", help="TLOG... or a RUN_DIR with tlogs/")
+    rep = sub.add_parser("report", help="rebuild a run directory (metrics, trajectory, plots) from flight logs alone")
+    rep.add_argument("inputs", nargs="+", help="LOG... (.tlog, DataFlash .bin, ULog .ulg) or a RUN_DIR with tlogs/")
     rep.add_argument("--scenario", help="scenario to measure the formation against (default: the run's own)")
-    rep.add_argument("--out", help="output directory (default RUN_DIR/report or runs/report_<tlog>)")
+    rep.add_argument("--out", help="output directory (default RUN_DIR/report or runs/report_<log>)")
     rep.set_defaults(func=cmd_report)
 
     pb = sub.add_parser("playback", help="serve a tlog as a live MAVLink stream with its timing")
@@ -155,22 +158,22 @@ def add_log_commands(sub) -> None:
     pb.add_argument("--loop", action="store_true", help="start again at the end, until stopped")
     pb.set_defaults(func=cmd_playback)
 
-    idl = sub.add_parser("identify", help="fit the NMPC's first-order roll and airspeed loops to a tlog")
-    idl.add_argument("tlog")
+    idl = sub.add_parser("identify", help="fit the NMPC's first-order roll and airspeed loops to a flight log")
+    idl.add_argument("log", help="a .tlog, DataFlash .bin or ULog .ulg")
     idl.add_argument("--system", type=int, help="system id of the vehicle (default: the first autopilot)")
     idl.add_argument("--write", metavar="SCENARIO", help="write the fitted time constants into this scenario")
     idl.set_defaults(func=cmd_identify)
 
-    rs = sub.add_parser("resim", help="replay a tlog's commands open loop into a plant and compare")
-    rs.add_argument("tlog")
+    rs = sub.add_parser("resim", help="replay a flight log's commands open loop into a plant and compare")
+    rs.add_argument("log", help="a .tlog, DataFlash .bin or ULog .ulg")
     rs.add_argument("--plant", default="kinematic", help="kinematic (default), jsbsim or jsbsim:AIRCRAFT")
     rs.add_argument("--alpha-v", type=float, default=3.2, help="kinematic: airspeed time constant (default 3.2)")
     rs.add_argument("--alpha-roll", type=float, default=0.6, help="kinematic: roll time constant (default 0.6)")
     rs.add_argument("--system", type=int)
-    rs.add_argument("--out", help="output directory (default runs/resim_<tlog>)")
+    rs.add_argument("--out", help="output directory (default runs/resim_<log>)")
     rs.set_defaults(func=cmd_resim)
 
-    br = sub.add_parser("bench-report", help="measure formation report in MB of tlog per minute")
-    br.add_argument("tlog", help="a tlog to copy into a large one")
+    br = sub.add_parser("bench-report", help="measure formation report in MB of log per minute")
+    br.add_argument("log", help="a log (.tlog, .bin, .ulg); one smaller than --megabytes is copied into a large one")
     br.add_argument("--megabytes", type=float, default=100.0)
     br.set_defaults(func=cmd_bench_report)

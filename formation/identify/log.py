@@ -1,12 +1,16 @@
 """``formation identify``: the NMPC's first-order inner-loop model fitted to a flight log.
 
-Roll: commanded roll (SET_ATTITUDE_TARGET sent to the vehicle, or ArduPilot's
-NAV_CONTROLLER_OUTPUT.nav_roll) against ATTITUDE.roll. Airspeed: commanded airspeed
-(MAV_CMD_GUIDED_CHANGE_SPEED / DO_CHANGE_SPEED, or VFR_HUD.airspeed + aspd_error) against
-VFR_HUD.airspeed. Only the segments flown in GUIDED or in ArduPlane's fixed-wing automatic
-modes (AUTO, RTL, LOITER, CIRCLE, TAKEOFF) are used, each at least 5 s long and without a
-gap of telemetry over 1 s, and only while airborne (armed, and above 8 m/s of airspeed);
-QuadPlane (VTOL) modes, manual flight and the ground are not. One time constant is fitted
+The log is any format ``formation.logs.log_reader`` reads (tlog, DataFlash, ULog); the
+commands and responses are those of its ``VehicleSeries``. Roll: the commanded roll
+(SET_ATTITUDE_TARGET sent to the vehicle or NAV_CONTROLLER_OUTPUT.nav_roll; ATT.DesRoll;
+vehicle_attitude_setpoint) against the flown roll. Airspeed: the commanded airspeed (speed
+commands or VFR_HUD.airspeed + aspd_error; TECS.spdem; tecs_status) against the flown airspeed.
+Only the segments flown in an automatic fixed-wing mode (GUIDED and ArduPlane's AUTO, RTL,
+LOITER, CIRCLE, TAKEOFF; PX4's missions, loiter, RTL, takeoff, orbit and offboard as a fixed
+wing) are used, each at least 5 s long and without a gap of telemetry over 1 s, and only while
+airborne (armed, not landed by the vehicle's own judgement, and above 8 m/s of airspeed);
+QuadPlane (VTOL) modes, manual flight and the ground are not. A log in which the vehicle is
+never airborne is refused as a whole (``LogIdentification.refused``). One time constant is fitted
 to all segments together (each simulated from its own first sample). A fit is refused
 (``LogFit.refused`` says why, and ``--write`` writes nothing) when its time constant ends at
 a bound of the search or its R^2 is below ``MIN_R2``: a parked ArduPlane once gave 30.00 s
@@ -22,8 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from formation.identify.first_order_fit import fit_quality, golden_section_tau, simulate_first_order
-from formation.logs.log_series import not_a_fixed_wing, read_flight
-from mavlink.modes import FIXED_WING_AUTO_MODES
+from formation.logs.log_series import never_airborne, not_a_fixed_wing, read_flight
 
 __all__ = ["Segment", "LogFit", "LogIdentification", "identify_log"]
 
@@ -43,7 +46,7 @@ class Segment:
     start_s: float
     end_s: float
     mode: str
-    """ArduPlane's name of the mode flown (GUIDED, AUTO, ...)."""
+    """The log's name of the mode flown (GUIDED, AUTO, AUTO_MISSION, ...)."""
 
 
 @dataclass(frozen=True)
@@ -74,7 +77,9 @@ class LogIdentification:
     roll: LogFit
     airspeed: LogFit
     skipped: str
-    """The log reader's summary: what was decoded and what was skipped."""
+    """The log reader's summary line: what was decoded and what was skipped."""
+    refused: str | None = None
+    """Why nothing was fitted at all (the vehicle is never airborne), or None."""
 
 
 def _joint_fit(pieces: list[tuple[np.ndarray, np.ndarray]], dt: float) -> tuple[float, float, float]:
@@ -88,16 +93,16 @@ def _joint_fit(pieces: list[tuple[np.ndarray, np.ndarray]], dt: float) -> tuple[
     return tau, rmse, r2
 
 
-def _segments(modes: list[tuple[float, int]], times: np.ndarray, airborne=lambda t: True) -> list[Segment]:
+def _segments(modes: list[tuple[float, str, bool]], times: np.ndarray, airborne=lambda t: True) -> list[Segment]:
     """Spans in an automatic fixed-wing mode, cut at telemetry gaps and where ``airborne(t)`` is false."""
     if not modes or len(times) == 0:
         return []
     spans, cur = [], None
-    for t, mode in modes + [(math.inf, -1)]:
+    for t, mode, automatic in modes + [(math.inf, "", False)]:
         if cur is not None and mode != cur[1]:
             spans.append((cur[0], t, cur[1]))
             cur = None
-        if cur is None and mode in FIXED_WING_AUTO_MODES:
+        if cur is None and automatic:
             cur = (t, mode)
     out = []
     for a, b, mode in spans:
@@ -110,7 +115,7 @@ def _segments(modes: list[tuple[float, int]], times: np.ndarray, airborne=lambda
         edges = [inside[0]] + [x for i in cuts for x in (inside[i], inside[i + 1])] + [inside[-1]]
         for s, e in zip(edges[::2], edges[1::2]):
             if e - s >= _MIN_SEGMENT_S:
-                out.append(Segment(float(s), float(e), FIXED_WING_AUTO_MODES[mode]))
+                out.append(Segment(float(s), float(e), mode))
     return out
 
 
@@ -152,16 +157,22 @@ def _fit(segments, command: list[tuple[float, float]], response: list[tuple[floa
 
 
 def identify_log(path, system_id: int | None = None) -> LogIdentification:
-    """Fit the roll and airspeed time constants of ``system_id`` (default: the first autopilot) in the tlog ``path``.
+    """Fit the roll and airspeed time constants of ``system_id`` (default: the first vehicle) in the log ``path``.
 
-    Raises TlogError for a file without MAVLink and ValueError for a log without a flight.
+    Raises LogError for a file no reader can use and ValueError for a log without a fixed-wing
+    flight (a rotorcraft). A vehicle never airborne is returned with ``refused`` set and no fit.
     """
-    flight = read_flight(path, system_id)
+    flight, log = read_flight(path, system_id)
     why = not_a_fixed_wing(flight)
     if why is not None:
         raise ValueError(f"{path}: {why}")
-    segments = _segments(flight.modes, np.array([t for t, _ in flight.roll]), flight.airborne)
-    roll_cmd, roll_src = flight.roll_command()
-    speed_cmd, speed_src = flight.airspeed_command()
-    return LogIdentification(flight.system_id, _fit(segments, roll_cmd, flight.roll, roll_src),
-                             _fit(segments, speed_cmd, flight.airspeed, speed_src), flight.summary)
+    roll_cmd, roll_src = flight.roll_command, flight.roll_command_source
+    speed_cmd, speed_src = flight.airspeed_command, flight.airspeed_command_source
+    grounded = never_airborne(flight)
+    if grounded is not None:
+        return LogIdentification(flight.system_id, LogFit(None, None, None, (), 0, roll_src),
+                                 LogFit(None, None, None, (), 0, speed_src), log.line(), grounded)
+    segments = _segments(flight.modes, np.array([t for t, *_ in flight.attitude]), flight.airborne_test())
+    roll = [(t, r) for t, r, _, _ in flight.attitude]
+    return LogIdentification(flight.system_id, _fit(segments, roll_cmd, roll, roll_src),
+                             _fit(segments, speed_cmd, flight.airspeed, speed_src), log.line())

@@ -1,134 +1,71 @@
-"""``formation report``: a run directory rebuilt from tlogs alone.
+"""``formation report``: a run directory rebuilt from flight logs alone.
 
 Works on the project's own runs (one tlog per vehicle, in ``RUN_DIR/tlogs/``) and on other
-logs (ArduPlane's among them), doing what the logs allow:
+logs (ArduPlane's tlogs and DataFlash logs, PX4's ULogs), read through
+``formation.logs.log_reader`` and so the same whatever their format, doing what the logs allow:
 
-- **states** at every control step from GLOBAL_POSITION_INT (position in the scenario's frame,
-  velocity) and ATTITUDE (heading, roll) of each vehicle's autopilot (component 1). Samples
-  that fall between control steps are interpolated;
-- **commands**: the roll of SET_ATTITUDE_TARGET and the airspeed of
-  MAV_CMD_GUIDED_CHANGE_SPEED / MAV_CMD_DO_CHANGE_SPEED that the vehicle received. ArduPilot's
-  own navigation shows as NAV_CONTROLLER_OUTPUT: nav_roll, and airspeed + aspd_error (which
-  ArduPlane sends in cm/s);
+- **states** at every control step from each vehicle's positions (with velocities over ground)
+  and attitudes (heading, roll). Samples that fall between control steps are interpolated;
+- **commands**: the roll and airspeed commands of its ``VehicleSeries`` (what was sent to the
+  vehicle, else what its own navigation asked its loops for), held from one to the next;
 - **desired slots and distance errors**, when a scenario is given (``--scenario``, or the one
   named in RUN_DIR/metrics.json);
 - **separations and incursions** on paths rebuilt between samples by cubic Hermite
-  interpolation of position and velocity, at 100 Hz.
+  interpolation of position and velocity, at 100 Hz;
+- **solve times, solver outcomes and avoidance flags** from the agents' own step logs
+  (``agent<i>.csv``, see ``formation.logs.agent_steps``) when they lie beside the logs.
 
-What no tlog holds is reported as null: solve times and the avoidance steps (they live
-inside the agents).
+What the logs do not hold is reported as null (the solver and avoidance figures without agent
+step logs, the missed deadlines always).
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
 import numpy as np
 
 from controller.priority import priority_key
-from formation.logs.log_series import has_gps_fix, is_airspeed_command
+from formation.logs.agent_steps import fill_agent_steps, find_agent_logs, read_agent_steps
+from formation.logs.log_reader import LOG_SUFFIXES, read_logs
+from formation.logs.log_summary import FlightLog, LogError
+from formation.logs.vehicle_series import VehicleSeries
 from formation.results.metrics import compute_metrics
 from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary
 from formation.scenario import Scenario, ScenarioError, load_scenario, scenario_path
-from mavlink.attitude import quaternion_to_euler
-from mavlink.dialect import AUTOPILOT_COMPONENT
-from mavlink.tlog import TlogError, TlogStats, read_tlog
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 from sim.truth import TruthMonitor
 
-__all__ = ["VehicleLog", "collect_logs", "report", "REPORT_TYPES"]
+__all__ = ["collect_logs", "report", "inputs_of", "scenario_for"]
 
-REPORT_TYPES = {"HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "NAV_CONTROLLER_OUTPUT",
-                "SET_ATTITUDE_TARGET", "COMMAND_INT", "COMMAND_LONG", "HOME_POSITION", "COMMAND_ACK"}
-"""The message types a report reads (the others are not decoded)."""
 _FINE_HZ = 100.0
 
 
-@dataclass
-class VehicleLog:
-    """One vehicle's messages from the tlogs, each list of (time_boot_ms, value) in file order."""
-
-    system_id: int
-    gpi: list = field(default_factory=list)
-    """(time_boot_ms, GLOBAL_POSITION_INT) of its autopilot."""
-    attitude: list = field(default_factory=list)
-    """(time_boot_ms, ATTITUDE) of its autopilot."""
-    vfr: list = field(default_factory=list)
-    """(time_boot_ms of the last GLOBAL_POSITION_INT before it, VFR_HUD): VFR_HUD has no time field."""
-    nav: list = field(default_factory=list)
-    """(time_boot_ms of the last GLOBAL_POSITION_INT before it, NAV_CONTROLLER_OUTPUT)."""
-    roll_cmd: list = field(default_factory=list)
-    """(time_boot_ms of the answered state, roll in rad) of the SET_ATTITUDE_TARGET sent to it."""
-    speed_cmd: list = field(default_factory=list)
-    """(time_boot_ms of the last state seen, airspeed in m/s) of the speed commands sent to it."""
-    home: object = None
-    """Its last HOME_POSITION, if any."""
-    no_fix: int = 0
-    """GLOBAL_POSITION_INT with lat = lon = 0 (sent before a GPS fix), left out."""
+def collect_logs(paths: list[Path]) -> tuple[dict[int, VehicleSeries], list[FlightLog]]:
+    """The vehicles with positions in any number of logs of any format, by system id, and each log read."""
+    vehicles, logs = read_logs(paths)
+    return {s: v for s, v in vehicles.items() if v.position}, logs
 
 
-def collect_logs(paths: list[Path]) -> tuple[dict[int, VehicleLog], list[TlogStats]]:
-    """Per-vehicle messages from any number of tlogs (a vehicle = a system with an autopilot sending positions)."""
-    logs: dict[int, VehicleLog] = {}
-    all_stats = []
-    for path in paths:
-        records, stats = read_tlog(path, REPORT_TYPES)
-        all_stats.append(stats)
-        last_ms: dict[int, int] = {}
-        for rec in records:
-            m = rec.message
-            kind, sysid, comp = m.get_type(), m.get_srcSystem(), m.get_srcComponent()
-            if comp == AUTOPILOT_COMPONENT and kind in ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD",
-                                                        "NAV_CONTROLLER_OUTPUT", "HOME_POSITION"):
-                log = logs.setdefault(sysid, VehicleLog(sysid))
-                if kind == "GLOBAL_POSITION_INT":
-                    if not has_gps_fix(m):  # no position (these lay 3.9e6 m away)
-                        log.no_fix += 1
-                        continue
-                    log.gpi.append((m.time_boot_ms, m))
-                    last_ms[sysid] = m.time_boot_ms
-                elif kind == "ATTITUDE":
-                    log.attitude.append((m.time_boot_ms, m))
-                elif kind == "VFR_HUD":
-                    log.vfr.append((last_ms.get(sysid, 0), m))
-                elif kind == "NAV_CONTROLLER_OUTPUT":
-                    log.nav.append((last_ms.get(sysid, 0), m))
-                else:
-                    log.home = m
-            elif comp != AUTOPILOT_COMPONENT and kind == "SET_ATTITUDE_TARGET":
-                log = logs.setdefault(m.target_system, VehicleLog(m.target_system))
-                log.roll_cmd.append((m.time_boot_ms, quaternion_to_euler(m.q)[0]))
-            elif comp != AUTOPILOT_COMPONENT and kind in ("COMMAND_INT", "COMMAND_LONG") and is_airspeed_command(m):
-                log = logs.setdefault(m.target_system, VehicleLog(m.target_system))
-                log.speed_cmd.append((last_ms.get(m.target_system, 0), float(m.param2)))
-    vehicles = {s: log for s, log in logs.items() if log.gpi}
-    return dict(sorted(vehicles.items())), all_stats
+def _interp(samples: list, t_s: np.ndarray, column: int = 1) -> np.ndarray:
+    """Column ``column`` of the (time, ...) ``samples`` at ``t_s``: exact where a sample is there, else linear."""
+    a = np.asarray(samples, dtype=float)
+    return np.interp(t_s, a[:, 0], a[:, column])
 
 
-def _series(samples: list, ms: np.ndarray, getter) -> np.ndarray:
-    """Values of ``getter(msg)`` at ``ms``: exact where a sample is there, else linear between samples."""
-    t = np.array([s[0] for s in samples], dtype=float)
-    v = np.array([getter(s[1]) for s in samples], dtype=float)
-    order = np.argsort(t, kind="stable")
-    t, v = t[order], v[order]
-    return np.interp(ms, t, v)
-
-
-def _held(samples: list, ms: np.ndarray) -> np.ndarray:
-    """The last value sent at or before each of ``ms`` (NaN before the first)."""
-    out = np.full(len(ms), np.nan)
+def _held(samples: list, t_s: np.ndarray) -> np.ndarray:
+    """The last value at or before each of ``t_s`` (NaN before the first)."""
+    out = np.full(len(t_s), np.nan)
     if not samples:
         return out
-    t = np.array([s[0] for s in samples], dtype=float)
-    v = np.array([s[1] for s in samples], dtype=float)
-    idx = np.searchsorted(t, ms, side="right") - 1
+    a = np.asarray(samples, dtype=float)
+    idx = np.searchsorted(a[:, 0], t_s, side="right") - 1
     ok = idx >= 0
-    out[ok] = v[idx[ok]]
+    out[ok] = a[idx[ok], 1]
     return out
 
 
@@ -139,10 +76,10 @@ def _hermite(p0, v0, p1, v1, dt, n):
     return h00 * p0 + h10 * dt * v0 + h01 * p1 + h11 * dt * v1
 
 
-def _vehicle_ids(logs: dict[int, VehicleLog], scenario: Scenario | None) -> list[int]:
-    """The system ids of the vehicles in the logs; TlogError for none, ScenarioError if the scenario has another count."""
+def _vehicle_ids(logs: dict[int, VehicleSeries], scenario: Scenario | None) -> list[int]:
+    """The system ids of the vehicles in the logs; LogError for none, ScenarioError if the scenario has another count."""
     if not logs:
-        raise TlogError("no vehicle in the logs: no system sent GLOBAL_POSITION_INT from its autopilot")
+        raise LogError("no vehicle in the logs: no system logged a position")
     ids = list(logs)
     if scenario is not None and len(ids) != scenario.vehicles:
         raise ScenarioError(f"the logs hold {len(ids)} vehicles (system ids {ids}) but {scenario.name} has "
@@ -150,81 +87,64 @@ def _vehicle_ids(logs: dict[int, VehicleLog], scenario: Scenario | None) -> list
     return ids
 
 
-def _control_times(logs: dict[int, VehicleLog], scenario: Scenario | None, ts: float) -> tuple[np.ndarray, float]:
-    """The control steps every vehicle's positions cover, as time_boot_ms, and the first time all are in the logs.
+def _control_times(logs: dict[int, VehicleSeries], scenario: Scenario | None, ts: float) -> tuple[np.ndarray, float]:
+    """The control steps every vehicle's positions cover (s, on the vehicles' clock), and the first time all are logged.
 
     With a scenario the steps are those of the scenario's clock (k * Ts from 0, at most its
-    steps); without, they start at that first common time. TlogError if not one step is covered.
+    steps); without, they start at that first common time. LogError if not one step is covered.
     """
-    first = max(log.gpi[0][0] for log in logs.values())  # every vehicle is in the logs from here
-    last = min(log.gpi[-1][0] for log in logs.values())
-    step_ms = ts * 1000.0
-    start_ms = 0.0 if scenario is not None else first
-    k0 = int(math.ceil((first - start_ms) / step_ms - 1e-9))
-    k1 = int(math.floor((last - start_ms) / step_ms + 1e-9))
+    first = max(v.position[0][0] for v in logs.values())  # every vehicle is in the logs from here
+    last = min(v.position[-1][0] for v in logs.values())
+    start = 0.0 if scenario is not None else first
+    k0 = int(math.ceil((first - start) / ts - 1e-9))
+    k1 = int(math.floor((last - start) / ts + 1e-9))
     if scenario is not None:
         k1 = min(k1, scenario.steps - 1)
     if k1 < k0:
-        raise TlogError("the logs cover less than one control step")
-    return start_ms + np.arange(k0, k1 + 1) * step_ms, first
+        raise LogError("the logs cover less than one control step")
+    return start + np.arange(k0, k1 + 1) * ts, first
 
 
-def _origin_of_logs(logs: dict[int, VehicleLog], ids: list[int]) -> GeodeticOrigin:
-    """The NED origin of logs flown without a scenario: a HOME_POSITION if any, else the first vehicle's first fix."""
-    home = next((log.home for log in logs.values() if log.home is not None), None)
-    g0 = logs[ids[0]].gpi[0][1]
-    return (GeodeticOrigin(home.latitude * 1e-7, home.longitude * 1e-7, home.altitude * 1e-3) if home
-            else GeodeticOrigin(g0.lat * 1e-7, g0.lon * 1e-7, g0.alt * 1e-3 - g0.relative_alt * 1e-3))
+def _origin_of_logs(logs: dict[int, VehicleSeries], ids: list[int]) -> GeodeticOrigin:
+    """The NED origin of logs flown without a scenario: a vehicle's home if any, else the first vehicle's first fix."""
+    home = next((v.home for v in logs.values() if v.home is not None), None)
+    return GeodeticOrigin(*home) if home else GeodeticOrigin(*logs[ids[0]].position[0][1:4])
 
 
-def _vehicle_states(log: VehicleLog, ms: np.ndarray, origin: GeodeticOrigin) -> tuple[np.ndarray, np.ndarray]:
-    """One vehicle's states (north_m, east_m, psi_rad, v_m_s, roll_rad) and NE velocities (m/s) at ``ms``.
+def _vehicle_states(v: VehicleSeries, t_s: np.ndarray, origin: GeodeticOrigin) -> tuple[np.ndarray, np.ndarray]:
+    """One vehicle's states (north_m, east_m, psi_rad, v_m_s, roll_rad) and NE velocities (m/s) at ``t_s``.
 
-    Without ATTITUDE the heading is the course of the velocity and the roll is 0.
+    Without velocities they are the positions' rate of change; without attitudes the heading is
+    the course of the velocity and the roll is 0.
     """
-    lat = _series(log.gpi, ms, lambda m: m.lat * 1e-7)
-    lon = _series(log.gpi, ms, lambda m: m.lon * 1e-7)
-    north, east, _ = ned_from_geodetic(origin, lat, lon, 0.0)
-    vn = _series(log.gpi, ms, lambda m: m.vx * 0.01)
-    ve = _series(log.gpi, ms, lambda m: m.vy * 0.01)
-    if log.attitude:  # unwrap the samples first: interpolating across +-pi would swing through 0
-        yaw_samples = np.unwrap([m.yaw for _, m in sorted(log.attitude, key=lambda s: s[0])])
-        att_times = sorted(t for t, _ in log.attitude)
-        yaw = np.interp(ms, att_times, yaw_samples)
-        roll = _series(log.attitude, ms, lambda m: m.roll)
+    north, east, _ = ned_from_geodetic(origin, _interp(v.position, t_s, 1), _interp(v.position, t_s, 2), 0.0)
+    if v.velocity:
+        vn, ve = _interp(v.velocity, t_s, 1), _interp(v.velocity, t_s, 2)
     else:
-        yaw, roll = np.unwrap(np.arctan2(ve, vn)), np.zeros(len(ms))
+        p = np.asarray(v.position, dtype=float)
+        pn, pe, _ = ned_from_geodetic(origin, p[:, 1], p[:, 2], 0.0)
+        vn = np.interp(t_s, p[:, 0], np.gradient(pn, p[:, 0])) if len(p) > 1 else np.zeros(len(t_s))
+        ve = np.interp(t_s, p[:, 0], np.gradient(pe, p[:, 0])) if len(p) > 1 else np.zeros(len(t_s))
+    if v.attitude:  # unwrap the samples first: interpolating across +-pi would swing through 0
+        a = np.asarray(v.attitude, dtype=float)
+        yaw = np.interp(t_s, a[:, 0], np.unwrap(a[:, 3]))
+        roll = np.interp(t_s, a[:, 0], a[:, 1])
+    else:
+        yaw, roll = np.unwrap(np.arctan2(ve, vn)), np.zeros(len(t_s))
     return np.column_stack([north, east, yaw, np.hypot(vn, ve), roll]), np.column_stack([vn, ve])
 
 
-def _vehicle_commands(log: VehicleLog, ms: np.ndarray) -> np.ndarray:
-    """One vehicle's (airspeed m/s, roll rad) commands in force at ``ms``: NaN where the logs hold none.
-
-    What it was sent (SET_ATTITUDE_TARGET, speed commands) if anything, else what its own
-    navigation asked its loops for (NAV_CONTROLLER_OUTPUT).
-    """
-    command = np.full((len(ms), 2), np.nan)
-    if log.roll_cmd:
-        command[:, 1] = _held(log.roll_cmd, ms)
-        command[:, 0] = _held(log.speed_cmd, ms) if log.speed_cmd else np.nan
-    elif log.nav:  # ArduPilot's own navigation: what its attitude and speed loops were asked for
-        command[:, 1] = np.radians(_held([(t, m.nav_roll) for t, m in log.nav], ms))
-        vfr = _held([(t, m.airspeed) for t, m in log.vfr], ms) if log.vfr else np.nan
-        # ArduPlane fills aspd_error in cm/s (GCS_Mavlink.cpp: airspeed_error * 100), not the m/s of the spec
-        command[:, 0] = vfr + 0.01 * _held([(t, m.aspd_error) for t, m in log.nav], ms)
-    return command
-
-
-def _flown(logs: dict[int, VehicleLog], ids: list[int], ms: np.ndarray,
+def _flown(logs: dict[int, VehicleSeries], ids: list[int], t_s: np.ndarray,
            origin: GeodeticOrigin) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """States (K, V, 5), NE velocities (K, V, 2) and commands (K, V, 2, NaN where unknown) of every vehicle at ``ms``."""
-    steps, nv = len(ms), len(ids)
+    """States (K, V, 5), NE velocities (K, V, 2) and commands (K, V, 2, NaN where unknown) of every vehicle at ``t_s``."""
+    steps, nv = len(t_s), len(ids)
     state = np.zeros((steps, nv, 5))
     velocity = np.zeros((steps, nv, 2))
     command = np.full((steps, nv, 2), np.nan)
     for v, sysid in enumerate(ids):
-        state[:, v], velocity[:, v] = _vehicle_states(logs[sysid], ms, origin)
-        command[:, v] = _vehicle_commands(logs[sysid], ms)
+        state[:, v], velocity[:, v] = _vehicle_states(logs[sysid], t_s, origin)
+        command[:, v, 0] = _held(logs[sysid].airspeed_command, t_s)
+        command[:, v, 1] = _held(logs[sysid].roll_command, t_s)
     return state, velocity, command
 
 
@@ -288,14 +208,15 @@ def _truth_between_samples(state: np.ndarray, velocity: np.ndarray, scenario: Sc
     return TruthSummary.from_monitor(truth)
 
 
-def _replay_metrics(record: RunRecord, summary: TruthSummary, scenario: Scenario | None) -> dict:
-    """metrics.json of a replay; without a scenario, everything measured against slots or limits is None."""
+def _replay_metrics(record: RunRecord, summary: TruthSummary, scenario: Scenario | None, source: str) -> dict:
+    """metrics.json of a replay; without a scenario (``scenario`` is then ``source``), everything measured against
+    slots or limits is None."""
     if scenario is not None:
         return compute_metrics(record, summary, scenario=scenario.name, plant=scenario.plant_spec, transport="replay",
                                seed=scenario.seed, limits=scenario.nmpc.limits, solver_name="none", wall_time_s=0.0)
     from controller.settings import CommandLimits
 
-    metrics = compute_metrics(record, summary, scenario="tlog", plant="unknown", transport="replay", seed=0,
+    metrics = compute_metrics(record, summary, scenario=source, plant="unknown", transport="replay", seed=0,
                               limits=CommandLimits(), solver_name="none", wall_time_s=0.0)
     for key in ("rendezvous_time_s", "formation_error_rms_m", "formation_error_max_m",
                 "formation_error_max_settled_m", "command_violations"):
@@ -305,60 +226,100 @@ def _replay_metrics(record: RunRecord, summary: TruthSummary, scenario: Scenario
     return metrics
 
 
-def _add_log_facts(metrics: dict, ids: list[int], stats: list[TlogStats]) -> None:
-    """Null what no tlog holds (solves, avoidance, deadlines); add the system ids and what each tlog gave."""
-    metrics["solver"] = {"name": None, "solves": None, "failures": None, "median_ms": None, "p99_ms": None,
-                         "max_ms": None}
-    metrics["obstacle_avoidance_steps"] = None
-    metrics["collision_avoidance_steps"] = None
+def _solver_facts(record: RunRecord, logged: np.ndarray, name: str | None) -> dict:
+    """The metrics' solver block from the steps the agents logged (all None when they logged none)."""
+    if not logged.any():
+        return {"name": None, "solves": None, "failures": None, "median_ms": None, "p99_ms": None, "max_ms": None}
+    solve = record.solve_time_ms[logged]
+    solve = solve[np.isfinite(solve)]
+    statuses, counts = np.unique(np.asarray(record.solver_status[logged], dtype=str), return_counts=True)
+    return {"name": name, "solves": int(logged.sum()), "failures": int((~record.solver_ok[logged]).sum()),
+            "median_ms": float(np.median(solve)) if solve.size else None,
+            "p99_ms": float(np.percentile(solve, 99)) if solve.size else None,
+            "max_ms": float(solve.max()) if solve.size else None,
+            "status_counts": {str(n): int(c) for n, c in zip(statuses, counts) if n}}
+
+
+def _add_log_facts(metrics: dict, ids: list[int], logs: list[FlightLog], record: RunRecord, logged: np.ndarray,
+                   agent_paths: list[str], solver_name: str | None) -> None:
+    """What the agents' step logs say (else null); null the missed deadlines; add the system ids and each log's counts."""
+    metrics["solver"] = _solver_facts(record, logged, solver_name)
+    every_step = bool(logged.all())
+    metrics["obstacle_avoidance_steps"] = int(record.obstacle_avoidance[logged].sum()) if every_step else None
+    metrics["collision_avoidance_steps"] = int(record.collision_avoidance[logged].sum()) if every_step else None
     metrics["missed_deadlines"] = None
     metrics["system_ids"] = ids
-    metrics["tlogs"] = [{"path": s.path, "decoded": s.decoded, "unknown_ids": s.unknown_ids, "bad_crc": s.bad_crc,
-                         "skipped_bytes": s.skipped_bytes, "truncated_tail_bytes": s.truncated_tail_bytes}
-                        for s in stats]
+    metrics["agent_logs"] = agent_paths
+    metrics["logs"] = [{"path": log.summary.path, "format": log.summary.format, "messages": log.summary.messages,
+                        "kinds": log.summary.kinds, "skipped": log.summary.skipped} for log in logs]
+    metrics["tlogs"] = [{"path": log.summary.path, **log.summary.counts} for log in logs if log.summary.format == "tlog"]
+
+
+def _agent_steps(inputs: list[Path], ids: list[int], stream: TextIO | None) -> list:
+    """Each vehicle's agent step log found beside the logs (None where there is none)."""
+    found = find_agent_logs(inputs, ids)
+    steps = [read_agent_steps(found[sid], sid) if sid in found else None for sid in ids]
+    if stream is not None and found:
+        print(f"  agent step logs: {', '.join(str(found[s]) for s in ids if s in found)}", file=stream)
+    return steps
 
 
 def report(inputs: list[Path], scenario: Scenario | None, out_dir: Path, stream: TextIO | None = None,
            sample_time_s: float | None = None) -> dict:
-    """Rebuild the run directory of RESULTS.md in ``out_dir`` from the tlogs ``inputs``; return its metrics.
+    """Rebuild the run directory of RESULTS.md in ``out_dir`` from the logs ``inputs``; return its metrics.
 
-    The control step is ``sample_time_s``, else the scenario's, else 0.5 s. Without a scenario,
-    time starts when every vehicle is in the logs. Each tlog's summary line goes to ``stream``
-    if given. Raises TlogError for logs without a vehicle or a whole control step, and
-    ScenarioError when the logs and the scenario have different numbers of vehicles.
+    The logs may be of any format ``read_log`` reads. The control step is ``sample_time_s``, else
+    the scenario's, else 0.5 s. Without a scenario, time starts when every vehicle is in the
+    logs. Each log's summary line goes to ``stream`` if given. The solver and avoidance figures
+    come from the agents' step logs beside the logs, if any (null otherwise; the avoidance
+    counts only when every step was logged). Raises LogError for logs that cannot be read or
+    hold no vehicle or no whole control step, and ScenarioError when the logs and the scenario
+    have different numbers of vehicles.
     """
     from formation.results.run_dir import write_run_dir
 
-    logs, stats = collect_logs(inputs)
+    logs, read = collect_logs(inputs)
     if stream is not None:
-        for s in stats:
-            print(f"  {s.summary()}", file=stream)
-        for log in logs.values():
-            if log.no_fix:
-                print(f"  system {log.system_id}: {log.no_fix} GLOBAL_POSITION_INT before a GPS fix (lat = lon = 0) "
-                      "left out", file=stream)
+        for log in read:
+            print(f"  {log.line()}", file=stream)
+        for v in logs.values():
+            if v.no_fix:
+                print(f"  system {v.system_id}: {v.no_fix} {v.position_source} before a GPS fix (lat = lon = 0) left out",
+                      file=stream)
     ids = _vehicle_ids(logs, scenario)
     ts = sample_time_s or (scenario.nmpc.sample_time_s if scenario else 0.5)
-    ms, first = _control_times(logs, scenario, ts)
+    t_s, first = _control_times(logs, scenario, ts)
     origin = scenario.origin if scenario is not None else _origin_of_logs(logs, ids)
-    state, velocity, command = _flown(logs, ids, ms, origin)
-    time_s = ms / 1000.0 - (0.0 if scenario is not None else first / 1000.0)
+    state, velocity, command = _flown(logs, ids, t_s, origin)
+    time_s = t_s - (0.0 if scenario is not None else first)
     record = _replay_record(ts, time_s, state, command, _desired_slots(scenario, time_s, len(ids)))
-    metrics = _replay_metrics(record, _truth_between_samples(state, velocity, scenario, ts), scenario)
-    _add_log_facts(metrics, ids, stats)
+    agents = _agent_steps(inputs, ids, stream)
+    logged = fill_agent_steps(record, np.round(t_s * 1000.0).astype(np.int64), agents)
+    formats = sorted({log.summary.format for log in read})
+    metrics = _replay_metrics(record, _truth_between_samples(state, velocity, scenario, ts), scenario,
+                              formats[0] if len(formats) == 1 else "logs")
+    _add_log_facts(metrics, ids, read, record, logged, [str(a.path) for a in agents if a is not None],
+                   scenario.nmpc.solver if scenario is not None else None)
     write_run_dir(out_dir, scenario, record, metrics)
     return metrics
 
 
 def inputs_of(target: list[str]) -> tuple[list[Path], Path | None]:
-    """The tlogs named on the command line, or those of a run directory (and its metrics.json)."""
+    """The logs named on the command line, or those of a run directory (and its metrics.json).
+
+    A run directory's logs are the tlogs, DataFlash and ULog files in its ``tlogs/``, else in
+    the directory itself. LogError for a directory without any.
+    """
     if len(target) == 1 and Path(target[0]).is_dir():
         run_dir = Path(target[0])
-        tlogs = sorted((run_dir / "tlogs").glob("*.tlog")) or sorted(run_dir.glob("*.tlog"))
-        if not tlogs:
-            raise TlogError(f"{run_dir}: no tlogs in it (looked in tlogs/ and the directory itself)")
+        for folder in (run_dir / "tlogs", run_dir):
+            found = sorted(p for p in folder.glob("*") if p.suffix.lower() in LOG_SUFFIXES and p.is_file())
+            if found:
+                break
+        if not found:
+            raise LogError(f"{run_dir}: no logs in it (.tlog, .bin, .ulg; looked in tlogs/ and the directory itself)")
         metrics = run_dir / "metrics.json"
-        return tlogs, metrics if metrics.is_file() else None
+        return found, metrics if metrics.is_file() else None
     return [Path(t) for t in target], None
 
 

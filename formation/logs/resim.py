@@ -1,6 +1,6 @@
 """``formation resim``: a log's commands replayed open loop into a simulated aircraft.
 
-The commanded roll and airspeed of the log (as ``formation identify`` reads them) drive the
+The commanded roll and airspeed of the log, of any format (as ``formation identify`` reads them), drive the
 chosen plant from the logged state at the start of the first usable segment. The simulated
 roll, airspeed and path are compared with the logged ones over time, and plotted. A plant that
 matches the aircraft shows small errors in roll and airspeed; the path error grows anyway, as
@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from formation.logs.log_series import AIRBORNE_AIRSPEED_M_S, not_a_fixed_wing, read_flight
+from formation.logs.log_series import never_airborne, not_a_fixed_wing, read_flight
+from formation.logs.vehicle_series import AIRBORNE_SPEED_M_S
 from formation.results.plots import pyplot, save_figure
-from mavlink.modes import FIXED_WING_AUTO_MODES
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 
 __all__ = ["ResimResult", "resim"]
@@ -63,50 +63,51 @@ def resim(path: Path, make_aircraft, plant_name: str, system_id: int | None = No
 
     The replay starts when there are commands and, if the log has them, in an automatic
     fixed-wing mode; it ends at the last position or at the first switch out of those modes.
-    The NED origin is ``origin``, else the log's first position at its home altitude. Raises
+    The NED origin is ``origin``, else the log's home, else its first position. Raises
     ValueError for a log without positions, attitudes, commands or 1 s to replay.
     """
-    flight = read_flight(path, system_id)
+    flight, _ = read_flight(path, system_id)
     why = not_a_fixed_wing(flight)
     if why is not None:
         raise ValueError(f"{path}: {why}: nothing to replay into a fixed-wing plant")
-    rows = {"gpi": flight.gpi, "att": flight.attitude, "vfr": flight.airspeed}
-    if not rows["gpi"] or not rows["att"]:
-        raise ValueError(f"{path}: no GLOBAL_POSITION_INT and ATTITUDE from an autopilot: nothing to replay")
-    roll_cmd, _ = flight.roll_command()
-    speed_cmd, _ = flight.airspeed_command()
-    speed_cmd = speed_cmd or flight.airspeed  # no airspeed command at all: hold the flown one
+    why = never_airborne(flight)
+    if why is not None:
+        raise ValueError(f"{path}: {why}: nothing to replay")
+    position, attitude = flight.position, flight.attitude
+    if not position or not attitude:
+        raise ValueError(f"{path}: no positions and attitudes of system {flight.system_id}: nothing to replay")
+    roll_cmd = flight.roll_command
+    speed_cmd = flight.airspeed_command or flight.airspeed  # no airspeed command at all: hold the flown one
     if not roll_cmd or not speed_cmd:
-        raise ValueError(f"{path}: no commands (SET_ATTITUDE_TARGET or NAV_CONTROLLER_OUTPUT) to replay")
+        raise ValueError(f"{path}: no roll and airspeed commands of system {flight.system_id} to replay")
     modes = flight.modes
-    auto = [t for t, m in modes if m in FIXED_WING_AUTO_MODES]
-    start = max(auto[0] if auto else rows["gpi"][0][0], roll_cmd[0][0], speed_cmd[0][0], rows["att"][0][0])
-    end = rows["gpi"][-1][0]
+    auto = [t for t, _, automatic in modes if automatic]
+    start = max(auto[0] if auto else position[0][0], roll_cmd[0][0], speed_cmd[0][0], attitude[0][0])
+    end = position[-1][0]
     if auto:  # until the first switch out of the automatic fixed-wing modes
-        later = [t for t, m in modes if t > start and m not in FIXED_WING_AUTO_MODES]
+        later = [t for t, _, automatic in modes if t > start and not automatic]
         end = min(end, later[0]) if later else end
     times = np.arange(start, end, _STEP_S)
     if len(times) < 10:
         raise ValueError(f"{path}: less than 1 s of flight with commands to replay")
-    if not any(flight.airborne(float(t)) for t in times[:: max(1, len(times) // 200)]):
-        raise ValueError(f"{path}: system {flight.system_id} never flies in the stretch to replay (disarmed, or "
-                         f"below {AIRBORNE_AIRSPEED_M_S:g} m/s of airspeed): no airborne segment")
-    g0 = rows["gpi"][0][1]
-    origin = origin or GeodeticOrigin(g0.lat * 1e-7, g0.lon * 1e-7, (g0.alt - g0.relative_alt) * 1e-3)
-    gt = np.array([t for t, _ in rows["gpi"]])
-    lat = np.interp(times, gt, [m.lat * 1e-7 for _, m in rows["gpi"]])
-    lon = np.interp(times, gt, [m.lon * 1e-7 for _, m in rows["gpi"]])
-    north, east, _ = ned_from_geodetic(origin, lat, lon, 0.0)
-    vn = np.interp(times, gt, [m.vx * 0.01 for _, m in rows["gpi"]])
-    ve = np.interp(times, gt, [m.vy * 0.01 for _, m in rows["gpi"]])
-    at = np.array([t for t, _ in rows["att"]])
-    psi = np.interp(times, at, np.unwrap([m.yaw for _, m in rows["att"]]))
-    roll = np.interp(times, at, [m.roll for _, m in rows["att"]])
-    speed = (np.interp(times, [t for t, _ in rows["vfr"]], [v for _, v in rows["vfr"]]) if rows["vfr"]
-             else np.hypot(vn, ve))
+    airborne = flight.airborne_test()
+    if not any(airborne(float(t)) for t in times[:: max(1, len(times) // 200)]):
+        raise ValueError(f"{path}: system {flight.system_id} never flies in the stretch to replay (disarmed, landed, or "
+                         f"below {AIRBORNE_SPEED_M_S:g} m/s): no airborne segment")
+    p = np.array(position)
+    origin = origin or (GeodeticOrigin(*flight.home) if flight.home else GeodeticOrigin(p[0, 1], p[0, 2], p[0, 3]))
+    north, east, _ = ned_from_geodetic(origin, np.interp(times, p[:, 0], p[:, 1]), np.interp(times, p[:, 0], p[:, 2]),
+                                       0.0)
+    vel = np.array(flight.velocity) if flight.velocity else np.zeros((1, 3))
+    vn, ve = np.interp(times, vel[:, 0], vel[:, 1]), np.interp(times, vel[:, 0], vel[:, 2])
+    a = np.array(attitude)
+    psi = np.interp(times, a[:, 0], np.unwrap(a[:, 3]))
+    roll = np.interp(times, a[:, 0], a[:, 1])
+    flown = np.array(flight.airspeed) if flight.airspeed else None
+    speed = np.interp(times, flown[:, 0], flown[:, 1]) if flown is not None else np.hypot(vn, ve)
     logged = np.column_stack([north, east, psi, speed, roll])
     command = np.column_stack([_held(speed_cmd, times), _held(roll_cmd, times)])
-    altitude = float(np.interp(start, gt, [m.alt * 1e-3 for _, m in rows["gpi"]]))
+    altitude = float(np.interp(start, p[:, 0], p[:, 3]))
     aircraft = make_aircraft(logged[0].copy(), altitude)
     sim = np.empty_like(logged)
     sim[0] = aircraft.state

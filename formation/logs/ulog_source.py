@@ -130,8 +130,11 @@ def _attitudes_and_commands(ulog, s: VehicleSeries) -> None:
     """Attitude, airspeed, and the roll and airspeed set points."""
     att = _topic(ulog, "vehicle_attitude")
     if att is not None:
-        roll, pitch, yaw = _euler(np.column_stack([att[f"q[{i}]"] for i in range(4)]))
-        s.attitude = _rows(_time(att), roll, pitch, yaw)
+        q = np.column_stack([att[f"q[{i}]"] for i in range(4)]).astype(float)
+        with np.errstate(over="ignore", invalid="ignore"):
+            unit = np.abs(np.linalg.norm(q, axis=1) - 1.0) < 0.01  # a damaged record is no rotation
+        roll, pitch, yaw = _euler(q[unit])
+        s.attitude = _rows(_time(att)[unit], roll, pitch, yaw)
     airspeed = _topic(ulog, "airspeed_validated")
     if airspeed is not None:
         s.airspeed = _rows(_time(airspeed), airspeed["true_airspeed_m_s"])

@@ -18,7 +18,8 @@ What goes where (the vehicle's time_boot_ms becomes TimeUS / timestamp in micros
 - MAV_CMD_GUIDED_CHANGE_SPEED: TECS.spdem; tecs_status.airspeed_sp, at the vehicle's time;
 - HEARTBEAT: MODE (on a change) and STAT (Armed, and isFlying from the last EXTENDED_SYS_STATE);
   vehicle_status (GUIDED as OFFBOARD, arming state, fixed wing);
-- EXTENDED_SYS_STATE: vehicle_land_detected.landed.
+- EXTENDED_SYS_STATE: vehicle_land_detected.landed;
+- HOME_POSITION: ORGN (Type 1, home); home_position.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ class Flight:
 def flight_of_tlog(path: Path) -> Flight:
     """The events of the autopilot of the first system in the tlog ``path`` and the commands sent to it."""
     records, _ = read_tlog(path, {"HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "SET_ATTITUDE_TARGET",
-                                  "COMMAND_INT", "EXTENDED_SYS_STATE"})
+                                  "COMMAND_INT", "EXTENDED_SYS_STATE", "HOME_POSITION"})
     system = next(r.message.get_srcSystem() for r in records if r.message.get_type() == "ATTITUDE")
     flight = Flight(system)
     clock_us = None
@@ -67,6 +68,9 @@ def flight_of_tlog(path: Path) -> Flight:
         elif own and kind == "EXTENDED_SYS_STATE":
             flying = m.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
             flight.events.append(("landed", clock_us, {"landed": not flying}))
+        elif own and kind == "HOME_POSITION":
+            flight.events.append(("home", clock_us, {"lat_e7": m.latitude, "lon_e7": m.longitude,
+                                                     "alt_m": m.altitude / 1000.0}))
         elif own and kind == "VFR_HUD":
             flight.events.append(("airspeed", clock_us, {"airspeed": m.airspeed}))
         elif own and kind == "HEARTBEAT":
@@ -95,6 +99,7 @@ _DF_FORMATS = {  # name: (type id, format, columns)
     "MODE": (71, "QMBB", "TimeUS,Mode,ModeNum,Rsn"),
     "STAT": (72, "QBB", "TimeUS,isFlying,Armed"),
     "IMU": (73, "QBffffff", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ"),
+    "ORGN": (74, "QBLLf", "TimeUS,Type,Lat,Lng,Alt"),
 }
 
 
@@ -154,6 +159,8 @@ def write_dataflash(flight: Flight, path: Path, *, time_offset_us: int = 0, writ
                 writer.write("IMU", t, i % 3, 0.01, 0.02, 0.03, 0.0, 0.0, -9.81)
         elif kind == "airspeed":
             writer.write("ARSP", t, 0, e["airspeed"])
+        elif kind == "home":
+            writer.write("ORGN", t, 1, e["lat_e7"], e["lon_e7"], e["alt_m"])
         elif kind == "airspeed_command":
             writer.write("TECS", t, e["airspeed"])
         elif kind == "status":
@@ -178,6 +185,7 @@ _ULOG_TOPICS = {  # name: fields (type, name), timestamp first
     "vehicle_status": [("uint64_t", "timestamp"), ("uint8_t", "nav_state"), ("uint8_t", "arming_state"),
                        ("uint8_t", "vehicle_type"), ("bool", "is_vtol"), ("uint8_t", "system_id")],
     "vehicle_land_detected": [("uint64_t", "timestamp"), ("bool", "landed")],
+    "home_position": [("uint64_t", "timestamp"), ("double", "lat"), ("double", "lon"), ("float", "alt")],
 }
 _PX4_OFFBOARD, _PX4_MANUAL, _PX4_ARMED, _PX4_STANDBY, _PX4_FIXED_WING = 14, 0, 2, 1, 2
 
@@ -230,4 +238,65 @@ def write_ulog(flight: Flight, path: Path) -> None:
                  _PX4_ARMED if e["armed"] else _PX4_STANDBY, _PX4_FIXED_WING, False, flight.system_id)
         elif kind == "landed":
             data("vehicle_land_detected", t, e["landed"])
+        elif kind == "home":
+            data("home_position", t, e["lat_e7"] * 1e-7, e["lon_e7"] * 1e-7, e["alt_m"])
     Path(path).write_bytes(bytes(out))
+
+
+# --- generated flights and long logs ----------------------------------------------------------------------
+
+def circling_flight(seconds: float, system_id: int = 1, rate_hz: float = 10.0) -> Flight:
+    """A plane at 22 m/s in GUIDED, armed and in the air, banking 20 deg left and right every 10 s (from 0 s on).
+
+    The roll follows its command with a 0.5 s time constant; the airspeed command is 22 m/s throughout.
+    """
+    flight = Flight(system_id)
+    lat0, lon0, speed, roll, heading, north, east = -35.36, 149.16, 22.0, 0.0, 0.0, 0.0, 0.0
+    dt = 1.0 / rate_hz
+    for k in range(int(seconds * rate_hz)):
+        t_us = int(round(k * dt * 1e6))
+        command = math.radians(20.0) * (1 if (k * dt // 10) % 2 == 0 else -1)
+        if k % int(rate_hz) == 0:
+            flight.events.append(("status", t_us, {"mode": GUIDED, "armed": True, "flying": True}))
+            flight.events.append(("landed", t_us, {"landed": False}))
+        if k % int(rate_hz / 2) == 0:
+            flight.events.append(("roll_command", t_us, {"roll": command}))
+            flight.events.append(("airspeed_command", t_us, {"airspeed": speed}))
+        vn, ve = speed * math.cos(heading), speed * math.sin(heading)
+        flight.events.append(("position", t_us, {"lat_e7": int(round((lat0 + north / 111_000.0) * 1e7)),
+                                                 "lon_e7": int(round((lon0 + east / 91_000.0) * 1e7)),
+                                                 "alt_m": 600.0, "vn": vn, "ve": ve}))
+        flight.events.append(("attitude", t_us, {"roll": roll, "pitch": 0.02, "yaw": heading}))
+        flight.events.append(("airspeed", t_us, {"airspeed": speed}))
+        roll += (command - roll) * (1 - math.exp(-dt / 0.5))
+        heading = (heading + 9.81 * math.tan(roll) / speed * dt + math.pi) % (2 * math.pi) - math.pi
+        north, east = north + vn * dt, east + ve * dt
+    return flight
+
+
+def write_long_dataflash(flight: Flight, path: Path, target_mb: float, imu_per_attitude: int = 8) -> int:
+    """A DataFlash log of about ``target_mb`` MB: ``flight`` flown again and again, its clock running on.
+
+    Each attitude is followed by ``imu_per_attitude`` IMU records, as a real log is mostly sensor
+    messages. Returns the number of repetitions.
+    """
+    duration_us = max(t for _, t, _ in flight.events) + 100_000
+    repeats = 0
+    with open(path, "wb") as fh:
+        writer = DataFlashWriter(fh)
+        writer.write("MSG", 0, b"ArduPlane V4.5.0 (formation long log)")
+        writer.write("PARM", 0, b"SYSID_THISMAV", float(flight.system_id))
+        while fh.tell() < target_mb * 1e6:
+            write_dataflash(flight, path, time_offset_us=repeats * duration_us, writer=writer,
+                            imu_per_attitude=imu_per_attitude)
+            repeats += 1
+    return repeats
+
+
+if __name__ == "__main__":  # python -m tests.formation.log_writers OUT.bin [MEGABYTES [TLOG]]
+    import sys
+
+    out, megabytes = Path(sys.argv[1]), float(sys.argv[2]) if len(sys.argv) > 2 else 100.0
+    source = flight_of_tlog(Path(sys.argv[3])) if len(sys.argv) > 3 else circling_flight(200.0)
+    n = write_long_dataflash(source, out, megabytes)
+    print(f"wrote {out}: {out.stat().st_size / 1e6:.1f} MB, {n} repetitions of the flight")

@@ -1,0 +1,165 @@
+"""DataFlash and ULog logs (issue 16, items 2-4): the real files, the format dispatch, damaged files, long logs."""
+
+import json
+
+import numpy as np
+import pytest
+
+from formation.cli.main import main
+from formation.logs.log_reader import log_format, read_log
+from formation.logs.log_summary import LogError
+from formation.logs.vehicle_series import FIXED_WING, VTOL
+from tests.formation.log_writers import circling_flight, write_dataflash, write_long_dataflash, write_ulog
+from tests.paths import SHARED_DATA
+
+DATAFLASH = SHARED_DATA / "dataflash" / "arduplane_ground_center_0003.bin"
+ULOG = SHARED_DATA / "ulog" / "px4_vtol_sample_log_small.ulg"
+needs_dataflash = pytest.mark.skipif(not DATAFLASH.exists(), reason=f"the real DataFlash log is not at {DATAFLASH}")
+needs_ulog = pytest.mark.skipif(not ULOG.exists(), reason=f"the real ULog is not at {ULOG}")
+
+
+@needs_dataflash
+def test_the_real_arduplane_dataflash_log_is_read_with_its_time_base_and_modes():
+    log = read_log(DATAFLASH)
+    assert log.summary.format == "DataFlash" and "ArduPlane V4.2.3" in log.summary.detail
+    assert list(log.vehicles) == [1]  # PARM SYSID_THISMAV
+    v = log.vehicles[1]
+    assert v.kind == FIXED_WING
+    first, last = v.time_span_s()  # TimeUS: 48.9 s of the autopilot's clock, from 3.8 s after boot
+    assert last - first == pytest.approx(48.9, abs=0.1) and first == pytest.approx(3.8, abs=0.1)
+    assert [name for name, _ in v.mode_durations()] == ["MANUAL"] and not any(auto for _, _, auto in v.modes)
+    # on the ground: pushed about at walking pace, within 50 m; degrees and metres as logged (POS Lat/Lng in deg)
+    p = np.array(v.position)
+    assert p[0, 1] == pytest.approx(51.64, abs=0.01) and p[0, 2] == pytest.approx(-2.53, abs=0.01)
+    assert np.ptp(p[:, 1]) * 111e3 < 50 and np.ptp(p[:, 2]) * 69e3 < 50
+    roll_deg = np.degrees([a[1] for a in v.attitude])  # ATT.Roll in deg -> rad; parked, a few degrees
+    assert np.abs(roll_deg).max() < 10 and v.roll_command_source == "ATT.DesRoll"
+    assert v.airborne_time_s() == 0.0
+    line = log.line()
+    assert "48.9 s" in line and "MANUAL" in line and "airborne 0.0 s" in line and "17972 messages" in line
+
+
+@needs_ulog
+def test_the_real_px4_ulog_is_read_with_its_time_base_and_modes():
+    log = read_log(ULOG)
+    assert log.summary.format == "ULog"
+    v = log.vehicles[1]
+    assert v.kind == VTOL  # vehicle_status.is_vtol, hovering (vehicle_type rotary wing)
+    first, last = v.time_span_s()  # timestamps in us since boot: the logged topics cover 20.3-26.8 s
+    assert first == pytest.approx(20.3, abs=0.1) and last == pytest.approx(26.8, abs=0.1)
+    assert [name for name, _ in v.mode_durations()] == ["MANUAL (hover)"]
+    assert v.position and abs(v.position[0][1] - 63.417) < 0.01  # lat in degrees (the GPS receiver's degE7 scaled)
+    q_roll = np.degrees([a[1] for a in v.attitude])  # from vehicle_attitude.q
+    assert np.abs(q_roll).max() < 10
+    assert {landed for _, landed in v.landed} == {True, False}  # vehicle_land_detected
+    assert v.airborne_time_s() == 0.0
+    assert "1 dropouts" in log.line()
+
+
+@pytest.mark.slow  # report draws its four figures
+@pytest.mark.parametrize("path", [pytest.param(DATAFLASH, marks=needs_dataflash), pytest.param(ULOG, marks=needs_ulog)],
+                         ids=["dataflash", "ulog"])
+def test_identify_refuses_a_log_on_the_ground_in_one_line_and_report_reads_it(path, tmp_path, capsys):
+    assert main(["identify", str(path)]) == 1
+    out = capsys.readouterr()
+    refusals = [line for line in out.out.splitlines() if "refused" in line]
+    assert len(refusals) == 1 and "no airborne segment" in refusals[0] and str(path) in refusals[0]
+    assert "tau =" not in out.out and "Traceback" not in out.err
+    assert main(["resim", str(path), "--out", str(tmp_path / "rs")]) == 2
+    assert "no airborne segment" in capsys.readouterr().err
+    assert main(["report", str(path), "--out", str(tmp_path / "r")]) == 0
+    metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    assert metrics["system_ids"] == [1] and metrics["logs"][0]["format"] == log_format(path)
+    assert metrics["solver"]["solves"] is None  # no agent step logs beside these
+
+
+def test_a_file_of_no_known_format_is_refused_naming_it(tmp_path, capsys):
+    bad = tmp_path / "notes.txt"
+    bad.write_text("not a flight log\n" * 10)
+    with pytest.raises(LogError, match="notes.txt: not a log of a known format"):
+        read_log(bad)
+    assert main(["report", str(bad), "--out", str(tmp_path / "r")]) == 2
+    assert "not a log of a known format" in capsys.readouterr().err
+
+
+def test_written_dataflash_and_ulog_hold_the_flight_in_si_units(tmp_path):
+    """The writers' logs read back as the flight was made: degrees of bank in, radians out; both formats alike."""
+    flight = circling_flight(30.0)
+    write_dataflash(flight, tmp_path / "c.bin")
+    write_ulog(flight, tmp_path / "c.ulg")
+    logs = {p: read_log(tmp_path / p) for p in ("c.bin", "c.ulg")}
+    for log in logs.values():
+        v = log.vehicles[1]
+        roll = np.array([a[1] for a in v.attitude])
+        assert np.abs(roll).max() == pytest.approx(np.radians(20.0), abs=0.02)  # the 20 deg bank, in rad
+        assert v.airborne_time_s() == pytest.approx(30.0, abs=0.2)
+        commanded = {round(c, 4) for _, c in v.roll_command}
+        assert commanded == {round(np.radians(20.0), 4), round(-np.radians(20.0), 4)}
+        speed = np.hypot(*np.array(v.velocity)[:, 1:].T)
+        assert speed == pytest.approx(22.0, abs=1e-4)
+    a, b = (np.array(logs[p].vehicles[1].position) for p in ("c.bin", "c.ulg"))
+    assert np.abs(a - b).max() < 1e-6  # degE7 in both, to float rounding
+
+
+def _damaged(data: bytes, rng: np.random.Generator, how: int) -> bytes:
+    """One damaged copy of ``data``: cut, spliced with noise, bits flipped, a block zeroed, or a bad start."""
+    n = len(data)
+    cut = int(rng.integers(1, n))
+    if how == 0:
+        return data[:cut]
+    if how == 1:
+        return data[:cut] + rng.bytes(int(rng.integers(1, 3000))) + data[cut:]
+    if how == 2:
+        buf = bytearray(data)
+        for i in rng.integers(0, n, size=int(rng.integers(1, 50))):
+            buf[i] ^= 1 << int(rng.integers(0, 8))
+        return bytes(buf)
+    if how == 3:
+        return data[:cut] + bytes(min(4096, n - cut)) + data[cut + 4096:]
+    return rng.bytes(int(rng.integers(1, 64))) + data[cut:]
+
+
+@pytest.mark.slow  # 120 damaged logs read
+@pytest.mark.parametrize("suffix", [".bin", ".ulg"])
+def test_damaged_dataflash_and_ulog_files_are_read_or_refused_never_a_crash(tmp_path, suffix, capsys):
+    """60 damaged copies of a written log (and of the real one, if present): a FlightLog or a LogError naming the file."""
+    source = tmp_path / f"good{suffix}"
+    (write_dataflash if suffix == ".bin" else write_ulog)(circling_flight(20.0), source)
+    sources = [source.read_bytes()]
+    real = DATAFLASH if suffix == ".bin" else ULOG
+    if real.exists():
+        sources.append(real.read_bytes())
+    rng = np.random.default_rng(16)
+    outcomes = {"read": 0, "refused": 0}
+    for i in range(60):
+        path = tmp_path / f"damaged{i}{suffix}"
+        path.write_bytes(_damaged(sources[i % len(sources)], rng, i % 5))
+        try:
+            read_log(path)
+            outcomes["read"] += 1
+        except LogError as exc:
+            assert str(path) in str(exc) and "\n" not in str(exc)
+            outcomes["refused"] += 1
+    assert outcomes["read"] > 0  # a cut or a few flipped bits still leave a log to use
+    path = tmp_path / f"damaged0{suffix}"
+    assert main(["report", str(path), "--out", str(tmp_path / "r")]) in (0, 2)
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_an_empty_or_truncated_header_is_refused(tmp_path):
+    for name, data in (("empty.bin", b""), ("head.ulg", b"ULog\x01\x12\x35"), ("head.bin", b"\xa3\x95\x80\x80")):
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(LogError, match=name):
+            read_log(tmp_path / name)
+
+
+def test_a_long_dataflash_log_keeps_its_clock_running(tmp_path):
+    """The benchmark's log: a flight written again and again with its time shifted, and IMU records between."""
+    flight = circling_flight(60.0)
+    repeats = write_long_dataflash(flight, tmp_path / "long.bin", 1.0)
+    log = read_log(tmp_path / "long.bin")
+    v = log.vehicles[1]
+    t = np.array([p[0] for p in v.position])
+    assert np.all(np.diff(t) > 0) and t[-1] == pytest.approx(repeats * 60.0, abs=0.2)
+    assert log.summary.messages > 8 * len(v.attitude)  # the IMU records, counted, not read
+    assert (tmp_path / "long.bin").stat().st_size >= 1e6

@@ -62,7 +62,7 @@ def encode_telemetry(codec: "mavlink.MAVLink", msg_id: int, snapshot: AircraftSn
         return codec.system_time_encode(sim_unix_us(now_s), ms)
     if msg_id == mavlink.MAVLINK_MSG_ID_GPS_RAW_INT:  # a healthy 3D fix, as the receiver delivered it
         f = fix if fix is not None else GpsFix(now_s, s.north_m, s.east_m, s.altitude_m, s.velocity_north_m_s,
-                                               s.velocity_east_m_s, s.velocity_down_m_s)
+                                               s.velocity_east_m_s, s.velocity_down_m_s, s.airspeed_m_s, s.yaw_rad)
         lat, lon, _ = geodetic_from_ned(origin, f.north_m, f.east_m)
         ground_speed = math.hypot(f.velocity_north_m_s, f.velocity_east_m_s)
         course_cdeg = int(round(math.degrees(math.atan2(f.velocity_east_m_s, f.velocity_north_m_s)) * 100)) % 36000

@@ -20,7 +20,8 @@ is due (``telemetry``). Everything it does follows ArduPlane where the controlle
   knows, not the truth: the sensors (``sim.sensors``, parameters SIM_GPS_HZ, SIM_GPS_LAG_MS,
   SIM_GPS_NOISE, SIM_GPS_VNOISE, SIM_ARSPD_RND, SIM_ATT_RND_DEG) stand between the plant and
   every message, and WIND carries the autopilot's own wind estimate (``mission.wind.WindEstimator``
-  over the sensed ground velocity, airspeed and heading, to 1 cm/s), as ArduPlane's does.
+  over each GPS fix's ground velocity and the airspeed and heading of the fix's instant, to
+  1 cm/s), as ArduPlane's does.
 
 The aircraft is airborne from the start (a simulator of formation flight, not of take-off);
 it starts in MANUAL, disarmed, and arming is a state the vehicle reports.
@@ -402,8 +403,7 @@ class SimulatedPlane:
         whose true state is ``snapshot``, as its sensors show it."""
         self.last_snapshot = snapshot
         self.sensed = sensed = self.sensors.observe(now_s, snapshot)
-        nav = sensed.snapshot
-        self.wind_estimator.update(now_s, (nav.velocity_north_m_s, nav.velocity_east_m_s), nav.airspeed_m_s, nav.yaw_rad)
+        self.wind_estimator.fuse_fix(sensed.fix)
         return [self.message(mid, now_s) for mid in self.streams.due(now_s, force)] + self.take_outbox()
 
     def heartbeat(self):

@@ -1,7 +1,7 @@
 """A slot's track as the air sees it: the ground-frame track of ``VehicleMission.slot_track`` in a wind.
 
-The slots move in the ground frame; the model's psi and v are air-relative (PAPER_NOTES
-"Wind"). The air velocity the slot asks for is its ground velocity minus the wind, and the
+The slots move in the ground frame; the model's psi and v are air-relative (docs/weather.md).
+The air velocity the slot asks for is its ground velocity minus the wind, and the
 roll is the coordinated turn of that air velocity: a ground velocity g turning at w turns the
 air velocity a = g - wind at w (a . g) / |a|^2.
 """

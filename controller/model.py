@@ -4,7 +4,7 @@ State ``[north_m, east_m, psi_rad, v_m_s, roll_rad]`` (NED, PAPER_NOTES), contro
 ``[v_cmd_m_s, roll_cmd_rad]``, wind ``[north_m_s, east_m_s]`` (the air mass's velocity). The
 roll loop uses alpha_roll (the paper's alpha_gamma). In wind the model flies the wind
 triangle: psi and v are the air-relative course and the airspeed, the position moves with
-the air velocity plus the wind (PAPER_NOTES "Wind"); in still air it is eq. (2.1) as written.
+the air velocity plus the wind (docs/weather.md); in still air it is eq. (2.1) as written.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ the controller use is the velocity of the air mass in NED, the direction it blow
 a 10 m/s wind from the north is ``(-10, 0)``.
 
 The wind triangle: ground velocity = air velocity + wind, the air velocity being the
-airspeed along the air-relative course psi (PAPER_NOTES "Wind").
+airspeed along the air-relative course psi (docs/weather.md).
 """
 
 from __future__ import annotations
@@ -118,6 +118,16 @@ class WindEstimator:
     def estimate_ne(self) -> np.ndarray:
         """The (north, east) wind estimate now (zero before the first sample)."""
         return np.zeros(2) if self._estimate is None else self._estimate.copy()
+
+    def fuse_fix(self, fix) -> np.ndarray:
+        """Take in a GPS fix once (``time_s``, velocities and the air data of its instant); returns the estimate.
+
+        A fix already taken in (the same ``time_s``) changes nothing: fusing at the fix's own
+        instant is what keeps the receiver's lag out of the estimate.
+        """
+        if fix is None or fix.time_s == self._last_t_s:
+            return self.estimate_ne
+        return self.update(fix.time_s, (fix.velocity_north_m_s, fix.velocity_east_m_s), fix.airspeed_m_s, fix.yaw_rad)
 
     def update(self, t_s: float, ground_ne, airspeed_m_s: float, yaw_rad: float) -> np.ndarray:
         """Take in one sample at ``t_s``; returns the estimate after it. Non-finite samples are ignored."""

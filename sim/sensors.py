@@ -5,10 +5,13 @@ autopilot knows at ``t_s``:
 
 - the GPS takes a fix every 1 / ``gps_rate_hz`` (at t = 0, 1 / rate, ...): the true position
   and velocity of that instant plus white Gaussian noise; it is delivered ``gps_lag_s`` later;
-- the navigation solution (GLOBAL_POSITION_INT's content) is the newest delivered fix,
-  dead-reckoned to ``t_s`` with the fix's own velocity: what an EKF that knows the receiver's
-  delay (ArduPilot's GPS_DELAY_MS) makes of it, without its inertial smoothing;
-- airspeed, roll, pitch and yaw get white Gaussian noise.
+- airspeed, roll, pitch and yaw get white Gaussian noise; the autopilot keeps a few seconds
+  of them, so that each fix is paired with the air data of its own instant (what an EKF's
+  delayed fusion horizon does with ArduPilot's GPS_DELAY_MS);
+- the navigation solution (GLOBAL_POSITION_INT's content) is the newest delivered fix
+  carried forward to ``t_s`` by the air data since: the ground velocity turned by the
+  heading change and changed by the airspeed change, the position moved by the mean of
+  the two velocities (an inertial navigation's dead reckoning, without its smoothing).
 
 Seeded per vehicle: a lockstep run with noise is the same run twice. With ideal
 ``SensorParams`` the truth passes through untouched.
@@ -38,6 +41,10 @@ class GpsFix:
     velocity_north_m_s: float
     velocity_east_m_s: float
     velocity_down_m_s: float
+    airspeed_m_s: float
+    """The autopilot's airspeed at the fix's instant (kept with the fix: not measured by the receiver)."""
+    yaw_rad: float
+    """The autopilot's heading at the fix's instant (likewise)."""
 
 
 @dataclass(frozen=True)
@@ -60,12 +67,20 @@ class SensorModel:
         """Fixes taken and not yet delivered: (delivery time, fix)."""
         self._fix: GpsFix | None = None
         self._next_fix_s = 0.0
+        self._air: list[tuple[float, float, float]] = []
+        """(time, airspeed, heading) the autopilot sensed, for the last few seconds."""
 
     def observe(self, t_s: float, truth: AircraftSnapshot) -> Sensed:
         """What the autopilot knows at ``t_s`` of an aircraft whose true state is ``truth``."""
         p = self.params
         if p.ideal:
             return Sensed(truth, _fix_of(t_s, truth))
+        noise = self._rng.normal
+        att = p.attitude_noise_rad
+        airspeed = max(0.0, truth.airspeed_m_s + noise(0.0, p.airspeed_noise_m_s)) if p.airspeed_noise_m_s \
+            else truth.airspeed_m_s
+        yaw = (truth.yaw_rad + (noise(0.0, att) if att else 0.0)) % (2.0 * math.pi)
+        self._air = [a for a in self._air if a[0] >= t_s - 3.0] + [(t_s, airspeed, yaw)]
         if p.gps_rate_hz == 0:
             self._take_fix(t_s, truth)
         else:
@@ -76,25 +91,26 @@ class SensorModel:
         while self._pending and self._pending[0][0] <= t_s + 1e-9:
             self._fix = self._pending.pop(0)[1]
         fix = self._fix
-        noise = self._rng.normal
         if fix is None:  # no fix yet: the autopilot knows where it started
             north, east, alt = truth.north_m, truth.east_m, truth.altitude_m
             v_n, v_e, v_d = truth.velocity_north_m_s, truth.velocity_east_m_s, truth.velocity_down_m_s
         else:
-            dt = t_s - fix.time_s
-            v_n, v_e, v_d = fix.velocity_north_m_s, fix.velocity_east_m_s, fix.velocity_down_m_s
-            north, east, alt = fix.north_m + v_n * dt, fix.east_m + v_e * dt, fix.altitude_m - v_d * dt
-        att = p.attitude_noise_rad
+            north, east, alt, v_n, v_e, v_d = _carried_forward(fix, t_s, airspeed, yaw)
         sensed = replace(
             truth, north_m=north, east_m=east, altitude_m=alt,
-            velocity_north_m_s=v_n, velocity_east_m_s=v_e, velocity_down_m_s=v_d,
-            airspeed_m_s=max(0.0, truth.airspeed_m_s + noise(0.0, p.airspeed_noise_m_s)) if p.airspeed_noise_m_s
-            else truth.airspeed_m_s,
+            velocity_north_m_s=v_n, velocity_east_m_s=v_e, velocity_down_m_s=v_d, airspeed_m_s=airspeed,
             roll_rad=truth.roll_rad + (noise(0.0, att) if att else 0.0),
-            pitch_rad=truth.pitch_rad + (noise(0.0, att) if att else 0.0),
-            yaw_rad=(truth.yaw_rad + (noise(0.0, att) if att else 0.0)) % (2.0 * math.pi),
+            pitch_rad=truth.pitch_rad + (noise(0.0, att) if att else 0.0), yaw_rad=yaw,
         )
         return Sensed(sensed, fix)
+
+    def _air_at(self, time_s: float) -> tuple[float, float]:
+        """(airspeed, heading) the autopilot sensed last at or before ``time_s`` (the oldest kept, if none)."""
+        best = self._air[0]
+        for sample in self._air:
+            if sample[0] <= time_s + 1e-9:
+                best = sample
+        return best[1], best[2]
 
     def _take_fix(self, time_s: float, truth: AircraftSnapshot, extrapolate_from_s: float | None = None) -> None:
         """Measure a fix of ``truth`` at ``time_s`` (moved back along its velocity from ``extrapolate_from_s``)."""
@@ -102,6 +118,7 @@ class SensorModel:
         back = 0.0 if extrapolate_from_s is None else extrapolate_from_s - time_s
         noise = self._rng.normal
         pos, vel = p.gps_noise_m, p.gps_velocity_noise_m_s
+        airspeed, yaw = self._air_at(time_s)
         fix = GpsFix(
             time_s=time_s,
             north_m=truth.north_m - truth.velocity_north_m_s * back + (noise(0.0, pos) if pos else 0.0),
@@ -110,11 +127,24 @@ class SensorModel:
             velocity_north_m_s=truth.velocity_north_m_s + (noise(0.0, vel) if vel else 0.0),
             velocity_east_m_s=truth.velocity_east_m_s + (noise(0.0, vel) if vel else 0.0),
             velocity_down_m_s=truth.velocity_down_m_s + (noise(0.0, vel) if vel else 0.0),
+            airspeed_m_s=airspeed, yaw_rad=yaw,
         )
         self._pending.append((time_s + p.gps_lag_s, fix))
+
+
+def _carried_forward(fix: GpsFix, t_s: float, airspeed_m_s: float, yaw_rad: float) -> tuple[float, ...]:
+    """(north, east, altitude, v_north, v_east, v_down) of ``fix`` carried to ``t_s`` by the air data now."""
+    dt = t_s - fix.time_s
+    turn = yaw_rad - fix.yaw_rad
+    c, s = math.cos(turn), math.sin(turn)
+    v_n = c * fix.velocity_north_m_s - s * fix.velocity_east_m_s + (airspeed_m_s - fix.airspeed_m_s) * math.cos(yaw_rad)
+    v_e = s * fix.velocity_north_m_s + c * fix.velocity_east_m_s + (airspeed_m_s - fix.airspeed_m_s) * math.sin(yaw_rad)
+    v_d = fix.velocity_down_m_s
+    return (fix.north_m + 0.5 * (fix.velocity_north_m_s + v_n) * dt, fix.east_m + 0.5 * (fix.velocity_east_m_s + v_e) * dt,
+            fix.altitude_m - v_d * dt, v_n, v_e, v_d)
 
 
 def _fix_of(t_s: float, truth: AircraftSnapshot) -> GpsFix:
     """The ideal receiver's fix: the truth, now."""
     return GpsFix(t_s, truth.north_m, truth.east_m, truth.altitude_m, truth.velocity_north_m_s,
-                  truth.velocity_east_m_s, truth.velocity_down_m_s)
+                  truth.velocity_east_m_s, truth.velocity_down_m_s, truth.airspeed_m_s, truth.yaw_rad)

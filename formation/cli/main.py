@@ -87,6 +87,20 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_weather(args) -> int:
+    """``formation weather``: fly a scenario over seeds in still air, wind, turbulence and with real GPS; the table."""
+    from formation.run.weather import run_weather
+
+    load_scenario(args.scenario).with_overrides(plant=args.plant)  # refuse before starting processes
+    scenario = load_scenario(args.scenario)
+    if args.seeds < 1:
+        raise ScenarioError(f"--seeds must be >= 1, got {args.seeds}")
+    out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_weather"
+    run_weather(Path(args.scenario), seeds=list(range(args.first_seed, args.first_seed + args.seeds)), plant=args.plant,
+                out_dir=out, jobs=args.jobs, stream=sys.stdout, only=args.only)
+    return 0
+
+
 def cmd_sweep(args) -> int:
     """``formation sweep``: fly many seeds (and penalty modes) in parallel and write their summary."""
     from formation.run.sweep import run_sweep
@@ -183,6 +197,17 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--jobs", type=int, default=None, help="parallel processes (default: CPU count)")
     sweep.add_argument("--out", help="output directory (default runs/<scenario>_sweep)")
     sweep.set_defaults(func=cmd_sweep)
+
+    weather = sub.add_parser("weather", help="fly a scenario over seeds against wind, turbulence and GPS; a table")
+    weather.add_argument("scenario")
+    weather.add_argument("--plant", help="kinematic, jsbsim or jsbsim:<aircraft> (default: the scenario's; "
+                         "turbulence needs JSBSim)")
+    weather.add_argument("--seeds", type=int, default=5, help="seeds per condition (default 5)")
+    weather.add_argument("--first-seed", type=int, default=1)
+    weather.add_argument("--only", action="append", help="only the conditions whose label contains this (repeatable)")
+    weather.add_argument("--jobs", type=int, default=None, help="parallel processes (default: CPU count)")
+    weather.add_argument("--out", help="output directory (default runs/<scenario>_weather)")
+    weather.set_defaults(func=cmd_weather)
 
     bench = sub.add_parser("bench", help="measure NMPC step times with obstacles and four neighbours active")
     bench.add_argument("scenario")

@@ -11,8 +11,8 @@ The controller gets what an agent would: the state as the vehicle's sensors show
 (``sim.sensors``, seeded as the endpoints seed theirs) and the autopilot's wind estimate
 (``mission.wind.WindEstimator``, to 1 cm/s, as the endpoint's WIND message carries it). With
 ideal sensors in still air that is the plant's own state. The record and the truth keep the
-true states. One difference stays: the endpoints sense every 50 ms frame, this loop once a
-control step (fixes between are taken back along the velocity; see ``SensorModel``).
+true states. With ideal sensors the sensors sample once a control step; with real ones every
+50 ms, as the bridge's world does.
 """
 
 from __future__ import annotations
@@ -67,6 +67,8 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
                 tables[v].receive(message)
             state = aircraft[v].state.copy()
             seen, wind = views[v].observe(t, aircraft[v], state)
+            if k == 0:  # the command in force before the first step, as the controller takes it from what it sees
+                rec.initial_command[v] = controllers[v].initial_command(seen)
             result = controllers[v].step(t, seen, tables[v].fresh(t), wind)
             results.append(result)
             rec.state[k, v] = state
@@ -80,7 +82,7 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
         rec.priority[k] = priority_ranks([r.priority for r in results])
         for v in ids:
             exchange.publish(k, v, controllers[v].prediction_message(t, results[v]))
-        paths = np.stack([aircraft[v].advance_positions(results[v].command, ts) for v in ids], axis=1)
+        paths = np.stack([_fly_step(aircraft[v], results[v].command, t, ts, views[v]) for v in ids], axis=1)
         truth.observe_step(paths)
         if progress is not None:
             errors = np.linalg.norm(rec.state[k, :, :2] - rec.desired_ne[k], axis=1)
@@ -94,6 +96,25 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
     return RunResult(rec, metrics, summary)
 
 
+SENSING_FRAME_S = 0.05
+"""With real sensors, the plant flies a step in frames of this length and the sensors sample each (as the bridge's
+world does)."""
+
+
+def _fly_step(aircraft, command: np.ndarray, t_s: float, ts: float, view: "_VehicleView") -> np.ndarray:
+    """Fly one control step; with real sensors frame by frame, sensing between frames. The fine positions."""
+    if view.sensors.params.ideal:
+        return aircraft.advance_positions(command, ts)
+    frames = max(1, int(round(ts / SENSING_FRAME_S)))
+    pieces = []
+    for f in range(frames):
+        path = aircraft.advance_positions(command, ts / frames)
+        pieces.append(path if f == 0 else path[1:])
+        if f < frames - 1:
+            view.sense(t_s + (f + 1) * ts / frames, aircraft)
+    return np.concatenate(pieces, axis=0)
+
+
 class _VehicleView:
     """What one vehicle's controller is shown: its sensed state and the autopilot's wind estimate."""
 
@@ -102,11 +123,17 @@ class _VehicleView:
         self.wind = WindEstimator()
         self.psi: float | None = None
 
+    def sense(self, t_s: float, aircraft):
+        """What the autopilot knows of ``aircraft`` at ``t_s`` (its wind estimate takes in any new fix)."""
+        sensed = self.sensors.observe(t_s, aircraft.snapshot())
+        self.wind.fuse_fix(sensed.fix)
+        return sensed
+
     def observe(self, t_s: float, aircraft, true_state: np.ndarray) -> tuple[np.ndarray, tuple[float, float]]:
         """(state as sensed, wind estimate) of ``aircraft`` at ``t_s``."""
-        nav = self.sensors.observe(t_s, aircraft.snapshot()).snapshot
+        nav = self.sense(t_s, aircraft).snapshot
         ground = (nav.velocity_north_m_s, nav.velocity_east_m_s)
-        w_n, w_e = self.wind.update(t_s, ground, nav.airspeed_m_s, nav.yaw_rad)
+        w_n, w_e = self.wind.estimate_ne
         wind = (round(float(w_n), 2) + 0.0, round(float(w_e), 2) + 0.0)
         if self.sensors.params.ideal and wind == (0.0, 0.0):
             self.psi = float(true_state[2])

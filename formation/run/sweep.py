@@ -10,7 +10,8 @@ from typing import Iterable, TextIO
 
 from formation.results.metrics import format_metric
 
-__all__ = ["SUCCESS_RENDEZVOUS_S", "fly_seed", "run_sweep", "summarise", "markdown_table"]
+__all__ = ["SUCCESS_RENDEZVOUS_S", "fly_seed", "run_sweep", "summarise", "markdown_table", "run_succeeded", "smallest",
+           "upper_median"]
 
 SUCCESS_RENDEZVOUS_S = 150.0
 """A run succeeds if it meets its formation within this many seconds, without collision or incursion."""
@@ -29,7 +30,7 @@ def fly_seed(scenario_path: str, seed: int, penalty: str, solver: str | None, pl
     return metrics
 
 
-def _success(m: dict) -> bool:
+def run_succeeded(m: dict) -> bool:
     """Whether the run of metrics ``m`` is a success: no collision, no incursion, rendezvous in time."""
     r = m["rendezvous_time_s"]
     return m["collisions"] == 0 and m["obstacle_incursions"] == 0 and r is not None and r <= SUCCESS_RENDEZVOUS_S
@@ -48,7 +49,7 @@ def summarise(runs: list[dict]) -> dict:
             "formation_error_max_m": m["formation_error_max_m"], "formation_error_rms_m": m["formation_error_rms_m"],
             "min_separation_m": m["min_separation_m"], "min_obstacle_clearance_m": m["min_obstacle_clearance_m"],
             "solver_failures": m["solver"]["failures"], "solves": m["solver"]["solves"],
-            "max_failures_in_row": m["solver"].get("max_failures_in_row"), "success": _success(m),
+            "max_failures_in_row": m["solver"].get("max_failures_in_row"), "success": run_succeeded(m),
         })
     overall = {}
     for penalty in sorted({r["penalty"] for r in rows}):
@@ -59,10 +60,10 @@ def summarise(runs: list[dict]) -> dict:
             "runs_with_collision": sum(r["collisions"] > 0 for r in mine),
             "runs_with_incursion": sum(r["obstacle_incursions"] > 0 for r in mine),
             "runs_without_rendezvous": sum(r["rendezvous_time_s"] is None for r in mine),
-            "median_rendezvous_time_s": _median([r["rendezvous_time_s"] for r in mine]),
-            "worst_min_separation_m": _min([r["min_separation_m"] for r in mine]),
-            "worst_min_obstacle_clearance_m": _min([r["min_obstacle_clearance_m"] for r in mine]),
-            "median_formation_error_max_m": _median([r["formation_error_max_m"] for r in mine]),
+            "median_rendezvous_time_s": upper_median([r["rendezvous_time_s"] for r in mine]),
+            "worst_min_separation_m": smallest([r["min_separation_m"] for r in mine]),
+            "worst_min_obstacle_clearance_m": smallest([r["min_obstacle_clearance_m"] for r in mine]),
+            "median_formation_error_max_m": upper_median([r["formation_error_max_m"] for r in mine]),
             "solves": sum(r["solves"] for r in mine),
             "solver_failures": sum(r["solver_failures"] for r in mine),
             "max_failures_in_row": max((r["max_failures_in_row"] or 0) for r in mine),
@@ -71,13 +72,13 @@ def summarise(runs: list[dict]) -> dict:
             "overall": overall, "runs": rows}
 
 
-def _min(values):
+def smallest(values):
     """The smallest of the values that are not None (None if there are none: a scenario without obstacles)."""
     vals = [v for v in values if v is not None]
     return min(vals) if vals else None
 
 
-def _median(values):
+def upper_median(values):
     """The upper median of the values that are not None (None if there are none)."""
     vals = sorted(v for v in values if v is not None)
     return vals[len(vals) // 2] if vals else None

@@ -204,6 +204,16 @@ BAD_CASES = [
     ("empty_signing_key", _after(r"altitude_m = 584", '[mavlink]\nsigning_key = ""'), "mavlink.signing_key", "''",
      "empty signing key"),
     ("table_is_a_number", _after(r"solver = ", "weights = 2"), "controller.weights", "2", "expected a table"),
+    ("wind_too_strong", _after(r"altitude_m = 584", "[wind]\nspeed_m_s = 60.0\nfrom_deg = 90.0"), "wind.speed_m_s",
+     "60.0", "with the gusts (0 m/s) the slots need airspeeds 90..210 m/s"),
+    ("unknown_turbulence", _after(r"altitude_m = 584", '[wind]\nturbulence = "stormy"'), "wind.turbulence",
+     "'stormy'", "must be one of"),
+    ("turbulence_on_the_kinematic_plant", _after(r"altitude_m = 584", '[wind]\nturbulence = "light"'),
+     "wind.turbulence", "'light'", "needs a JSBSim plant"),
+    ("negative_gps_noise", _after(r"altitude_m = 584", "[sensors]\ngps_noise_m = -1.0"), "sensors.gps_noise_m",
+     "-1.0", "must be finite and >= 0"),
+    ("gps_lag_too_long", _after(r"altitude_m = 584", "[sensors]\ngps_lag_ms = 5000"), "sensors.gps_lag_ms",
+     "5000", "must not exceed 2 s"),
 ]
 
 
@@ -337,3 +347,30 @@ def test_a_file_nested_too_deeply_is_refused_in_one_line(tmp_path):
 def test_delay_max_on_the_command_line_moves_the_common_stamp_back():
     s = load_scenario(ARROW).with_overrides(delay_max_steps=4)
     assert s.delay_max_steps == 4 and s.nmpc.priority_lag_steps == 5
+
+
+def test_wind_and_sensors_tables_are_read_in_their_units(tmp_path):
+    text = ARROW.read_text(encoding="utf-8").replace('plant = "kinematic"', 'plant = "jsbsim"')
+    text += ('\n[wind]\nspeed_m_s = 10.0\nfrom_deg = 270.0\ngust_m_s = 3.0\nturbulence = "moderate"\n'
+             "[sensors]\ngps_rate_hz = 5.0\ngps_lag_ms = 200\ngps_noise_m = 1.0\nattitude_noise_deg = 0.5\n")
+    path = tmp_path / "windy.toml"
+    path.write_text(text, encoding="utf-8")
+    s = load_scenario(path)
+    assert (s.wind.speed_m_s, s.wind.from_deg, s.wind.gust_m_s, s.wind.turbulence) == (10.0, 270.0, 3.0, "moderate")
+    np.testing.assert_allclose(s.wind.steady_ne, [0.0, 10.0], atol=1e-12)  # from the west: blows east
+    assert s.sensors.gps_lag_s == pytest.approx(0.2)
+    assert s.sensors.attitude_noise_rad == pytest.approx(math.radians(0.5))
+    assert load_scenario(ARROW).wind.still and load_scenario(ARROW).sensors.ideal
+
+
+@pytest.mark.parametrize("text, ok", [("10@270", True), ("0@0", True), ("10", False), ("a@b", False),
+                                      ("-3@90", False), ("nan@0", False)])
+def test_wind_option_is_speed_at_from(text, ok):
+    from formation.cli.output import parse_wind
+
+    if ok:
+        speed, from_deg = parse_wind(text)
+        assert load_scenario(ARROW).with_overrides(wind=(speed, from_deg)).wind.speed_m_s == speed
+    else:
+        with pytest.raises(ScenarioError, match="SPEED@FROM"):
+            parse_wind(text)

@@ -95,3 +95,22 @@ def test_sensor_params_refuse_nonsense():
     with pytest.raises(ValueError, match="gps_rate_hz"):
         SensorParams(gps_rate_hz=0.01)
     assert SensorParams().ideal and not replace(SensorParams(), gps_lag_s=0.1).ideal
+
+
+def test_navigation_solution_keeps_up_with_a_turning_aircraft_despite_the_lag():
+    """A 30 deg banked turn in wind, GPS 5 Hz 200 ms late: the carried-forward position stays within 1.5 m of the
+    truth (held, it would lag 30-60 m behind at 150 m/s), the velocity within 1 m/s."""
+    aircraft = KinematicAircraft(np.array([0.0, 0.0, 0.0, 150.0, math.radians(30)]), KinematicPlantParams(), 100.0,
+                                 Wind(10.0, 45.0))
+    model = SensorModel(SensorParams(gps_rate_hz=5.0, gps_lag_s=0.2), seed=1)
+    worst_m, worst_m_s = 0.0, 0.0
+    for k in range(600):
+        t = 0.05 * k
+        truth = aircraft.snapshot()
+        nav = model.observe(t, truth).snapshot
+        if t >= 1.0:
+            worst_m = max(worst_m, math.hypot(nav.north_m - truth.north_m, nav.east_m - truth.east_m))
+            worst_m_s = max(worst_m_s, math.hypot(nav.velocity_north_m_s - truth.velocity_north_m_s,
+                                                  nav.velocity_east_m_s - truth.velocity_east_m_s))
+        aircraft.advance(np.array([150.0, math.radians(30)]), 0.05)
+    assert worst_m < 1.5 and worst_m_s < 1.0, (worst_m, worst_m_s)

@@ -112,6 +112,21 @@ def truth_summary(world: World) -> dict:
     }
 
 
+def _weather_words(scenario: Scenario) -> str:
+    """", wind 10 m/s from 270 deg, moderate turbulence, GPS 5 Hz 200 ms" and the like ("" for still air, ideal sensors)."""
+    w, g = scenario.wind, scenario.sensors
+    words = []
+    if w.speed_m_s:
+        words.append(f"wind {w.speed_m_s:g} m/s from {w.from_deg:g} deg")
+    if w.gust_m_s:
+        words.append(f"gusts {w.gust_m_s:g} m/s every {w.gust_period_s:g} s")
+    if w.turbulence != "none":
+        words.append(f"{w.turbulence} turbulence")
+    if not g.ideal:
+        words.append(f"GPS {g.gps_rate_hz:g} Hz {g.gps_lag_s * 1000:g} ms late, noise {g.gps_noise_m:g} m")
+    return "".join(f", {x}" for x in words)
+
+
 def run_sitl(scenario: Scenario, options: SitlOptions, stream: TextIO, until_s: float | None = None) -> World:
     """Serve ``scenario`` until SIGINT/SIGTERM (or simulated ``until_s``); returns the stopped world."""
     world = build_world(scenario, options)
@@ -124,7 +139,7 @@ def run_sitl(scenario: Scenario, options: SitlOptions, stream: TextIO, until_s: 
     try:
         mode = "lockstep" if options.lockstep else f"free run x{options.speedup:g}"
         print(f"sitl {scenario.name}: {len(world.aircraft)} vehicles, plant {scenario.plant_spec}, {mode}, "
-              f"signing {'on' if options.signing_key else 'off'}", file=stream, flush=True)
+              f"signing {'on' if options.signing_key else 'off'}{_weather_words(scenario)}", file=stream, flush=True)
         for e in world.endpoints:
             tcp = f", tcp:127.0.0.1:{e.tcp.port}" if e.tcp is not None else ""
             print(f"vehicle {e.plane.system_id}: {e.address} sysid {e.plane.system_id} "

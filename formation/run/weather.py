@@ -26,6 +26,7 @@ __all__ = ["Condition", "conditions", "fly_condition", "run_weather", "weather_t
 
 WIND_SPEEDS_M_S = (5.0, 10.0, 15.0)
 RELATIVE_FROM_DEG = {"front": 0.0, "side": -90.0, "behind": 180.0}
+_PHRASES = {"front": "from ahead", "side": "from the left", "behind": "from behind"}
 GPS_5HZ = SensorParams(gps_rate_hz=5.0, gps_lag_s=0.2, gps_noise_m=1.0, gps_velocity_noise_m_s=0.1,
                        airspeed_noise_m_s=0.5)
 """The issue's GPS case: 5 Hz, 200 ms late, 1 m of noise (with 0.1 m/s of velocity and 0.5 m/s of airspeed noise)."""
@@ -51,7 +52,7 @@ def conditions(reference_course_deg: float) -> list[Condition]:
     for direction, offset in RELATIVE_FROM_DEG.items():
         for speed in WIND_SPEEDS_M_S:
             from_deg = (reference_course_deg + offset) % 360.0
-            rows.append(Condition(f"{speed:g} m/s from the {direction} ({from_deg:g} deg)", Wind(speed, from_deg),
+            rows.append(Condition(f"{speed:g} m/s {_PHRASES[direction]} ({from_deg:g} deg)", Wind(speed, from_deg),
                                   wind_speed_m_s=speed, direction=direction))
     rows.append(Condition("light turbulence", Wind(turbulence="light")))
     rows.append(Condition("moderate turbulence", Wind(turbulence="moderate")))
@@ -80,6 +81,7 @@ def _summary_row(condition: Condition, runs: list[dict]) -> dict:
         "runs_with_incursion": sum(m["obstacle_incursions"] > 0 for m in runs),
         "median_rendezvous_time_s": upper_median([m["rendezvous_time_s"] for m in runs]),
         "median_settled_error_m": upper_median(settled),
+        "median_error_rms_m": upper_median([m["formation_error_rms_m"] for m in runs]),
         "worst_settled_error_m": max((s for s in settled if s is not None), default=None),
         "worst_min_separation_m": smallest([m["min_separation_m"] for m in runs]),
         "solver_failures": sum(m["solver"]["failures"] for m in runs),
@@ -90,14 +92,15 @@ def _summary_row(condition: Condition, runs: list[dict]) -> dict:
 def weather_table(rows: list[dict]) -> str:
     """weather.md: one row per condition."""
     lines = ["| condition | seeds | successes | with collision | with incursion | median rendezvous (s) "
-             "| settled error median / worst (m) | worst min separation (m) | failed solves |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| settled error median / worst (m) | error rms, median (m) | worst min separation (m) | failed solves |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         lines.append("| " + " | ".join(str(c) for c in (
             r["condition"], r["seeds"], r["successes"], r["runs_with_collision"], r["runs_with_incursion"],
             format_metric(r["median_rendezvous_time_s"]),
             f"{format_metric(r['median_settled_error_m'])} / {format_metric(r['worst_settled_error_m'])}",
-            format_metric(r["worst_min_separation_m"]), f"{r['solver_failures']} of {r['solves']}")) + " |")
+            format_metric(r["median_error_rms_m"]), format_metric(r["worst_min_separation_m"]),
+            f"{r['solver_failures']} of {r['solves']}")) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -113,8 +116,8 @@ def _plot(rows: list[dict], path: Path, title: str) -> None:
     for direction in RELATIVE_FROM_DEG:
         mine = [still] + [r for r in rows if r["direction"] == direction]
         speeds = [r["wind_speed_m_s"] for r in mine]
-        axes[0].plot(speeds, [r["median_settled_error_m"] or math.nan for r in mine], "o-", label=f"from the {direction}")
-        axes[1].plot(speeds, [r["median_rendezvous_time_s"] or math.nan for r in mine], "o-", label=f"from the {direction}")
+        axes[0].plot(speeds, [r["median_settled_error_m"] or math.nan for r in mine], "o-", label=_PHRASES[direction])
+        axes[1].plot(speeds, [r["median_rendezvous_time_s"] or math.nan for r in mine], "o-", label=_PHRASES[direction])
     for r, marker in zip((r for r in rows if r["condition"].endswith("turbulence")), ("s", "D")):
         for ax, key in ((axes[0], "median_settled_error_m"), (axes[1], "median_rendezvous_time_s")):
             ax.plot([0.0], [r[key] or math.nan], marker, label=r["condition"])

@@ -34,6 +34,7 @@ import numpy as np
 
 from bridge.endpoint import UdpEndpoint
 from mavlink.dialect import mavlink
+from sim.fleet import advance_positions_together
 from sim.plant import Plant
 from sim.truth import TruthMonitor
 
@@ -149,13 +150,11 @@ class World:
         commands = [e.plane.flight_command(t, a.snapshot()) for a, e in zip(self.aircraft, self.endpoints)]
         plant_start = time.perf_counter()
         self.stats.bridge_s += plant_start - busy
-        paths = []
-        for a, (airspeed, roll, altitude) in zip(self.aircraft, commands):
+        for a, (_, _, altitude) in zip(self.aircraft, commands):
             a.set_altitude(altitude)
-            paths.append(a.advance_positions(np.array([airspeed, roll]), s.frame_s))
+        frame = advance_positions_together(self.aircraft, np.array([c[:2] for c in commands]), s.frame_s)
         self.stats.plant_s += time.perf_counter() - plant_start
         if self.truth is not None:
-            frame = np.stack(paths, axis=1)
             self._step_paths.append(frame if not self._step_paths else frame[1:])
         self.frame_index += 1
         boundary = self.frame_index % s.frames_per_period == 0

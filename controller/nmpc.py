@@ -107,7 +107,7 @@ class FormationNmpc:
         problem = build_problem(settings, self._n_obs, self._u_mid, self._u_half, self._step_max)
         self._solver = problem.solver
         self._rollout = problem.rollout
-        self._obstacle_penalties = problem.obstacle_penalties
+        self._guess = problem.guess
         self._param_offsets = problem.param_offsets
         self._n_param = problem.n_param
         self._lbg = problem.lbg
@@ -191,9 +191,9 @@ class FormationNmpc:
         u_prev = self.last_command if self.last_command is not None else self.initial_command(state)
         track, desired_now, error_now = self._sample_reference(t_s, state)
         z_guess = self._warm_start(u_prev)
-        p, avoiding_obstacle = self._parameters(state, u_prev, track, z_guess)
+        p, avoiding_obstacle, guess_states = self._parameters(state, u_prev, track, z_guess)
         own_key = priority_key(self.mission.vehicle_id, error_now, avoiding_obstacle)
-        yielding = self._align_neighbours(t_s, state, z_guess, p, own_key, neighbours)
+        yielding = self._align_neighbours(t_s, state, guess_states, p, own_key, neighbours)
         outcome, status, stats = self._solve(z_guess, p, u_prev)
         ok = outcome != "failed"
         command, plan, reinitialised = self._accept_or_fall_back(ok, z_guess, u_prev, track)
@@ -256,8 +256,8 @@ class FormationNmpc:
         return np.concatenate([self._plan_z[2:], self._plan_z[-2:]])
 
     def _parameters(self, state: np.ndarray, u_prev: np.ndarray, track: np.ndarray,
-                    z_guess: np.ndarray) -> tuple[np.ndarray, bool]:
-        """p without the neighbour block, and whether an obstacle is being avoided."""
+                    z_guess: np.ndarray) -> tuple[np.ndarray, bool, np.ndarray]:
+        """p without the neighbour block, whether an obstacle is being avoided, and the warm start's states (5, N + 1)."""
         p = np.zeros(self._n_param)
         self._put(p, "x0", state)
         self._put(p, "wind", self._wind)
@@ -266,17 +266,16 @@ class FormationNmpc:
         switches = self._obstacle_switches(state)
         if self._n_obs:
             self._put(p, "obstacles", np.column_stack([self._obstacle_rows, switches]).T)
+        guess_states, raw = self._guess(z_guess, p)
         if self.settings.penalty != "paper" and self._n_obs:
-            raw = np.asarray(self._obstacle_penalties(z_guess, p)).ravel()
-            avoiding_obstacle = bool(np.any((switches > 0) & (raw > 1e-9)))
+            avoiding_obstacle = bool(np.any((switches > 0) & (np.asarray(raw).ravel() > 1e-9)))
         else:
             avoiding_obstacle = bool(np.any(switches > 0))
-        return p, avoiding_obstacle
+        return p, avoiding_obstacle, np.asarray(guess_states)
 
-    def _align_neighbours(self, t_s: float, state: np.ndarray, z_guess: np.ndarray, p: np.ndarray,
+    def _align_neighbours(self, t_s: float, state: np.ndarray, guess_states: np.ndarray, p: np.ndarray,
                           own_key: PriorityKey, neighbours: Sequence[NeighbourPrediction]) -> list[int]:
-        """Fill p's neighbour block from the aligned predictions; returns the ids yielded to."""
-        guess_states = np.asarray(self._rollout(z_guess, p))
+        """Fill p's neighbour block from the aligned predictions (``guess_states``: the warm start's); the ids yielded to."""
         yielding, nb_block = self._neighbour_block(t_s, state, guess_states, own_key, neighbours)
         if self._n_nb:
             self._put(p, "neighbours", nb_block)

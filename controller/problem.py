@@ -37,8 +37,9 @@ class NmpcProblem:
     """``nlpsol`` over the scaled commands z (2 N), parameters p."""
     rollout: ca.Function = field(repr=False)
     """``rollout(z, p) -> X``: the states (5, N + 1) under the plan z from p's x0."""
-    obstacle_penalties: ca.Function = field(repr=False)
-    """Smooth-mode penalty per obstacle (un-switched) at a plan: what "avoiding" means."""
+    guess: ca.Function = field(repr=False)
+    """``guess(z, p) -> (X, obstacle_raw)``: the rollout and the smooth-mode penalty per obstacle (un-switched)
+    of a plan, in one call (what a step evaluates of its warm start before the solve)."""
     param_offsets: dict[str, tuple[int, int]]
     """Slice [start, stop) of each named block of p."""
     n_param: int
@@ -118,9 +119,7 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     return NmpcProblem(
         solver=solver,
         rollout=ca.Function("rollout", [ca.vec(z), p], [X]),
-        obstacle_penalties=ca.Function(
-            "obstacle_penalties", [ca.vec(z), p], [ca.vertcat(*obstacle_raw) if obstacle_raw else ca.DM.zeros(0)]
-        ),
+        guess=ca.Function("guess", [ca.vec(z), p], [X, ca.vertcat(*obstacle_raw) if obstacle_raw else ca.DM.zeros(0)]),
         param_offsets=param_offsets,
         n_param=offset,
         lbg=-np.tile(step_scaled, n),

@@ -123,9 +123,30 @@ class ReferenceTrajectory:
         return ReferenceState(north, east, psi, v, self.turn_rate(t_s))
 
     def sample(self, times_s: np.ndarray) -> np.ndarray:
-        """Rows ``[north_m, east_m, psi_rad, speed_m_s, turn_rate_rad_s]`` for each time."""
-        out = np.empty((len(times_s), 5))
-        for row, t in enumerate(times_s):
-            s = self.at(float(t))
-            out[row] = (s.north_m, s.east_m, s.psi_rad, s.speed_m_s, s.turn_rate_rad_s)
-        return out
+        """Rows ``[north_m, east_m, psi_rad, speed_m_s, turn_rate_rad_s]`` for each time (all >= 0).
+
+        Vectorised over the times, with ``at``'s arithmetic in ``at``'s order: the same numbers bit
+        for bit (a piece a time has not reached adds exactly zero).
+        """
+        t = np.asarray(times_s, dtype=float)
+        if t.size and t.min() < 0:
+            raise ValueError(f"reference time must be >= 0, got {t.min()}")
+        v = self.speed_m_s
+        north = np.full(t.shape, self.north0_m)
+        east = np.full(t.shape, self.east0_m)
+        psi = np.full(t.shape, self.psi0_rad)
+        rate_now = np.zeros(t.shape)
+        horizon = float(t.max()) if t.size else 0.0
+        for t_from, t_to, rate in self._breakpoints(horizon):
+            dt = np.maximum(np.minimum(t_to, t) - t_from, 0.0)
+            if abs(rate) < 1e-12:
+                north = north + v * np.cos(psi) * dt
+                east = east + v * np.sin(psi) * dt
+            else:
+                psi_end = psi + rate * dt
+                north = north + v / rate * (np.sin(psi_end) - np.sin(psi))
+                east = east + v / rate * (np.cos(psi) - np.cos(psi_end))
+                psi = psi_end
+        for seg in self.turns:
+            rate_now = np.where((seg.start_s < t) & (t <= seg.end_s), seg.rate_rad_s, rate_now)
+        return np.column_stack([north, east, psi, np.full(t.shape, v), rate_now])

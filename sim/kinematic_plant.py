@@ -20,7 +20,7 @@ from mission.wind import Wind
 from sim.plant import checked_altitude, checked_initial_state
 from sim.snapshot import AircraftSnapshot
 
-__all__ = ["KinematicPlantParams", "kinematics", "propagate", "KinematicAircraft", "CLIMB_RATE_M_S"]
+__all__ = ["KinematicPlantParams", "kinematics", "propagate", "propagate_many", "KinematicAircraft", "CLIMB_RATE_M_S"]
 
 CLIMB_RATE_M_S = 5.0
 """How fast the (bookkeeping) altitude moves toward its target."""
@@ -90,6 +90,49 @@ def propagate(
     return out
 
 
+def _kinematics_many(x: np.ndarray, u: np.ndarray, params: KinematicPlantParams, wind_ne) -> np.ndarray:
+    """``kinematics`` for the rows of ``x`` (n, 5) under the rows of ``u`` (n, 2), with the same operations.
+
+    cos and sin are numpy's (bit-equal to ``math``'s here); tan is ``math.tan`` per row, since
+    numpy's vectorised tan differs from it in the last bit for about 0.5 % of arguments.
+    """
+    psi, v, roll = x[:, 2], x[:, 3], x[:, 4]
+    out = np.empty_like(x)
+    out[:, 0] = v * np.cos(psi) + wind_ne[0]
+    out[:, 1] = v * np.sin(psi) + wind_ne[1]
+    out[:, 2] = GRAVITY_M_S2 * np.array([math.tan(r) for r in roll.tolist()]) / v
+    out[:, 3] = (u[:, 0] - v) / params.alpha_v_s
+    out[:, 4] = (u[:, 1] - roll) / params.alpha_roll_s
+    return out
+
+
+def propagate_many(states: np.ndarray, commands: np.ndarray, duration_s: float, params: KinematicPlantParams,
+                   wind: Wind | None = None, t0_s: float = 0.0) -> np.ndarray:
+    """``propagate`` for n aircraft at once (the same parameters and wind): shape (steps + 1, n, 5).
+
+    Row by row the same numbers as ``propagate``, bit for bit (``tests/sim/test_dynamics.py``).
+    """
+    steps = max(1, int(round(duration_s / params.step_s)))
+    h = duration_s / steps
+    x = np.array(states, dtype=float)
+    out = np.empty((steps + 1, *x.shape))
+    out[0] = x
+    u = np.asarray(commands, dtype=float)
+    steady = wind is None or (wind.gust_m_s == 0 and wind.turbulence == "none")
+    w0 = w_half = w1 = (0.0, 0.0) if wind is None else tuple(wind.steady_ne)
+    for i in range(steps):
+        t = i * h
+        if not steady:
+            w0, w_half, w1 = (tuple(wind.horizontal_ne(t0_s + t + d)) for d in (0.0, h / 2, h))
+        k1 = _kinematics_many(x, u, params, w0)
+        k2 = _kinematics_many(x + h / 2 * k1, u, params, w_half)
+        k3 = _kinematics_many(x + h / 2 * k2, u, params, w_half)
+        k4 = _kinematics_many(x + h * k3, u, params, w1)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[i + 1] = x
+    return out
+
+
 class KinematicAircraft:
     """One aircraft flying the kinematic plant: holds its state, advances under a command (a ``sim.plant.Plant``)."""
 
@@ -115,14 +158,19 @@ class KinematicAircraft:
     def advance(self, command: np.ndarray, duration_s: float) -> np.ndarray:
         """Fly ``duration_s`` holding ``command``; returns the fine-step states (first = now)."""
         path = propagate(self.state, command, duration_s, self.params, self.wind, self.time_s)
+        self.flown(path[-1], command, duration_s)
+        return path
+
+    def flown(self, final_state: np.ndarray, command: np.ndarray, duration_s: float) -> None:
+        """Take the state reached after ``duration_s`` under ``command`` (by ``advance``, or by ``propagate_many``
+        for a fleet) and move the clock and the bookkeeping altitude on."""
         self.time_s += duration_s
-        self.state = path[-1].copy()
+        self.state = np.array(final_state, dtype=float)
         self._last_command = np.asarray(command, dtype=float).copy()
         climb = CLIMB_RATE_M_S * duration_s
         change = max(-climb, min(climb, self._altitude_target_m - self.altitude_m))
         self.altitude_m += change
         self._climb_rate_m_s = change / duration_s
-        return path
 
     def set_altitude(self, altitude_m: float) -> None:
         """The altitude to move to (bookkeeping only: eq. (2.1) is planar)."""

@@ -33,6 +33,7 @@ from formation.run.result import RunResult
 from formation.scenario import Scenario, initial_states
 from mission.physics import nearest_angle
 from mission.wind import WindEstimator, air_relative
+from sim.fleet import advance_positions_together
 from sim.sensors import SensorModel
 from sim.truth import TruthMonitor
 
@@ -82,7 +83,7 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
         rec.priority[k] = priority_ranks([r.priority for r in results])
         for v in ids:
             exchange.publish(k, v, controllers[v].prediction_message(t, results[v]))
-        paths = np.stack([_fly_step(aircraft[v], results[v].command, t, ts, views[v]) for v in ids], axis=1)
+        paths = _fly_step(aircraft, np.array([r.command for r in results]), t, ts, views)
         truth.observe_step(paths)
         if progress is not None:
             errors = np.linalg.norm(rec.state[k, :, :2] - rec.desired_ne[k], axis=1)
@@ -101,17 +102,20 @@ SENSING_FRAME_S = 0.05
 world does)."""
 
 
-def _fly_step(aircraft, command: np.ndarray, t_s: float, ts: float, view: "_VehicleView") -> np.ndarray:
-    """Fly one control step; with real sensors frame by frame, sensing between frames. The fine positions."""
-    if view.sensors.params.ideal:
-        return aircraft.advance_positions(command, ts)
+def _fly_step(aircraft: list, commands: np.ndarray, t_s: float, ts: float, views: list["_VehicleView"]) -> np.ndarray:
+    """Fly one control step, all aircraft together; with real sensors frame by frame, sensing between frames.
+
+    The fine positions, shape (steps + 1, n, 2)."""
+    if all(view.sensors.params.ideal for view in views):
+        return advance_positions_together(aircraft, commands, ts)
     frames = max(1, int(round(ts / SENSING_FRAME_S)))
     pieces = []
     for f in range(frames):
-        path = aircraft.advance_positions(command, ts / frames)
+        path = advance_positions_together(aircraft, commands, ts / frames)
         pieces.append(path if f == 0 else path[1:])
         if f < frames - 1:
-            view.sense(t_s + (f + 1) * ts / frames, aircraft)
+            for a, view in zip(aircraft, views):
+                view.sense(t_s + (f + 1) * ts / frames, a)
     return np.concatenate(pieces, axis=0)
 
 

@@ -43,3 +43,17 @@ def test_reference_arc_matches_numerical_integration():
 def test_reference_rejects_a_turn_beyond_w_max():
     with pytest.raises(ValueError, match=r"turns\[0\]\.rate_rad_s = 0\.05: must not exceed max_turn_rate_rad_s = 0\.035"):
         ReferenceTrajectory(0, 0, 0, 150, (TurnSegment(0, 10, 0.05),), 0.035)
+
+
+def test_vectorised_reference_sample_equals_at_bit_for_bit():
+    import numpy as np
+
+    from mission.reference import ReferenceTrajectory, TurnSegment
+
+    ref = ReferenceTrajectory(4000.0, 3000.0, 1.5708, 150.0,
+                              (TurnSegment(100.0, 175.0, 0.02), TurnSegment(180.0, 190.0, -0.03)), 0.035)
+    times = np.concatenate([[0.0, 100.0, 175.0, 180.0, 190.0], np.random.default_rng(5).uniform(0, 250, 400)])
+    rows = ref.sample(times)
+    for t, row in zip(times, rows):
+        s = ref.at(float(t))
+        assert tuple(row) == (s.north_m, s.east_m, s.psi_rad, s.speed_m_s, s.turn_rate_rad_s), t

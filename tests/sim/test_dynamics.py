@@ -102,3 +102,23 @@ def test_gust_is_one_minus_cosine_and_kinematic_plant_refuses_turbulence():
     assert wind.gust_factor(10.0) == 0.0 and wind.gust_factor(33.0) == pytest.approx(1.0)
     with pytest.raises(ValueError, match="turbulence"):
         KinematicAircraft(np.array([0.0, 0.0, 0.0, 150.0, 0.0]), KinematicPlantParams(), 0.0, Wind(turbulence="light"))
+
+
+@pytest.mark.parametrize("wind", [None, Wind(10.0, 45.0), Wind(5.0, 200.0, gust_m_s=4.0)])
+def test_fleet_integration_is_bit_equal_to_one_by_one(wind):
+    from sim.fleet import advance_positions_together
+
+    rng = np.random.default_rng(11)
+    n = 7
+    states = np.column_stack([rng.normal(size=(n, 2)) * 1e3, rng.uniform(-3, 3, n), rng.uniform(100, 200, n),
+                              rng.uniform(-0.5, 0.5, n)])
+    params = KinematicPlantParams()
+    alone = [KinematicAircraft(x, params, 100.0, wind) for x in states]
+    fleet = [KinematicAircraft(x, params, 100.0, wind) for x in states]
+    for _ in range(6):
+        commands = np.column_stack([rng.uniform(100, 200, n), rng.uniform(-0.5, 0.5, n)])
+        one_by_one = np.stack([a.advance_positions(c, 0.5) for a, c in zip(alone, commands)], axis=1)
+        together = advance_positions_together(fleet, commands, 0.5)
+        assert np.array_equal(together, one_by_one)
+    assert all(np.array_equal(a.state, b.state) and a.altitude_m == b.altitude_m for a, b in zip(alone, fleet))
+    assert all(a.snapshot() == b.snapshot() for a, b in zip(alone, fleet))

@@ -9,14 +9,31 @@ from __future__ import annotations
 
 import contextlib
 import io
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["DataFlashError", "DataFlashLog", "open_dataflash"]
+__all__ = ["DataFlashError", "DataFlashLog", "TypeLayout", "open_dataflash"]
 
 
 class DataFlashError(ValueError):
     """A DataFlash file that DFReader could not read (its message names the file and the cause)."""
+
+
+@dataclass(frozen=True)
+class TypeLayout:
+    """How the messages of one type lie in a DataFlash file, from DFReader's index and the log's FMT."""
+
+    name: str
+    columns: list
+    format: str
+    """DFReader's format characters, one per column (``Q`` uint64, ``L`` degE7 int32, ``c`` centi int16, ...)."""
+    length: int
+    """Bytes of one message, its 3-byte header (A3 95 type) included."""
+    multipliers: list
+    """DFReader's scale of each column (None: as stored): 0.01 for ``c``, 1e-7 for ``L``, ..."""
+    offsets: list
+    """Where each message of the type starts in the file (at its header)."""
 
 
 class DataFlashLog:
@@ -27,11 +44,13 @@ class DataFlashLog:
         self._reader = reader
 
     def messages(self, types: list[str] | None = None) -> Iterator:
-        """The messages (DFReader's DFMessage: ``get_type()``, fields as attributes, scaled by FMT) of ``types``.
+        """The messages (DFReader's DFMessage: ``get_type()``, fields as attributes, scaled by FMT) of ``types``,
+        from the start of the log.
 
         Raises DataFlashError if the body is damaged beyond DFReader's resynchronisation.
         """
         chatter = io.StringIO()
+        self._reader.rewind()
         while True:
             try:
                 with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
@@ -44,6 +63,18 @@ class DataFlashLog:
             chatter.seek(0)
             chatter.truncate()
             yield m
+
+    def layout(self, name: str) -> "TypeLayout | None":
+        """Where the messages of type ``name`` lie in ``buffer()`` and how they are laid out (None if none)."""
+        type_id = self._reader.name_to_id.get(name)
+        if type_id is None or not self._reader.offsets[type_id]:
+            return None
+        fmt = self._reader.formats[type_id]
+        return TypeLayout(name, list(fmt.columns), fmt.format, fmt.len, list(fmt.msg_mults), self._reader.offsets[type_id])
+
+    def buffer(self):
+        """The whole file, as a read-only buffer (DFReader's memory map)."""
+        return self._reader.data_map
 
     def counts(self) -> dict[str, int]:
         """Messages of each type in the file, by name, as DFReader's index counted them."""

@@ -112,9 +112,8 @@ class TlogStats:
     systems: Counter = field(default_factory=Counter)
     """(system id, component id) -> decoded frames."""
 
-    def summary(self) -> str:
-        """One line for a report: messages decoded, what was skipped and why, and the systems heard."""
-        parts = [f"{self.decoded} messages decoded ({self.mavlink1} MAVLink 1, {self.mavlink2} MAVLink 2)"]
+    def skipped(self) -> list[str]:
+        """What was skipped and why, one phrase per kind of skip (empty when nothing was)."""
         skipped = []
         if self.unknown_ids:
             skipped.append(f"{self.unknown_ids} of unknown message ids")
@@ -126,6 +125,12 @@ class TlogStats:
             skipped.append(f"a last record cut short ({self.truncated_tail_bytes} bytes)")
         if self.implausible_stamps:
             skipped.append(f"{self.implausible_stamps} implausible time stamps (replaced by the one before)")
+        return skipped
+
+    def summary(self) -> str:
+        """One line for a report: messages decoded, what was skipped and why, and the systems heard."""
+        parts = [f"{self.decoded} messages decoded ({self.mavlink1} MAVLink 1, {self.mavlink2} MAVLink 2)"]
+        skipped = self.skipped()
         parts.append("skipped: " + (", ".join(skipped) if skipped else "nothing"))
         systems = ", ".join(f"{s}:{c} ({n})" for (s, c), n in sorted(self.systems.items()))
         return f"{self.path}: " + "; ".join(parts) + f"; systems {systems or 'none'}"

@@ -23,7 +23,8 @@ def cmd_report(args) -> int:
         first = Path(args.inputs[0])
         out = Path(args.out) if args.out else (first / "report" if first.is_dir() else Path("runs") / f"report_{first.stem}")
         if any(out.resolve() == p.resolve() or out.resolve() in p.resolve().parents for p in inputs):
-            raise ScenarioError(f"--out {out} holds the logs being read: the report would replace them")
+            what = "tlogs" if all(p.suffix == ".tlog" for p in inputs) else "logs"
+            raise ScenarioError(f"--out {out} holds the {what} being read: the report would replace them")
         print(f"report of {len(inputs)} log(s){f' against {scenario.name}' if scenario else ' (no scenario)'}")
         metrics = report(inputs, scenario, out, stream=sys.stdout)
     except LogError as exc:

@@ -93,8 +93,9 @@ def _joint_fit(pieces: list[tuple[np.ndarray, np.ndarray]], dt: float) -> tuple[
     return tau, rmse, r2
 
 
-def _segments(modes: list[tuple[float, str, bool]], times: np.ndarray, airborne=lambda t: True) -> list[Segment]:
-    """Spans in an automatic fixed-wing mode, cut at telemetry gaps and where ``airborne(t)`` is false."""
+def _segments(modes: list[tuple[float, str, bool]], times: np.ndarray,
+              airborne=lambda t: np.ones(len(t), dtype=bool)) -> list[Segment]:
+    """Spans in an automatic fixed-wing mode, cut at telemetry gaps and where ``airborne(times)`` is false."""
     if not modes or len(times) == 0:
         return []
     spans, cur = [], None
@@ -108,7 +109,7 @@ def _segments(modes: list[tuple[float, str, bool]], times: np.ndarray, airborne=
     for a, b, mode in spans:
         b = min(b, float(times[-1]))
         inside = times[(times >= a) & (times <= b)]
-        inside = inside[np.array([airborne(float(t)) for t in inside], dtype=bool)] if len(inside) else inside
+        inside = inside[np.asarray(airborne(inside), dtype=bool)] if len(inside) else inside
         if len(inside) < 2:
             continue
         cuts = np.where(np.diff(inside) > _MAX_GAP_S)[0]
@@ -172,7 +173,7 @@ def identify_log(path, system_id: int | None = None) -> LogIdentification:
     if grounded is not None:
         return LogIdentification(flight.system_id, LogFit(None, None, None, (), 0, roll_src),
                                  LogFit(None, None, None, (), 0, speed_src), log.line(), grounded)
-    segments = _segments(flight.modes, np.array([t for t, *_ in flight.attitude]), flight.airborne_test())
+    segments = _segments(flight.modes, np.array([t for t, *_ in flight.attitude]), flight.airborne_mask)
     roll = [(t, r) for t, r, _, _ in flight.attitude]
     return LogIdentification(flight.system_id, _fit(segments, roll_cmd, roll, roll_src),
                              _fit(segments, speed_cmd, flight.airspeed, speed_src), log.line())

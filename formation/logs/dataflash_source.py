@@ -1,7 +1,8 @@
 """An ArduPilot DataFlash log (``.bin``) as one ``VehicleSeries``, read with pymavlink's DFReader.
 
-Time is each message's TimeUS (microseconds since the autopilot booted). DFReader applies the
-FMT multipliers, so Lat/Lng arrive in degrees; angles are logged in degrees and converted here.
+Time is each message's TimeUS (microseconds since the autopilot booted). The columns of each
+type are decoded at once with numpy from DFReader's index (``columns``), scaled as DFReader
+scales them, so Lat/Lng arrive in degrees; angles are logged in degrees and converted here.
 
 - states: POS (Lat, Lng in deg, Alt in m AMSL) and ATT (Roll, Pitch, Yaw in deg); AHR2 in
   place of either when the log lacks it. Velocity over ground from XKF1 (VN, VE of EKF core 0),
@@ -15,21 +16,23 @@ FMT multipliers, so Lat/Lng arrive in degrees; angles are logged in degrees and 
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
+import numpy as np
+
 from formation.logs.log_summary import FlightLog, LogError, LogSummary
-from formation.logs.vehicle_series import FIXED_WING, ROTORCRAFT, UNKNOWN_VEHICLE, VTOL, VehicleSeries, last_before
+from formation.logs.vehicle_series import FIXED_WING, ROTORCRAFT, UNKNOWN_VEHICLE, VTOL, VehicleSeries
 from mavlink.dataflash import DataFlashError, open_dataflash
 from mavlink.modes import FIXED_WING_AUTO_MODES, mode_name
 
-__all__ = ["DATAFLASH_TYPES", "DATAFLASH_MAGIC", "read_dataflash_log"]
+__all__ = ["DATAFLASH_TYPES", "DATAFLASH_MAGIC", "columns", "read_dataflash_log"]
 
 DATAFLASH_MAGIC = b"\xa3\x95\x80"
 """The first three bytes of a DataFlash log: the message header 0xA3 0x95 and the FMT type, 128."""
 DATAFLASH_TYPES = ["POS", "ATT", "AHR2", "GPS", "XKF1", "ARSP", "CTUN", "NTUN", "TECS", "MODE", "MSG", "STAT", "ARM",
                    "EV", "ORGN", "PARM"]
 """The message types read (the others are stepped over by DFReader's index, not decoded)."""
+_NUMERIC_TYPES = [t for t in DATAFLASH_TYPES if t not in ("MSG", "PARM")]
 _EV_ARMED, _EV_DISARMED = 10, 11
 _ORGN_HOME = 1
 _GPS_3D_FIX = 3
@@ -44,122 +47,180 @@ def _kind(firmware: str, vtol: bool) -> str:
     return UNKNOWN_VEHICLE
 
 
-class _Collector:
-    """The series of one DataFlash log while its messages are read, and what each kind of message adds."""
+_NUMPY_TYPES = {"a": "V64", "b": "i1", "B": "u1", "g": "<f2", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4",
+                "f": "<f4", "n": "S4", "N": "S16", "Z": "S64", "c": "<i2", "C": "<u2", "e": "<i4", "E": "<u4",
+                "L": "<i4", "d": "<f8", "M": "u1", "q": "<i8", "Q": "<u8"}
+"""numpy types of DFReader's format characters."""
 
-    def __init__(self) -> None:
-        self.s = VehicleSeries(1)
-        self.pos, self.att, self.ahr2_pos, self.ahr2_att = [], [], [], []
-        self.xkf_velocity, self.gps_velocity, self.ctun_airspeed = [], [], []
-        self.des_roll, self.nav_roll, self.spdem, self.aserr = [], [], [], []
-        self.mode_numbers: list = []
+
+def columns(log, name: str) -> dict[str, np.ndarray] | None:
+    """Every message of type ``name`` at once, column by column, scaled as DFReader scales them (None if none).
+
+    Decoded with numpy from DFReader's index (``DataFlashLog.layout``): the same values as its
+    messages give (a test compares them), without a Python object per message. Text columns are
+    bytes; a message cut short by the end of the file is left out. None also for a FMT whose
+    length contradicts its format.
+    """
+    layout = log.layout(name)
+    if layout is None or any(c not in _NUMPY_TYPES for c in layout.format):
+        return None
+    dtype = np.dtype([(column, _NUMPY_TYPES[c]) for column, c in zip(layout.columns, layout.format)])
+    if dtype.itemsize != layout.length - 3 or len(set(layout.columns)) != len(layout.columns):
+        return None
+    data = np.frombuffer(log.buffer(), dtype=np.uint8)
+    offsets = np.asarray(layout.offsets, dtype=np.int64)
+    offsets = offsets[offsets + layout.length <= len(data)]
+    rows = data[offsets[:, None] + np.arange(3, layout.length)].copy().view(dtype).ravel()
+    out = {}
+    for column, mult in zip(layout.columns, layout.multipliers):
+        values = rows[column]
+        if mult is None:
+            out[column] = values
+        else:  # as DFReader scales: dividing by 1e2 or 1e7 rounds better than multiplying by 1e-2 or 1e-7
+            out[column] = values / (1 / mult) if 0.0 < mult < 1.0 else values * mult
+    return out
+
+
+def _table(log, name: str) -> dict[str, np.ndarray] | None:
+    """The messages ``name`` as columns: numpy-decoded from the index, else (an odd FMT) message by message."""
+    table = columns(log, name)
+    if table is not None or name not in log.counts():
+        return table
+    rows = [m.to_dict() for m in log.messages([name])]
+    return {key: np.array([r.get(key, np.nan) for r in rows]) for key in (rows[0] if rows else {}) if key != "mavpackettype"}
+
+
+def _rows(t_s: np.ndarray, *columns) -> list:
+    """(t, c1, c2, ...) tuples of the rows whose values are all finite."""
+    stacked = np.column_stack([t_s, *columns]).astype(float)
+    return [tuple(row) for row in stacked[np.isfinite(stacked).all(axis=1)].tolist()]
+
+
+def _first_instance(table: dict, field: str) -> dict:
+    """The rows of ``table`` of instance (or EKF core) 0 when it has the ``field``, else all."""
+    if field not in table:
+        return table
+    keep = table[field] == 0
+    return {k: v[keep] for k, v in table.items()}
+
+
+class _Tables:
+    """The tables of one DataFlash log (messages by type, as columns), and what each gives the series."""
+
+    def __init__(self, log) -> None:
+        self.t = {name: _table(log, name) for name in _NUMERIC_TYPES}
         self.firmware = ""
-        self.vtol = False
         self.system_id: int | None = None
-        self.incomplete = 0
+        self.vtol = False
+        for m in log.messages(["MSG", "PARM"]):
+            if m.get_type() == "MSG" and not self.firmware and str(m.Message).startswith("Ardu"):
+                self.firmware = str(m.Message)
+            elif m.get_type() == "PARM" and m.Name == "SYSID_THISMAV":
+                self.system_id = int(m.Value)
+            elif m.get_type() == "PARM" and m.Name == "Q_ENABLE" and m.Value:
+                self.vtol = True
 
-    def add(self, m) -> None:
-        """One message, dispatched on its type."""
-        handler = getattr(self, "_" + m.get_type().lower(), None)
-        if handler is None or not hasattr(m, "TimeUS"):
+    def get(self, name: str, *fields: str) -> dict | None:
+        """The table ``name`` if it has every one of ``fields`` (None otherwise)."""
+        table = self.t.get(name)
+        return table if table is not None and all(f in table for f in fields) else None
+
+    def positions(self, s: VehicleSeries) -> None:
+        """POS, else AHR2: positions with a fix (lat = lng = 0 counted and left out)."""
+        for name in ("POS", "AHR2"):
+            table = self.get(name, "TimeUS", "Lat", "Lng", "Alt")
+            if table is None:
+                continue
+            fixed = ~((table["Lat"] == 0) & (table["Lng"] == 0))
+            s.no_fix += int((~fixed).sum())
+            s.position = _rows(table["TimeUS"][fixed] / 1e6, table["Lat"][fixed], table["Lng"][fixed],
+                               table["Alt"][fixed])
+            s.position_source = name
             return
-        try:
-            handler(m, m.TimeUS / 1e6)
-        except AttributeError:  # a firmware whose message lacks a field read here
-            self.incomplete += 1
 
-    def _pos(self, m, t):
-        if m.Lat == 0 and m.Lng == 0:
-            self.s.no_fix += 1
-        else:
-            self.pos.append((t, m.Lat, m.Lng, m.Alt))
+    def velocities(self, s: VehicleSeries) -> None:
+        """XKF1 (EKF core 0) VN, VE, else GPS (first receiver, 3D fix) Spd along GCrs."""
+        xkf = self.get("XKF1", "TimeUS", "VN", "VE")
+        if xkf is not None:
+            xkf = _first_instance(xkf, "C")
+            s.velocity = _rows(xkf["TimeUS"] / 1e6, xkf["VN"], xkf["VE"])
+            return
+        gps = self.get("GPS", "TimeUS", "Status", "Spd", "GCrs")
+        if gps is not None:
+            gps = _first_instance(gps, "I")
+            fix = gps["Status"] >= _GPS_3D_FIX
+            course = np.radians(gps["GCrs"][fix].astype(float))
+            speed = gps["Spd"][fix].astype(float)
+            s.velocity = _rows(gps["TimeUS"][fix] / 1e6, speed * np.cos(course), speed * np.sin(course))
 
-    def _att(self, m, t):
-        self.att.append((t, math.radians(m.Roll), math.radians(m.Pitch), math.radians(m.Yaw)))
-        self.des_roll.append((t, math.radians(m.DesRoll)))
+    def attitudes(self, s: VehicleSeries) -> None:
+        """ATT, else AHR2 (deg to rad); the roll command ATT.DesRoll, else CTUN.NavRoll."""
+        for name in ("ATT", "AHR2"):
+            table = self.get(name, "TimeUS", "Roll", "Pitch", "Yaw")
+            if table is not None:
+                t = table["TimeUS"] / 1e6
+                s.attitude = _rows(t, *(np.radians(table[f].astype(float)) for f in ("Roll", "Pitch", "Yaw")))
+                if name == "ATT" and "DesRoll" in table:
+                    s.roll_command = _rows(t, np.radians(table["DesRoll"].astype(float)))
+                    s.roll_command_source = "ATT.DesRoll"
+                break
+        ctun = self.get("CTUN", "TimeUS", "NavRoll")
+        if not s.roll_command and ctun is not None:
+            s.roll_command = _rows(ctun["TimeUS"] / 1e6, np.radians(ctun["NavRoll"].astype(float)))
+            s.roll_command_source = "CTUN.NavRoll"
 
-    def _ahr2(self, m, t):
-        self.ahr2_att.append((t, math.radians(m.Roll), math.radians(m.Pitch), math.radians(m.Yaw)))
-        if not (m.Lat == 0 and m.Lng == 0):
-            self.ahr2_pos.append((t, m.Lat, m.Lng, m.Alt))
-
-    def _gps(self, m, t):
-        if getattr(m, "I", 0) == 0 and m.Status >= _GPS_3D_FIX:
-            course = math.radians(m.GCrs)
-            self.gps_velocity.append((t, m.Spd * math.cos(course), m.Spd * math.sin(course)))
-
-    def _xkf1(self, m, t):
-        if getattr(m, "C", 0) == 0:
-            self.xkf_velocity.append((t, m.VN, m.VE))
-
-    def _arsp(self, m, t):
-        if getattr(m, "I", 0) == 0:
-            self.s.airspeed.append((t, m.Airspeed))
-
-    def _ctun(self, m, t):
-        if hasattr(m, "NavRoll"):
-            self.nav_roll.append((t, math.radians(m.NavRoll)))
-        if hasattr(m, "As"):
-            self.ctun_airspeed.append((t, m.As))
-
-    def _ntun(self, m, t):
-        if hasattr(m, "AsErr"):
-            self.aserr.append((t, m.AsErr))
-
-    def _tecs(self, m, t):
-        self.spdem.append((t, m.spdem))
-
-    def _mode(self, m, t):
-        self.mode_numbers.append((t, int(m.ModeNum)))
-
-    def _msg(self, m, t):
-        text = str(m.Message)
-        if not self.firmware and text.startswith("Ardu"):
-            self.firmware = text
-
-    def _stat(self, m, t):
-        self.s.armed.append((t, bool(m.Armed)))
-        self.s.landed.append((t, not m.isFlying))
-
-    def _arm(self, m, t):
-        self.s.armed.append((t, bool(m.ArmState)))
-
-    def _ev(self, m, t):
-        if m.Id in (_EV_ARMED, _EV_DISARMED):
-            self.s.armed.append((t, m.Id == _EV_ARMED))
-
-    def _orgn(self, m, t):
-        if m.Type == _ORGN_HOME or self.s.home is None:
-            self.s.home = (m.Lat, m.Lng, m.Alt)
-
-    def _parm(self, m, t):
-        if m.Name == "SYSID_THISMAV":
-            self.system_id = int(m.Value)
-        elif m.Name == "Q_ENABLE" and m.Value:
-            self.vtol = True
-
-    def finish(self) -> VehicleSeries:
-        """The vehicle's series: each state and command from the best message the log has."""
-        s = self.s
-        s.system_id = self.system_id if self.system_id else 1
-        s.kind, s.kind_detail = _kind(self.firmware, self.vtol), self.firmware or "no firmware banner"
-        s.position, s.position_source = (self.pos, "POS") if self.pos else (self.ahr2_pos, "AHR2")
-        s.attitude = self.att or self.ahr2_att
-        s.velocity = self.xkf_velocity or self.gps_velocity
-        s.airspeed = s.airspeed or self.ctun_airspeed
-        plane = s.kind in (FIXED_WING, VTOL)
-        s.modes = [(t, mode_name(n) if plane else f"MODE{n}", plane and n in FIXED_WING_AUTO_MODES)
-                   for t, n in self.mode_numbers]
-        if self.des_roll and self.att:
-            s.roll_command, s.roll_command_source = self.des_roll, "ATT.DesRoll"
-        elif self.nav_roll:
-            s.roll_command, s.roll_command_source = self.nav_roll, "CTUN.NavRoll"
-        if self.spdem:
-            s.airspeed_command, s.airspeed_command_source = self.spdem, "TECS.spdem"
-        elif self.aserr and s.airspeed:
-            s.sort()
-            s.airspeed_command = [(t, last_before(s.airspeed, t, 0.0) + e) for t, e in self.aserr]
+    def airspeeds(self, s: VehicleSeries) -> None:
+        """ARSP (first sensor), else CTUN.As; the command TECS.spdem, else the airspeed plus NTUN.AsErr."""
+        arsp = self.get("ARSP", "TimeUS", "Airspeed")
+        ctun = self.get("CTUN", "TimeUS", "As")
+        if arsp is not None:
+            arsp = _first_instance(arsp, "I")
+            s.airspeed = _rows(arsp["TimeUS"] / 1e6, arsp["Airspeed"])
+        elif ctun is not None:
+            s.airspeed = _rows(ctun["TimeUS"] / 1e6, ctun["As"])
+        tecs, ntun = self.get("TECS", "TimeUS", "spdem"), self.get("NTUN", "TimeUS", "AsErr")
+        if tecs is not None:
+            s.airspeed_command, s.airspeed_command_source = _rows(tecs["TimeUS"] / 1e6, tecs["spdem"]), "TECS.spdem"
+        elif ntun is not None and s.airspeed:
+            t = ntun["TimeUS"] / 1e6
+            flown = np.asarray(s.airspeed)
+            s.airspeed_command = _rows(t, np.interp(t, flown[:, 0], flown[:, 1]) + ntun["AsErr"])
             s.airspeed_command_source = "ARSP.Airspeed + NTUN.AsErr"
+
+    def states(self, s: VehicleSeries) -> None:
+        """Modes (MODE.ModeNum), armed (STAT.Armed, ARM.ArmState, the ARMED / DISARMED events), landed (STAT.isFlying),
+        home (ORGN, the home before the EKF origin)."""
+        plane = s.kind in (FIXED_WING, VTOL)
+        mode = self.get("MODE", "TimeUS", "ModeNum")
+        if mode is not None:
+            s.modes = [(t / 1e6, mode_name(n) if plane else f"MODE{n}", plane and n in FIXED_WING_AUTO_MODES)
+                       for t, n in zip(mode["TimeUS"].tolist(), mode["ModeNum"].astype(int).tolist())]
+        stat = self.get("STAT", "TimeUS", "Armed", "isFlying")
+        if stat is not None:
+            t = (stat["TimeUS"] / 1e6).tolist()
+            s.armed += list(zip(t, (stat["Armed"] != 0).tolist()))
+            s.landed = list(zip(t, (stat["isFlying"] == 0).tolist()))
+        arm = self.get("ARM", "TimeUS", "ArmState")
+        if arm is not None:
+            s.armed += list(zip((arm["TimeUS"] / 1e6).tolist(), (arm["ArmState"] != 0).tolist()))
+        ev = self.get("EV", "TimeUS", "Id")
+        if ev is not None:
+            events = np.isin(ev["Id"], (_EV_ARMED, _EV_DISARMED))
+            s.armed += list(zip((ev["TimeUS"][events] / 1e6).tolist(), (ev["Id"][events] == _EV_ARMED).tolist()))
+        orgn = self.get("ORGN", "Type", "Lat", "Lng", "Alt")
+        if orgn is not None and len(orgn["Type"]):
+            k = int(np.flatnonzero(orgn["Type"] == _ORGN_HOME)[-1]) if (orgn["Type"] == _ORGN_HOME).any() else 0
+            s.home = (float(orgn["Lat"][k]), float(orgn["Lng"][k]), float(orgn["Alt"][k]))
+
+    def series(self) -> VehicleSeries:
+        """The vehicle's series: each state and command from the best message the log has."""
+        s = VehicleSeries(self.system_id or 1)
+        s.kind, s.kind_detail = _kind(self.firmware, self.vtol), self.firmware or "no firmware banner"
+        self.positions(s)
+        self.velocities(s)
+        self.attitudes(s)
+        self.airspeeds(s)
+        self.states(s)
         return s.sort()
 
 
@@ -167,22 +228,20 @@ def read_dataflash_log(path: Path) -> FlightLog:
     """The vehicle of the DataFlash log ``path`` and the log's summary; LogError if it cannot be read."""
     try:
         with open_dataflash(path) as log:
-            collector = _Collector()
-            for m in log.messages(DATAFLASH_TYPES):
-                collector.add(m)
+            tables = _Tables(log)
             counts, size, used = log.counts(), log.size_bytes(), log.indexed_bytes()
     except DataFlashError as exc:
         raise LogError(str(exc)) from None
+    except (KeyError, ValueError, IndexError, TypeError) as exc:  # a damaged FMT: columns that do not decode
+        raise LogError(f"{path}: DataFlash formats damaged ({type(exc).__name__}: {exc})") from None
     data = sum(n for name, n in counts.items() if name not in ("FMT", "FMTU", "UNIT", "MULT"))
     if data == 0:
         raise LogError(f"{path}: no DataFlash message in it ({size} bytes)")
     skipped = [f"{size - used} bytes that were no message"] if used < size else []
-    if collector.incomplete:
-        skipped.append(f"{collector.incomplete} messages without the fields read")
-    series = collector.finish()
+    series = tables.series()
     summary = LogSummary(str(path), "DataFlash", messages=sum(counts.values()), kinds=len(counts),
                          detail=series.kind_detail, skipped=skipped,
-                         systems=f"{series.system_id} ({'SYSID_THISMAV' if collector.system_id else 'no SYSID_THISMAV: 1'})",
+                         systems=f"{series.system_id} ({'SYSID_THISMAV' if tables.system_id else 'no SYSID_THISMAV: 1'})",
                          counts={"messages": counts, "skipped_bytes": size - used})
     vehicles = {series.system_id: series} if series.position or series.attitude else {}
     return FlightLog(vehicles, summary)

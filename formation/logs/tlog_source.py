@@ -127,22 +127,11 @@ class _Vehicle:
 
 def _summary(path: Path, stats: TlogStats, kinds: Counter) -> LogSummary:
     """The LogSummary of a tlog from the reader's counts."""
-    skipped = []
-    if stats.unknown_ids:
-        skipped.append(f"{stats.unknown_ids} of unknown message ids")
-    if stats.bad_crc:
-        skipped.append(f"{stats.bad_crc} with a bad CRC")
-    if stats.skipped_bytes:
-        skipped.append(f"{stats.skipped_bytes} bytes that were no record")
-    if stats.truncated_tail_bytes:
-        skipped.append(f"a last record cut short ({stats.truncated_tail_bytes} bytes)")
-    if stats.implausible_stamps:
-        skipped.append(f"{stats.implausible_stamps} implausible time stamps (replaced by the one before)")
     systems = ", ".join(f"{s}:{c} ({n})" for (s, c), n in sorted(stats.systems.items())) or "none"
     counts = {"decoded": stats.decoded, "unknown_ids": stats.unknown_ids, "bad_crc": stats.bad_crc,
               "skipped_bytes": stats.skipped_bytes, "truncated_tail_bytes": stats.truncated_tail_bytes}
     return LogSummary(str(path), "tlog", messages=stats.decoded, kinds=len(kinds),
-                      detail=f"{stats.mavlink1} MAVLink 1, {stats.mavlink2} MAVLink 2", skipped=skipped,
+                      detail=f"{stats.mavlink1} MAVLink 1, {stats.mavlink2} MAVLink 2", skipped=stats.skipped(),
                       systems=systems, counts=counts)
 
 

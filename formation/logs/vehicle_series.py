@@ -9,11 +9,12 @@ in metres above mean sea level.
 
 from __future__ import annotations
 
-import bisect
 from dataclasses import dataclass, field
 
+import numpy as np
+
 __all__ = ["AIRBORNE_SPEED_M_S", "FIXED_WING", "ROTORCRAFT", "VTOL", "UNKNOWN_VEHICLE", "VehicleSeries",
-           "last_before", "merge_series"]
+           "merge_series"]
 
 AIRBORNE_SPEED_M_S = 8.0
 """Below this airspeed an aircraft is taken to be on the ground (a parked ArduPlane reads 0-1.3 m/s)."""
@@ -21,10 +22,13 @@ FIXED_WING, ROTORCRAFT, VTOL, UNKNOWN_VEHICLE = "fixed-wing", "rotorcraft", "VTO
 """The kinds of vehicle a log can say it holds."""
 
 
-def last_before(series: list, t_s: float, default, column: int = 1):
-    """Element ``column`` of the last sample at or before ``t_s`` (``default`` if none; series in time order)."""
-    i = bisect.bisect_right(series, t_s, key=lambda sample: sample[0])
-    return series[i - 1][column] if i else default
+def _held(series: list, t_s: np.ndarray, default: float) -> np.ndarray:
+    """The value (column 1) of the last sample at or before each of ``t_s`` (``default`` before the first)."""
+    if not series:
+        return np.full(len(t_s), default)
+    a = np.asarray([sample[:2] for sample in series], dtype=float)
+    idx = np.searchsorted(a[:, 0], t_s, side="right") - 1
+    return np.where(idx >= 0, a[np.clip(idx, 0, None), 1], default)
 
 
 @dataclass
@@ -79,28 +83,23 @@ class VehicleSeries:
             return self.airspeed, "airspeed"
         return [(t, (vn * vn + ve * ve) ** 0.5) for t, vn, ve in self.velocity], "ground speed (no airspeed logged)"
 
-    def airborne_test(self):
-        """A function ``t_s -> bool``: at a speed (``speed_for_airborne``) of at least ``AIRBORNE_SPEED_M_S``, and not
-        landed by the vehicle's own judgement where the log has it, else armed where the log says.
+    def airborne_mask(self, t_s: np.ndarray) -> np.ndarray:
+        """Whether the vehicle was flying at each of ``t_s``: at a speed (``speed_for_airborne``) of at least
+        ``AIRBORNE_SPEED_M_S``, and not landed by its own judgement where the log has it, else armed where it says.
 
         The landed state comes first: ArduPlane's flying estimate and PX4's land detector weigh
         more than the arming switch (a simulated plane may fly GUIDED while reporting disarmed).
         """
+        t_s = np.asarray(t_s, dtype=float)
         speed, _ = self.speed_for_airborne()
+        fast = _held(speed, t_s, 0.0) >= AIRBORNE_SPEED_M_S
         if self.landed:
-            def on_the_ground(t_s: float) -> bool:
-                """Whether the vehicle said it was landed at ``t_s``."""
-                return last_before(self.landed, t_s, False)
-        else:
-            def on_the_ground(t_s: float) -> bool:
-                """Whether the vehicle was disarmed at ``t_s`` (armed where the log does not say)."""
-                return not last_before(self.armed, t_s, True)
+            return fast & ~_held(self.landed, t_s, 0.0).astype(bool)
+        return fast & _held(self.armed, t_s, 1.0).astype(bool)
 
-        def airborne(t_s: float) -> bool:
-            """Whether the vehicle was flying at ``t_s``."""
-            return not on_the_ground(t_s) and last_before(speed, t_s, 0.0) >= AIRBORNE_SPEED_M_S
-
-        return airborne
+    def airborne_test(self):
+        """``airborne_mask`` for one time: a function ``t_s -> bool``."""
+        return lambda t_s: bool(self.airborne_mask(np.array([t_s]))[0])
 
     def time_span_s(self) -> tuple[float, float] | None:
         """(first, last) time of any position or attitude, or None."""
@@ -112,9 +111,7 @@ class VehicleSeries:
         span = self.time_span_s()
         if span is None:
             return 0.0
-        airborne = self.airborne_test()
-        n = int((span[1] - span[0]) / step_s)
-        return sum(step_s for k in range(n) if airborne(span[0] + k * step_s))
+        return float(self.airborne_mask(span[0] + np.arange(int((span[1] - span[0]) / step_s)) * step_s).sum() * step_s)
 
     def mode_durations(self) -> list[tuple[str, float]]:
         """(mode name, seconds) in the order flown, each stretch to the next mode or the end of the log."""

@@ -87,12 +87,13 @@ def flight_of_tlog(path: Path) -> Flight:
 # --- DataFlash -------------------------------------------------------------------------------------------
 
 _DF_HEAD = b"\xa3\x95"
-_DF_STRUCT = {"Q": "Q", "B": "B", "M": "B", "L": "i", "f": "f", "i": "i", "N": "16s", "Z": "64s", "n": "4s"}
+_GPS_WEEK, _GPS_START_MS, _WEEK_MS = 2400, 200_000_000, 7 * 86_400_000
+_DF_STRUCT = {"Q": "Q", "B": "B", "M": "B", "L": "i", "f": "f", "i": "i", "I": "I", "H": "H", "N": "16s", "Z": "64s", "n": "4s"}
 _DF_FORMATS = {  # name: (type id, format, columns)
     "PARM": (64, "QNf", "TimeUS,Name,Value"),
     "MSG": (65, "QZ", "TimeUS,Message"),
     "POS": (66, "QLLff", "TimeUS,Lat,Lng,Alt,RelHomeAlt"),
-    "GPS": (67, "QBBLLfff", "TimeUS,I,Status,Lat,Lng,Alt,Spd,GCrs"),
+    "GPS": (67, "QBBIHLLfff", "TimeUS,I,Status,GMS,GWk,Lat,Lng,Alt,Spd,GCrs"),
     "ATT": (68, "Qffffff", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw"),
     "ARSP": (69, "QBf", "TimeUS,I,Airspeed"),
     "TECS": (70, "Qf", "TimeUS,spdem"),
@@ -149,7 +150,8 @@ def write_dataflash(flight: Flight, path: Path, *, time_offset_us: int = 0, writ
         if kind == "position":
             writer.write("POS", t, e["lat_e7"], e["lon_e7"], e["alt_m"], 0.0)
             speed, course = math.hypot(e["vn"], e["ve"]), math.degrees(math.atan2(e["ve"], e["vn"]))
-            writer.write("GPS", t, 0, 3, e["lat_e7"], e["lon_e7"], e["alt_m"], speed, course)
+            gps_ms = (_GPS_START_MS + t // 1000) % _WEEK_MS  # GPS time of week, as a receiver reports it
+            writer.write("GPS", t, 0, 3, gps_ms, _GPS_WEEK, e["lat_e7"], e["lon_e7"], e["alt_m"], speed, course)
         elif kind == "attitude":
             i = bisect.bisect_right(command_times, t)
             des_roll = math.degrees(roll_commands[i - 1][1] if i else e["roll"])

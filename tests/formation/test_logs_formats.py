@@ -73,6 +73,22 @@ def test_identify_refuses_a_log_on_the_ground_in_one_line_and_report_reads_it(pa
     assert metrics["solver"]["solves"] is None  # no agent step logs beside these
 
 
+@needs_dataflash
+def test_dataflash_columns_decoded_at_once_equal_dfreaders_messages():
+    """A type's messages decoded with numpy from DFReader's index: the values of DFReader's own objects."""
+    from formation.logs.dataflash_source import columns as decode_columns
+    from mavlink.dataflash import open_dataflash
+
+    with open_dataflash(DATAFLASH) as log:
+        for name in ("ATT", "POS", "GPS", "XKF1", "STAT"):
+            columns = decode_columns(log, name)
+            messages = list(log.messages([name]))
+            assert len(messages) == len(columns["TimeUS"]) > 0, name
+            for field in messages[0].get_fieldnames():
+                ours, theirs = columns[field], [getattr(m, field) for m in messages]
+                assert np.array_equal(ours, theirs, equal_nan=True), (name, field)
+
+
 def test_a_file_of_no_known_format_is_refused_naming_it(tmp_path, capsys):
     bad = tmp_path / "notes.txt"
     bad.write_text("not a flight log\n" * 10)

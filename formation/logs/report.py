@@ -256,11 +256,18 @@ def _add_log_facts(metrics: dict, ids: list[int], logs: list[FlightLog], record:
 
 
 def _agent_steps(inputs: list[Path], ids: list[int], stream: TextIO | None) -> list:
-    """Each vehicle's agent step log found beside the logs (None where there is none)."""
-    found = find_agent_logs(inputs, ids)
-    steps = [read_agent_steps(found[sid], sid) if sid in found else None for sid in ids]
-    if stream is not None and found:
-        print(f"  agent step logs: {', '.join(str(found[s]) for s in ids if s in found)}", file=stream)
+    """Each vehicle's agent step log found beside the logs (None where there is none, or it cannot be read)."""
+    steps = []
+    for sid in ids:
+        path = find_agent_logs(inputs, [sid]).get(sid)
+        try:
+            steps.append(read_agent_steps(path, sid) if path is not None else None)
+        except LogError as exc:  # a damaged step log costs its figures, not the report
+            steps.append(None)
+            if stream is not None:
+                print(f"  not used: {exc}", file=stream)
+    if stream is not None and any(steps):
+        print(f"  agent step logs: {', '.join(str(a.path) for a in steps if a is not None)}", file=stream)
     return steps
 
 

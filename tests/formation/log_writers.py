@@ -101,6 +101,8 @@ _DF_FORMATS = {  # name: (type id, format, columns)
     "STAT": (72, "QBB", "TimeUS,isFlying,Armed"),
     "IMU": (73, "QBffffff", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ"),
     "ORGN": (74, "QBLLf", "TimeUS,Type,Lat,Lng,Alt"),
+    "AHR2": (75, "QfffLLf", "TimeUS,Roll,Pitch,Yaw,Lat,Lng,Alt"),
+    "CTUN": (76, "Qf", "TimeUS,NavRoll"),
 }
 
 
@@ -130,11 +132,12 @@ class DataFlashWriter:
 
 
 def write_dataflash(flight: Flight, path: Path, *, time_offset_us: int = 0, writer: DataFlashWriter | None = None,
-                    imu_per_attitude: int = 0) -> None:
+                    imu_per_attitude: int = 0, ahrs_only: bool = False) -> None:
     """The DataFlash log of ``flight`` (appended to ``writer`` if given, its times shifted by ``time_offset_us``).
 
     ``imu_per_attitude`` IMU records (which the readers step over) follow each attitude, as the
-    high-rate sensor messages of a real log do.
+    high-rate sensor messages of a real log do. ``ahrs_only``: a reduced log without POS and
+    ATT, the states in AHR2 (at the attitudes' times) and the roll command in CTUN.NavRoll.
     """
     fh = None
     if writer is None:
@@ -144,15 +147,22 @@ def write_dataflash(flight: Flight, path: Path, *, time_offset_us: int = 0, writ
         writer.write("PARM", 0, b"SYSID_THISMAV", float(flight.system_id))
     roll_commands = sorted((t + time_offset_us, e["roll"]) for kind, t, e in flight.events if kind == "roll_command")
     command_times = [t for t, _ in roll_commands]
-    mode = None
+    mode = last_position = None
     for kind, t, e in flight.events:
         t += time_offset_us
-        if kind == "position":
+        if kind == "position" and ahrs_only:
+            last_position = e
+        elif kind == "attitude" and ahrs_only and last_position is not None:
+            writer.write("AHR2", t, math.degrees(e["roll"]), math.degrees(e["pitch"]), math.degrees(e["yaw"]) % 360.0,
+                         last_position["lat_e7"], last_position["lon_e7"], last_position["alt_m"])
+        elif kind == "roll_command" and ahrs_only:
+            writer.write("CTUN", t, math.degrees(e["roll"]))
+        elif kind == "position":
             writer.write("POS", t, e["lat_e7"], e["lon_e7"], e["alt_m"], 0.0)
             speed, course = math.hypot(e["vn"], e["ve"]), math.degrees(math.atan2(e["ve"], e["vn"]))
             gps_ms = (_GPS_START_MS + t // 1000) % _WEEK_MS  # GPS time of week, as a receiver reports it
             writer.write("GPS", t, 0, 3, gps_ms, _GPS_WEEK, e["lat_e7"], e["lon_e7"], e["alt_m"], speed, course)
-        elif kind == "attitude":
+        elif kind == "attitude" and not ahrs_only:
             i = bisect.bisect_right(command_times, t)
             des_roll = math.degrees(roll_commands[i - 1][1] if i else e["roll"])
             writer.write("ATT", t, des_roll, math.degrees(e["roll"]), 0.0, math.degrees(e["pitch"]), 0.0,
@@ -204,8 +214,26 @@ def _ulog_struct(fields) -> struct.Struct:
     return struct.Struct("<" + codes)
 
 
-def write_ulog(flight: Flight, path: Path) -> None:
-    """The ULog of ``flight``: header, definitions (info, MAV_SYS_ID, formats, subscriptions), then data."""
+_LOCAL_POSITION = [("uint64_t", "timestamp"), ("float", "x"), ("float", "y"), ("float", "z"), ("float", "vx"),
+                   ("float", "vy"), ("bool", "v_xy_valid"), ("uint64_t", "ref_timestamp"), ("double", "ref_lat"),
+                   ("double", "ref_lon"), ("float", "ref_alt")]
+
+
+def write_ulog(flight: Flight, path: Path, *, local_only: bool = False) -> None:
+    """The ULog of ``flight``: header, definitions (info, MAV_SYS_ID, formats, subscriptions), then data.
+
+    ``local_only``: no vehicle_global_position; the positions as vehicle_local_position x, y, z
+    (m, NED) about a reference at the first position, as PX4 logs them before its global one.
+    """
+    from mission.geodetic import GeodeticOrigin, ned_from_geodetic
+
+    topics = dict(_ULOG_TOPICS)
+    reference = None
+    if local_only:
+        del topics["vehicle_global_position"]
+        topics["vehicle_local_position"] = _LOCAL_POSITION
+        first = next(e for kind, _, e in flight.events if kind == "position")
+        reference = GeodeticOrigin(first["lat_e7"] * 1e-7, first["lon_e7"] * 1e-7, first["alt_m"])
     out = bytearray(b"ULog\x01\x12\x35" + bytes([1]) + struct.pack("<Q", 0))
     out += _ulog_message(b"B", bytes(16) + bytes(24))  # flag bits: no compat/incompat flags, no appended data
     key = b"char[3] sys_name"
@@ -213,7 +241,7 @@ def write_ulog(flight: Flight, path: Path) -> None:
     key = b"int32_t MAV_SYS_ID"
     out += _ulog_message(b"P", bytes([len(key)]) + key + struct.pack("<i", flight.system_id))
     structs = {}
-    for msg_id, (name, fields) in enumerate(_ULOG_TOPICS.items()):
+    for msg_id, (name, fields) in enumerate(topics.items()):
         out += _ulog_message(b"F", f"{name}:{''.join(f'{t} {n};' for t, n in fields)}".encode())
         structs[name] = (msg_id, _ulog_struct(fields))
     for name, (msg_id, _) in structs.items():
@@ -224,7 +252,11 @@ def write_ulog(flight: Flight, path: Path) -> None:
         out.extend(_ulog_message(b"D", struct.pack("<H", msg_id) + s.pack(*values)))
 
     for kind, t, e in flight.events:
-        if kind == "position":
+        if kind == "position" and reference is not None:
+            north, east, down = ned_from_geodetic(reference, e["lat_e7"] * 1e-7, e["lon_e7"] * 1e-7, e["alt_m"])
+            data("vehicle_local_position", t, north, east, down, e["vn"], e["ve"], True, 1, reference.latitude_deg,
+                 reference.longitude_deg, reference.altitude_m)
+        elif kind == "position":
             data("vehicle_global_position", t, e["lat_e7"] * 1e-7, e["lon_e7"] * 1e-7, e["alt_m"])
             data("vehicle_local_position", t, e["vn"], e["ve"], True)
         elif kind == "attitude":

@@ -1,6 +1,8 @@
-"""DataFlash and ULog logs (issue 16, items 2-4): the real files, the format dispatch, damaged files, long logs."""
+"""DataFlash and ULog logs (issue 16, items 2-5): the real files, the format dispatch, damaged files, long logs,
+the agents' step logs."""
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -115,6 +117,57 @@ def test_written_dataflash_and_ulog_hold_the_flight_in_si_units(tmp_path):
         assert speed == pytest.approx(22.0, abs=1e-4)
     a, b = (np.array(logs[p].vehicles[1].position) for p in ("c.bin", "c.ulg"))
     assert np.abs(a - b).max() < 1e-6  # degE7 in both, to float rounding
+
+
+def test_reduced_logs_give_the_same_flight_from_their_fallback_messages(tmp_path):
+    """DataFlash without POS and ATT (AHR2, CTUN.NavRoll); ULog without a global position (local x, y about its
+    reference): the same positions, attitudes and commands as the full logs."""
+    flight = circling_flight(30.0)
+    write_dataflash(flight, tmp_path / "full.bin")
+    write_dataflash(flight, tmp_path / "ahrs.bin", ahrs_only=True)
+    write_ulog(flight, tmp_path / "full.ulg")
+    write_ulog(flight, tmp_path / "local.ulg", local_only=True)
+    for full, reduced, sources in (("full.bin", "ahrs.bin", ("AHR2", "CTUN.NavRoll")),
+                                   ("full.ulg", "local.ulg", ("vehicle_local_position about its reference",
+                                                              "vehicle_attitude_setpoint.roll_body"))):
+        a, b = read_log(tmp_path / full).vehicles[1], read_log(tmp_path / reduced).vehicles[1]
+        assert (b.position_source, b.roll_command_source) == sources
+        pa, pb = np.array(a.position), np.array(b.position)
+        assert len(pa) == len(pb) and np.abs(pa[:, 1:3] - pb[:, 1:3]).max() < 1e-7  # degrees: within 1 cm
+        assert np.abs(pa[:, 3] - pb[:, 3]).max() < 0.01
+        assert np.abs(np.array(a.attitude) - np.array(b.attitude)).max() < 1e-5
+        ca, cb = np.array(a.roll_command), np.array(b.roll_command)
+        held = ca[np.searchsorted(ca[:, 0], cb[:, 0], side="right") - 1, 1]  # ATT.DesRoll is sampled at the attitudes
+        assert np.abs(held - cb[:, 1]).max() < 1e-6
+
+
+def test_one_vehicle_logs_claiming_one_system_id_are_told_apart(tmp_path):
+    from formation.logs.log_reader import read_logs
+
+    for name in ("a.bin", "b.ulg"):
+        (write_dataflash if name.endswith(".bin") else write_ulog)(circling_flight(10.0, system_id=3), tmp_path / name)
+    vehicles, logs = read_logs([tmp_path / "a.bin", tmp_path / "b.ulg"])
+    assert sorted(vehicles) == [3, 4]
+    assert "given 4" in logs[1].line()
+
+
+def test_report_uses_an_agent_step_log_beside_the_log_and_says_when_one_is_unusable(tmp_path, capsys):
+    from formation.logs.report import report
+
+    write_dataflash(circling_flight(20.0, system_id=1), tmp_path / "vehicle1.bin")
+    write_dataflash(circling_flight(20.0, system_id=2), tmp_path / "vehicle2.bin")
+    columns = "time_boot_ms,solve_time_ms,solver_ok,solver_status,avoiding_obstacle,avoiding_collision"
+    rows = [f"{ms},{1.0 + ms / 20000:.3f},1,Solve_Succeeded,{int(ms < 5000)},0" for ms in range(0, 20000, 500)]
+    (tmp_path / "agent1.csv").write_text("\n".join([columns, *rows]) + "\n")
+    (tmp_path / "agent2.csv").write_text("not,a,step,log\n1,2,3,4\n")
+    metrics = report([tmp_path / "vehicle1.bin", tmp_path / "vehicle2.bin"], None, tmp_path / "r", stream=sys.stdout)
+    out = capsys.readouterr().out
+    assert "not used: " in out and "agent2.csv: not an agent step log" in out
+    assert metrics["agent_logs"] == [str(tmp_path / "agent1.csv")]
+    # without a scenario the steps start when both are logged (t = 0): 40 steps of 0.5 s, vehicle 1 logged in each
+    assert metrics["solver"]["solves"] == len(rows) == 40 and metrics["solver"]["failures"] == 0
+    assert metrics["solver"]["median_ms"] == pytest.approx(1.0 + 9500 / 20000, abs=0.03)
+    assert metrics["obstacle_avoidance_steps"] is None  # vehicle 2's steps were not logged: no count
 
 
 def _damaged(data: bytes, rng: np.random.Generator, how: int) -> bytes:

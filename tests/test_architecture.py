@@ -7,7 +7,8 @@
 - sim/: the plants; numpy, jsbsim, mission.
 - bridge/: the simulated autopilots; sim, mission, mavlink (never controller, nor the agent).
 - formation/: the bench; everything of the project, pymavlink only through mavlink/, JSBSim only through sim/,
-  and pyulog (PX4 ULog files, read by formation/logs/).
+  pyulog (PX4 ULog files, read by formation/logs/), and dask/distributed (optional: sweeps on Dask,
+  formation/run/executors.py).
 """
 
 import ast
@@ -28,7 +29,8 @@ ALLOWED = {
     "agent": {"numpy", "controller", "mission", "mavlink"},
     "sim": {"numpy", "jsbsim", "mission"},
     "bridge": {"numpy", "sim", "mission", "mavlink"},
-    "formation": {"numpy", "matplotlib", "pyulog", "mission", "mavlink", "controller", "agent", "sim", "bridge"},
+    "formation": {"numpy", "matplotlib", "pyulog", "dask", "distributed", "mission", "mavlink", "controller", "agent",
+                  "sim", "bridge"},
 }
 FORBIDDEN_STDLIB = {
     # the pure controller reads no clock, opens no socket or process, starts no thread: its step is a function

@@ -6,6 +6,7 @@ import argparse
 import math
 import shutil
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from controller.settings import PENALTY_MODES
@@ -96,8 +97,9 @@ def cmd_weather(args) -> int:
     if args.seeds < 1:
         raise ScenarioError(f"--seeds must be >= 1, got {args.seeds}")
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_weather"
-    run_weather(Path(args.scenario), seeds=list(range(args.first_seed, args.first_seed + args.seeds)), plant=args.plant,
-                out_dir=out, jobs=args.jobs, stream=sys.stdout, only=args.only)
+    with _executor_refusals():
+        run_weather(Path(args.scenario), seeds=list(range(args.first_seed, args.first_seed + args.seeds)),
+                    plant=args.plant, out_dir=out, stream=sys.stdout, only=args.only, **_executor_options(args))
     return 0
 
 
@@ -110,9 +112,44 @@ def cmd_sweep(args) -> int:
     scenario = load_scenario(args.scenario)
     penalties = args.penalty or [scenario.nmpc.penalty]
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}_sweep"
-    run_sweep(Path(args.scenario), seeds=range(args.first_seed, args.first_seed + args.seeds), penalties=penalties,
-              solver=args.solver, out_dir=out, jobs=args.jobs, stream=sys.stdout, plant=args.plant, wind=wind)
+    with _executor_refusals():
+        run_sweep(Path(args.scenario), seeds=range(args.first_seed, args.first_seed + args.seeds), penalties=penalties,
+                  solver=args.solver, out_dir=out, stream=sys.stdout, plant=args.plant, wind=wind,
+                  **_executor_options(args))
     return 0
+
+
+def _executor_options(args) -> dict:
+    """``jobs``, ``dask`` and ``scheduler`` of a sweep or weather command, checked against each other."""
+    if args.jobs is not None and args.jobs < 1:
+        raise ScenarioError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.scheduler is not None and args.jobs is not None:
+        raise ScenarioError("--jobs sizes the local pool or the --dask cluster; with --scheduler the scheduler's "
+                            "workers run the tasks")
+    return {"jobs": args.jobs, "dask": args.dask, "scheduler": args.scheduler}
+
+
+@contextmanager
+def _executor_refusals():
+    """An executor that cannot be had (Dask missing, scheduler unreachable) as a one-line refusal, exit 2."""
+    from formation.run.executors import ExecutorUnavailable
+
+    try:
+        yield
+    except ExecutorUnavailable as exc:
+        raise ScenarioError(str(exc)) from None
+
+
+def _add_executor_options(parser: argparse.ArgumentParser) -> None:
+    """--jobs, --dask and --scheduler: where the runs go."""
+    parser.add_argument("--jobs", type=int, default=None,
+                        help="parallel processes, or workers of the --dask cluster (default: CPU count)")
+    parser.add_argument("--dask", action="store_true",
+                        help="run on a local Dask cluster of --jobs single-threaded worker processes "
+                        "(needs formation[dask])")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run on the workers of this running Dask scheduler, e.g. tcp://HOST:8786 "
+                        "(needs formation[dask]; every worker must see the scenario file at the same path)")
 
 
 def cmd_bench(args) -> int:
@@ -184,7 +221,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="probability a prediction is held 1-2 steps longer, overtaken by later ones (mavlink)")
     run.set_defaults(func=cmd_run)
 
-    sweep = sub.add_parser("sweep", help="fly many seeds in parallel processes and summarise")
+    sweep = sub.add_parser("sweep", help="fly many seeds in parallel (processes or Dask) and summarise")
     sweep.add_argument("scenario")
     sweep.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
     sweep.add_argument("--first-seed", type=int, default=1)
@@ -194,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--plant", help="kinematic, jsbsim or jsbsim:<aircraft> (default: the scenario's)")
     sweep.add_argument("--wind", metavar="SPEED@FROM",
                        help="steady wind, m/s from degrees (e.g. 10@270); default: the scenario's [wind]")
-    sweep.add_argument("--jobs", type=int, default=None, help="parallel processes (default: CPU count)")
+    _add_executor_options(sweep)
     sweep.add_argument("--out", help="output directory (default runs/<scenario>_sweep)")
     sweep.set_defaults(func=cmd_sweep)
 
@@ -205,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
     weather.add_argument("--seeds", type=int, default=5, help="seeds per condition (default 5)")
     weather.add_argument("--first-seed", type=int, default=1)
     weather.add_argument("--only", action="append", help="only the conditions whose label contains this (repeatable)")
-    weather.add_argument("--jobs", type=int, default=None, help="parallel processes (default: CPU count)")
+    _add_executor_options(weather)
     weather.add_argument("--out", help="output directory (default runs/<scenario>_weather)")
     weather.set_defaults(func=cmd_weather)
 

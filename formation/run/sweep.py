@@ -1,17 +1,16 @@
-"""Many seeded runs of one scenario in parallel processes, and their summary table."""
+"""Many seeded runs of one scenario in parallel (local processes or Dask, ``executors``), and their summary table."""
 
 from __future__ import annotations
 
 import json
-import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Iterable, TextIO
 
 from formation.results.metrics import format_metric
+from formation.run.executors import ExecutorChoice, open_executor, results_as_completed
 
-__all__ = ["SUCCESS_RENDEZVOUS_S", "fly_seed", "run_sweep", "summarise", "markdown_table", "run_succeeded", "smallest",
-           "upper_median"]
+__all__ = ["SUCCESS_RENDEZVOUS_S", "fly_seed", "fly_seeds", "task_scenario_path", "run_sweep", "summarise",
+           "markdown_table", "run_succeeded", "smallest", "upper_median"]
 
 SUCCESS_RENDEZVOUS_S = 150.0
 """A run succeeds if it meets its formation within this many seconds, without collision or incursion."""
@@ -112,30 +111,47 @@ def markdown_table(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_sweep(scenario_path: Path, *, seeds: Iterable[int], penalties: list[str], solver: str | None,
-              out_dir: Path, jobs: int | None, stream: TextIO, plant: str | None = None,
-              wind: tuple[float, float] | None = None) -> dict:
-    """Fly every seed with every penalty mode on ``jobs`` processes (default: the CPU count); return the summary.
+def fly_seeds(scenario_path: Path | str, *, seeds: Iterable[int], penalties: list[str], solver: str | None,
+              executor: ExecutorChoice, stream: TextIO, plant: str | None = None,
+              wind: tuple[float, float] | None = None) -> list[dict]:
+    """Fly every seed with every penalty mode on ``executor``; return their metrics.json dicts as they finished.
 
-    Prints a line per finished run and the table to ``stream``; writes summary.json and
-    summary.md into ``out_dir``. A run that raises makes the sweep raise.
+    Prints where the runs go, then a line per run as it finishes, to ``stream``. A run that raises makes this raise.
     """
     seeds = list(seeds)
-    jobs = jobs or os.cpu_count() or 1
-    tasks = [(str(scenario_path), s, p, solver, plant, wind) for p in penalties for s in seeds]
-    print(f"sweeping {len(tasks)} runs ({len(seeds)} seeds x {', '.join(penalties)}) on {jobs} processes",
-          file=stream, flush=True)
+    tasks = [(task_scenario_path(scenario_path), s, p, solver, plant, wind) for p in penalties for s in seeds]
     runs = []
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(fly_seed, *t): t for t in tasks}
-        for done, fut in enumerate(as_completed(futures), start=1):
-            _, seed, penalty, *_ = futures[fut]
-            m = fut.result()
+    with open_executor(executor) as pool:
+        print(f"sweeping {len(tasks)} runs ({len(seeds)} seeds x {', '.join(penalties)}) {pool.description}",
+              file=stream, flush=True)
+        for done, ((_, seed, penalty, *_), m) in enumerate(results_as_completed(pool, fly_seed, tasks), start=1):
             runs.append(m)
             print(f"  [{done:3d}/{len(tasks)}] {penalty:6s} seed {seed:3d}: "
                   f"rendezvous {format_metric(m['rendezvous_time_s'])} s, "
                   f"collisions {m['collisions']}, incursions {m['obstacle_incursions']}, "
                   f"min separation {format_metric(m['min_separation_m'])} m", file=stream, flush=True)
+    return runs
+
+
+def task_scenario_path(scenario_path: Path | str) -> str:
+    """The scenario as a worker is given it: a file as an absolute path (a worker may run in another directory,
+    or on another host that has the file at the same path), a shipped scenario by its name."""
+    file = Path(scenario_path)
+    return str(file.resolve()) if file.is_file() else str(scenario_path)
+
+
+def run_sweep(scenario_path: Path, *, seeds: Iterable[int], penalties: list[str], solver: str | None,
+              out_dir: Path, jobs: int | None, stream: TextIO, plant: str | None = None,
+              wind: tuple[float, float] | None = None, dask: bool = False, scheduler: str | None = None) -> dict:
+    """Fly every seed with every penalty mode; return the summary.
+
+    The runs go to ``jobs`` local processes (default: the CPU count), or with ``dask`` to a local Dask
+    cluster of ``jobs`` workers, or to the Dask ``scheduler`` at that address (see ``executors``); the
+    same seeds give the same summary on each. Prints a line per finished run and the table to
+    ``stream``; writes summary.json and summary.md into ``out_dir``. A run that raises makes the sweep raise.
+    """
+    runs = fly_seeds(scenario_path, seeds=seeds, penalties=penalties, solver=solver, stream=stream, plant=plant,
+                     wind=wind, executor=ExecutorChoice(jobs=jobs, dask=dask, scheduler=scheduler))
     summary = summarise(runs)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")

@@ -11,14 +11,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TextIO
 
 from formation.results.metrics import format_metric
-from formation.run.sweep import run_succeeded, smallest, upper_median
+from formation.run.executors import ExecutorChoice, open_executor, results_as_completed
+from formation.run.sweep import run_succeeded, smallest, task_scenario_path, upper_median
 from mission.sensors import SensorParams
 from mission.wind import Wind
 
@@ -134,23 +133,23 @@ def _plot(rows: list[dict], path: Path, title: str) -> None:
 
 
 def run_weather(scenario_path: Path, *, seeds: list[int], plant: str | None, out_dir: Path, jobs: int | None,
-                stream: TextIO, only: list[str] | None = None) -> list[dict]:
-    """Fly every condition (those whose label contains one of ``only``, if given) for every seed; write the results."""
+                stream: TextIO, only: list[str] | None = None, dask: bool = False,
+                scheduler: str | None = None) -> list[dict]:
+    """Fly every condition (those whose label contains one of ``only``, if given) for every seed; write the results.
+
+    The runs go where ``run_sweep``'s do: ``jobs`` local processes, a local Dask cluster (``dask``) or a ``scheduler``.
+    """
     from formation.scenario import load_scenario
 
     scenario = load_scenario(scenario_path).with_overrides(plant=plant)
     chosen = [c for c in conditions(math.degrees(scenario.reference.psi0_rad))
               if not only or any(o in c.label for o in only)]
-    tasks = [(str(scenario_path), s, plant, c) for c in chosen for s in seeds]
-    jobs = jobs or os.cpu_count() or 1
-    print(f"weather {scenario.name} on {scenario.plant_spec}: {len(chosen)} conditions x {len(seeds)} seeds = "
-          f"{len(tasks)} runs on {jobs} processes", file=stream, flush=True)
+    tasks = [(task_scenario_path(scenario_path), s, plant, c) for c in chosen for s in seeds]
     by_label: dict[str, list[dict]] = {c.label: [] for c in chosen}
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(fly_condition, *t): t for t in tasks}
-        for done, fut in enumerate(as_completed(futures), start=1):
-            _, seed, _, condition = futures[fut]
-            m = fut.result()
+    with open_executor(ExecutorChoice(jobs=jobs, dask=dask, scheduler=scheduler)) as pool:
+        print(f"weather {scenario.name} on {scenario.plant_spec}: {len(chosen)} conditions x {len(seeds)} seeds = "
+              f"{len(tasks)} runs {pool.description}", file=stream, flush=True)
+        for done, ((_, seed, _, condition), m) in enumerate(results_as_completed(pool, fly_condition, tasks), start=1):
             by_label[condition.label].append(m)
             print(f"  [{done:3d}/{len(tasks)}] {condition.label}, seed {seed}: rendezvous "
                   f"{format_metric(m['rendezvous_time_s'])} s, settled error "

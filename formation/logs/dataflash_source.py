@@ -1,7 +1,7 @@
 """An ArduPilot DataFlash log (``.bin``) as one ``VehicleSeries``, read with pymavlink's DFReader.
 
 Time is each message's TimeUS (microseconds since the autopilot booted). The columns of each
-type are decoded at once with numpy from DFReader's index (``columns``), scaled as DFReader
+type are decoded at once with numpy from DFReader's index (``dataflash_columns``), scaled as DFReader
 scales them, so Lat/Lng arrive in degrees; angles are logged in degrees and converted here.
 
 - states: POS (Lat, Lng in deg, Alt in m AMSL) and ATT (Roll, Pitch, Yaw in deg); AHR2 in
@@ -20,12 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
+from formation.logs.dataflash_columns import columns
 from formation.logs.log_summary import FlightLog, LogError, LogSummary
 from formation.logs.vehicle_series import FIXED_WING, ROTORCRAFT, UNKNOWN_VEHICLE, VTOL, VehicleSeries
 from mavlink.dataflash import DataFlashError, open_dataflash
 from mavlink.modes import FIXED_WING_AUTO_MODES, mode_name
 
-__all__ = ["DATAFLASH_TYPES", "DATAFLASH_MAGIC", "columns", "read_dataflash_log"]
+__all__ = ["DATAFLASH_TYPES", "DATAFLASH_MAGIC", "read_dataflash_log"]
 
 DATAFLASH_MAGIC = b"\xa3\x95\x80"
 """The first three bytes of a DataFlash log: the message header 0xA3 0x95 and the FMT type, 128."""
@@ -45,40 +46,6 @@ def _kind(firmware: str, vtol: bool) -> str:
     if "Plane" in firmware:
         return VTOL if vtol else FIXED_WING
     return UNKNOWN_VEHICLE
-
-
-_NUMPY_TYPES = {"a": "V64", "b": "i1", "B": "u1", "g": "<f2", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4",
-                "f": "<f4", "n": "S4", "N": "S16", "Z": "S64", "c": "<i2", "C": "<u2", "e": "<i4", "E": "<u4",
-                "L": "<i4", "d": "<f8", "M": "u1", "q": "<i8", "Q": "<u8"}
-"""numpy types of DFReader's format characters."""
-
-
-def columns(log, name: str) -> dict[str, np.ndarray] | None:
-    """Every message of type ``name`` at once, column by column, scaled as DFReader scales them (None if none).
-
-    Decoded with numpy from DFReader's index (``DataFlashLog.layout``): the same values as its
-    messages give (a test compares them), without a Python object per message. Text columns are
-    bytes; a message cut short by the end of the file is left out. None also for a FMT whose
-    length contradicts its format.
-    """
-    layout = log.layout(name)
-    if layout is None or any(c not in _NUMPY_TYPES for c in layout.format):
-        return None
-    dtype = np.dtype([(column, _NUMPY_TYPES[c]) for column, c in zip(layout.columns, layout.format)])
-    if dtype.itemsize != layout.length - 3 or len(set(layout.columns)) != len(layout.columns):
-        return None
-    data = np.frombuffer(log.buffer(), dtype=np.uint8)
-    offsets = np.asarray(layout.offsets, dtype=np.int64)
-    offsets = offsets[offsets + layout.length <= len(data)]
-    rows = data[offsets[:, None] + np.arange(3, layout.length)].copy().view(dtype).ravel()
-    out = {}
-    for column, mult in zip(layout.columns, layout.multipliers):
-        values = rows[column]
-        if mult is None:
-            out[column] = values
-        else:  # as DFReader scales: dividing by 1e2 or 1e7 rounds better than multiplying by 1e-2 or 1e-7
-            out[column] = values / (1 / mult) if 0.0 < mult < 1.0 else values * mult
-    return out
 
 
 def _table(log, name: str) -> dict[str, np.ndarray] | None:

@@ -132,18 +132,20 @@ class DataFlashWriter:
 
 
 def write_dataflash(flight: Flight, path: Path, *, time_offset_us: int = 0, writer: DataFlashWriter | None = None,
-                    imu_per_attitude: int = 0, ahrs_only: bool = False) -> None:
+                    imu_per_attitude: int = 0, ahrs_only: bool = False,
+                    firmware: bytes = b"ArduPlane V4.5.0 (formation round trip)") -> None:
     """The DataFlash log of ``flight`` (appended to ``writer`` if given, its times shifted by ``time_offset_us``).
 
     ``imu_per_attitude`` IMU records (which the readers step over) follow each attitude, as the
     high-rate sensor messages of a real log do. ``ahrs_only``: a reduced log without POS and
     ATT, the states in AHR2 (at the attitudes' times) and the roll command in CTUN.NavRoll.
+    ``firmware`` is the MSG banner (which tells the vehicle's kind).
     """
     fh = None
     if writer is None:
         fh = open(path, "wb")
         writer = DataFlashWriter(fh)
-        writer.write("MSG", 0, b"ArduPlane V4.5.0 (formation round trip)")
+        writer.write("MSG", 0, firmware)
         writer.write("PARM", 0, b"SYSID_THISMAV", float(flight.system_id))
     roll_commands = sorted((t + time_offset_us, e["roll"]) for kind, t, e in flight.events if kind == "roll_command")
     command_times = [t for t, _ in roll_commands]
@@ -219,11 +221,12 @@ _LOCAL_POSITION = [("uint64_t", "timestamp"), ("float", "x"), ("float", "y"), ("
                    ("double", "ref_lon"), ("float", "ref_alt")]
 
 
-def write_ulog(flight: Flight, path: Path, *, local_only: bool = False) -> None:
+def write_ulog(flight: Flight, path: Path, *, local_only: bool = False, vehicle_type: int = _PX4_FIXED_WING) -> None:
     """The ULog of ``flight``: header, definitions (info, MAV_SYS_ID, formats, subscriptions), then data.
 
     ``local_only``: no vehicle_global_position; the positions as vehicle_local_position x, y, z
     (m, NED) about a reference at the first position, as PX4 logs them before its global one.
+    ``vehicle_type``: vehicle_status.vehicle_type (1 rotary wing, 2 fixed wing).
     """
     from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 
@@ -269,7 +272,7 @@ def write_ulog(flight: Flight, path: Path, *, local_only: bool = False) -> None:
             data("tecs_status", t, e["airspeed"])
         elif kind == "status":
             data("vehicle_status", t, _PX4_OFFBOARD if e["mode"] == GUIDED else _PX4_MANUAL,
-                 _PX4_ARMED if e["armed"] else _PX4_STANDBY, _PX4_FIXED_WING, False, flight.system_id)
+                 _PX4_ARMED if e["armed"] else _PX4_STANDBY, vehicle_type, False, flight.system_id)
         elif kind == "landed":
             data("vehicle_land_detected", t, e["landed"])
         elif kind == "home":

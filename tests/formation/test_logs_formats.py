@@ -78,7 +78,7 @@ def test_identify_refuses_a_log_on_the_ground_in_one_line_and_report_reads_it(pa
 @needs_dataflash
 def test_dataflash_columns_decoded_at_once_equal_dfreaders_messages():
     """A type's messages decoded with numpy from DFReader's index: the values of DFReader's own objects."""
-    from formation.logs.dataflash_source import columns as decode_columns
+    from formation.logs.dataflash_columns import columns as decode_columns
     from mavlink.dataflash import open_dataflash
 
     with open_dataflash(DATAFLASH) as log:
@@ -89,6 +89,19 @@ def test_dataflash_columns_decoded_at_once_equal_dfreaders_messages():
             for field in messages[0].get_fieldnames():
                 ours, theirs = columns[field], [getattr(m, field) for m in messages]
                 assert np.array_equal(ours, theirs, equal_nan=True), (name, field)
+
+
+@pytest.mark.parametrize("name", ["copter.bin", "copter.ulg"])
+def test_a_copter_in_either_format_is_refused_by_identify_and_resim(tmp_path, capsys, name):
+    path = tmp_path / name
+    if name.endswith(".bin"):
+        write_dataflash(circling_flight(20.0), path, firmware=b"ArduCopter V4.3.0 (abcdef12)")
+    else:
+        write_ulog(circling_flight(20.0), path, vehicle_type=1)  # rotary wing, no VTOL
+    for command in (["identify", str(path)], ["resim", str(path), "--out", str(tmp_path / "rs")]):
+        assert main(command) == 2
+        err = capsys.readouterr().err
+        assert str(path) in err and "is a rotorcraft" in err
 
 
 def test_a_file_of_no_known_format_is_refused_naming_it(tmp_path, capsys):

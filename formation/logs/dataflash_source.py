@@ -5,8 +5,9 @@ type are decoded at once with numpy from DFReader's index (``dataflash_columns``
 scales them, so Lat/Lng arrive in degrees; angles are logged in degrees and converted here.
 
 - states: POS (Lat, Lng in deg, Alt in m AMSL) and ATT (Roll, Pitch, Yaw in deg); AHR2 in
-  place of either when the log lacks it. Velocity over ground from XKF1 (VN, VE of EKF core 0),
-  else GPS (Spd, GCrs in deg) with a 3D fix. Airspeed from ARSP (the first sensor), else CTUN.As;
+  place of either when the log lacks it, and GPS (3D fix) in place of both for positions.
+  Velocity over ground from XKF1 (VN, VE of EKF core 0), else GPS (Spd, GCrs in deg) with a
+  3D fix. Airspeed from ARSP (the first sensor), else CTUN.As;
 - commands: roll from ATT.DesRoll (deg), else CTUN.NavRoll; airspeed from TECS.spdem, else
   ARSP airspeed + NTUN.AsErr (m/s);
 - modes from MODE.ModeNum (ArduPlane's numbers); armed from STAT.Armed, ARM.ArmState and the
@@ -93,11 +94,14 @@ class _Tables:
         return table if table is not None and all(f in table for f in fields) else None
 
     def positions(self, s: VehicleSeries) -> None:
-        """POS, else AHR2: positions with a fix (lat = lng = 0 counted and left out)."""
-        for name in ("POS", "AHR2"):
+        """POS, else AHR2, else GPS (first receiver, 3D fix): positions with a fix (lat = lng = 0 counted, left out)."""
+        for name in ("POS", "AHR2", "GPS"):
             table = self.get(name, "TimeUS", "Lat", "Lng", "Alt")
             if table is None:
                 continue
+            if name == "GPS":
+                table = _first_instance(table, "I")
+                table = {k: v[table["Status"] >= _GPS_3D_FIX] for k, v in table.items()} if "Status" in table else table
             fixed = ~((table["Lat"] == 0) & (table["Lng"] == 0))
             s.no_fix += int((~fixed).sum())
             s.position = _rows(table["TimeUS"][fixed] / 1e6, table["Lat"][fixed], table["Lng"][fixed],

@@ -23,7 +23,7 @@ import numpy as np
 
 from formation.logs.dataflash_columns import columns
 from formation.logs.log_summary import FlightLog, LogError, LogSummary
-from formation.logs.vehicle_series import FIXED_WING, ROTORCRAFT, UNKNOWN_VEHICLE, VTOL, VehicleSeries
+from formation.logs.vehicle_series import FIXED_WING, ROTORCRAFT, UNKNOWN_VEHICLE, VTOL, VehicleSeries, finite_rows
 from mavlink.dataflash import DataFlashError, open_dataflash
 from mavlink.modes import FIXED_WING_AUTO_MODES, mode_name
 
@@ -56,12 +56,6 @@ def _table(log, name: str) -> dict[str, np.ndarray] | None:
         return table
     rows = [m.to_dict() for m in log.messages([name])]
     return {key: np.array([r.get(key, np.nan) for r in rows]) for key in (rows[0] if rows else {}) if key != "mavpackettype"}
-
-
-def _rows(t_s: np.ndarray, *columns) -> list:
-    """(t, c1, c2, ...) tuples of the rows whose values are all finite."""
-    stacked = np.column_stack([t_s, *columns]).astype(float)
-    return [tuple(row) for row in stacked[np.isfinite(stacked).all(axis=1)].tolist()]
 
 
 def _first_instance(table: dict, field: str) -> dict:
@@ -104,7 +98,7 @@ class _Tables:
                 table = {k: v[table["Status"] >= _GPS_3D_FIX] for k, v in table.items()} if "Status" in table else table
             fixed = ~((table["Lat"] == 0) & (table["Lng"] == 0))
             s.no_fix += int((~fixed).sum())
-            s.position = _rows(table["TimeUS"][fixed] / 1e6, table["Lat"][fixed], table["Lng"][fixed],
+            s.position = finite_rows(table["TimeUS"][fixed] / 1e6, table["Lat"][fixed], table["Lng"][fixed],
                                table["Alt"][fixed])
             s.position_source = name
             return
@@ -114,7 +108,7 @@ class _Tables:
         xkf = self.get("XKF1", "TimeUS", "VN", "VE")
         if xkf is not None:
             xkf = _first_instance(xkf, "C")
-            s.velocity = _rows(xkf["TimeUS"] / 1e6, xkf["VN"], xkf["VE"])
+            s.velocity = finite_rows(xkf["TimeUS"] / 1e6, xkf["VN"], xkf["VE"])
             return
         gps = self.get("GPS", "TimeUS", "Status", "Spd", "GCrs")
         if gps is not None:
@@ -122,7 +116,7 @@ class _Tables:
             fix = gps["Status"] >= _GPS_3D_FIX
             course = np.radians(gps["GCrs"][fix].astype(float))
             speed = gps["Spd"][fix].astype(float)
-            s.velocity = _rows(gps["TimeUS"][fix] / 1e6, speed * np.cos(course), speed * np.sin(course))
+            s.velocity = finite_rows(gps["TimeUS"][fix] / 1e6, speed * np.cos(course), speed * np.sin(course))
 
     def attitudes(self, s: VehicleSeries) -> None:
         """ATT, else AHR2 (deg to rad); the roll command ATT.DesRoll, else CTUN.NavRoll."""
@@ -130,14 +124,14 @@ class _Tables:
             table = self.get(name, "TimeUS", "Roll", "Pitch", "Yaw")
             if table is not None:
                 t = table["TimeUS"] / 1e6
-                s.attitude = _rows(t, *(np.radians(table[f].astype(float)) for f in ("Roll", "Pitch", "Yaw")))
+                s.attitude = finite_rows(t, *(np.radians(table[f].astype(float)) for f in ("Roll", "Pitch", "Yaw")))
                 if name == "ATT" and "DesRoll" in table:
-                    s.roll_command = _rows(t, np.radians(table["DesRoll"].astype(float)))
+                    s.roll_command = finite_rows(t, np.radians(table["DesRoll"].astype(float)))
                     s.roll_command_source = "ATT.DesRoll"
                 break
         ctun = self.get("CTUN", "TimeUS", "NavRoll")
         if not s.roll_command and ctun is not None:
-            s.roll_command = _rows(ctun["TimeUS"] / 1e6, np.radians(ctun["NavRoll"].astype(float)))
+            s.roll_command = finite_rows(ctun["TimeUS"] / 1e6, np.radians(ctun["NavRoll"].astype(float)))
             s.roll_command_source = "CTUN.NavRoll"
 
     def airspeeds(self, s: VehicleSeries) -> None:
@@ -146,16 +140,16 @@ class _Tables:
         ctun = self.get("CTUN", "TimeUS", "As")
         if arsp is not None:
             arsp = _first_instance(arsp, "I")
-            s.airspeed = _rows(arsp["TimeUS"] / 1e6, arsp["Airspeed"])
+            s.airspeed = finite_rows(arsp["TimeUS"] / 1e6, arsp["Airspeed"])
         elif ctun is not None:
-            s.airspeed = _rows(ctun["TimeUS"] / 1e6, ctun["As"])
+            s.airspeed = finite_rows(ctun["TimeUS"] / 1e6, ctun["As"])
         tecs, ntun = self.get("TECS", "TimeUS", "spdem"), self.get("NTUN", "TimeUS", "AsErr")
         if tecs is not None:
-            s.airspeed_command, s.airspeed_command_source = _rows(tecs["TimeUS"] / 1e6, tecs["spdem"]), "TECS.spdem"
+            s.airspeed_command, s.airspeed_command_source = finite_rows(tecs["TimeUS"] / 1e6, tecs["spdem"]), "TECS.spdem"
         elif ntun is not None and s.airspeed:
             t = ntun["TimeUS"] / 1e6
             flown = np.asarray(s.airspeed)
-            s.airspeed_command = _rows(t, np.interp(t, flown[:, 0], flown[:, 1]) + ntun["AsErr"])
+            s.airspeed_command = finite_rows(t, np.interp(t, flown[:, 0], flown[:, 1]) + ntun["AsErr"])
             s.airspeed_command_source = "ARSP.Airspeed + NTUN.AsErr"
 
     def states(self, s: VehicleSeries) -> None:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from formation.logs.log_summary import FlightLog, LogError, LogSummary
-from formation.logs.vehicle_series import FIXED_WING, ROTORCRAFT, UNKNOWN_VEHICLE, VTOL, VehicleSeries
+from formation.logs.vehicle_series import FIXED_WING, ROTORCRAFT, UNKNOWN_VEHICLE, VTOL, VehicleSeries, finite_rows
 from mission.geodetic import GeodeticOrigin, geodetic_from_ned
 
 __all__ = ["ULOG_MAGIC", "NAV_STATES", "read_ulog_log"]
@@ -59,13 +59,6 @@ def _euler(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return roll, pitch, yaw
 
 
-def _rows(t_s: np.ndarray, *columns) -> list:
-    """(t, c1, c2, ...) tuples of the rows whose values are all finite."""
-    stacked = np.column_stack([t_s, *columns]).astype(float)
-    ok = np.isfinite(stacked).all(axis=1)
-    return [tuple(row) for row in stacked[ok].tolist()]
-
-
 def _time(data: dict) -> np.ndarray:
     """A topic's timestamps (us) in seconds."""
     return data["timestamp"].astype(float) / 1e6
@@ -79,7 +72,7 @@ def _local_to_geodetic(local: dict, t: np.ndarray, referenced: np.ndarray) -> li
         rows = referenced & (refs == ref).all(axis=1)
         origin = GeodeticOrigin(float(ref[0]), float(ref[1]), float(ref[2]))
         lat[rows], lon[rows], alt[rows] = geodetic_from_ned(origin, local["x"][rows], local["y"][rows], local["z"][rows])
-    return _rows(t[referenced], lat[referenced], lon[referenced], alt[referenced])
+    return finite_rows(t[referenced], lat[referenced], lon[referenced], alt[referenced])
 
 
 def _gps_receiver(ulog) -> tuple[list, list]:
@@ -94,7 +87,7 @@ def _gps_receiver(ulog) -> tuple[list, list]:
             lat, lon, alt = gps["latitude_deg"][fixed], gps["longitude_deg"][fixed], gps["altitude_msl_m"][fixed]
         else:
             lat, lon, alt = gps["lat"][fixed] * 1e-7, gps["lon"][fixed] * 1e-7, gps["alt"][fixed] * 1e-3
-        return _rows(t, lat, lon, alt), _rows(t, gps["vel_n_m_s"][fixed], gps["vel_e_m_s"][fixed])
+        return finite_rows(t, lat, lon, alt), finite_rows(t, gps["vel_n_m_s"][fixed], gps["vel_e_m_s"][fixed])
     return [], []
 
 
@@ -106,19 +99,19 @@ def _positions(ulog, s: VehicleSeries) -> str:
     if glob is not None:
         fixed = ~((glob["lat"] == 0) & (glob["lon"] == 0))
         s.no_fix += int((~fixed).sum())
-        s.position = _rows(_time(glob)[fixed], glob["lat"][fixed], glob["lon"][fixed], glob["alt"][fixed])
+        s.position = finite_rows(_time(glob)[fixed], glob["lat"][fixed], glob["lon"][fixed], glob["alt"][fixed])
         source = "vehicle_global_position"
     if local is not None:
         t = _time(local)
         valid = local["v_xy_valid"] > 0 if "v_xy_valid" in local else np.ones(len(t), dtype=bool)
-        s.velocity = _rows(t[valid], local["vx"][valid], local["vy"][valid])
+        s.velocity = finite_rows(t[valid], local["vx"][valid], local["vy"][valid])
         reference = next((local[f] for f in ("ref_timestamp", "xy_global") if f in local), np.zeros(len(t)))
         referenced = reference > 0
         if not s.position and referenced.any():
             s.position = _local_to_geodetic(local, t, referenced)
             source = "vehicle_local_position about its reference"
     if not s.velocity and glob is not None and "vel_n" in glob:
-        s.velocity = _rows(_time(glob), glob["vel_n"], glob["vel_e"])
+        s.velocity = finite_rows(_time(glob), glob["vel_n"], glob["vel_e"])
     if not s.position and gps_position:
         s.position, source = gps_position, "the GPS receiver (no estimated global position)"
     if not s.velocity:
@@ -134,23 +127,23 @@ def _attitudes_and_commands(ulog, s: VehicleSeries) -> None:
         with np.errstate(over="ignore", invalid="ignore"):
             unit = np.abs(np.linalg.norm(q, axis=1) - 1.0) < 0.01  # a damaged record is no rotation
         roll, pitch, yaw = _euler(q[unit])
-        s.attitude = _rows(_time(att)[unit], roll, pitch, yaw)
+        s.attitude = finite_rows(_time(att)[unit], roll, pitch, yaw)
     airspeed = _topic(ulog, "airspeed_validated")
     if airspeed is not None:
-        s.airspeed = _rows(_time(airspeed), airspeed["true_airspeed_m_s"])
+        s.airspeed = finite_rows(_time(airspeed), airspeed["true_airspeed_m_s"])
     setpoint = _topic(ulog, "vehicle_attitude_setpoint")
     if setpoint is not None:
         if "roll_body" in setpoint:
-            s.roll_command, s.roll_command_source = _rows(_time(setpoint), setpoint["roll_body"]), \
+            s.roll_command, s.roll_command_source = finite_rows(_time(setpoint), setpoint["roll_body"]), \
                 "vehicle_attitude_setpoint.roll_body"
         else:
             roll_sp = _euler(np.column_stack([setpoint[f"q_d[{i}]"] for i in range(4)]))[0]
-            s.roll_command, s.roll_command_source = _rows(_time(setpoint), roll_sp), "vehicle_attitude_setpoint.q_d"
+            s.roll_command, s.roll_command_source = finite_rows(_time(setpoint), roll_sp), "vehicle_attitude_setpoint.q_d"
     tecs = _topic(ulog, "tecs_status")
     if tecs is not None:
         field = next((f for f in ("airspeed_sp", "true_airspeed_sp") if f in tecs), None)
         if field is not None:
-            s.airspeed_command, s.airspeed_command_source = _rows(_time(tecs), tecs[field]), f"tecs_status.{field}"
+            s.airspeed_command, s.airspeed_command_source = finite_rows(_time(tecs), tecs[field]), f"tecs_status.{field}"
 
 
 def _status(ulog, s: VehicleSeries) -> int | None:

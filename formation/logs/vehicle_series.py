@@ -14,12 +14,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["AIRBORNE_SPEED_M_S", "FIXED_WING", "ROTORCRAFT", "VTOL", "UNKNOWN_VEHICLE", "VehicleSeries",
-           "merge_series"]
+           "merge_series", "finite_rows"]
 
 AIRBORNE_SPEED_M_S = 8.0
 """Below this airspeed an aircraft is taken to be on the ground (a parked ArduPlane reads 0-1.3 m/s)."""
 FIXED_WING, ROTORCRAFT, VTOL, UNKNOWN_VEHICLE = "fixed-wing", "rotorcraft", "VTOL", "unknown"
 """The kinds of vehicle a log can say it holds."""
+
+
+def finite_rows(t_s: np.ndarray, *columns) -> list:
+    """(t, c1, c2, ...) tuples of the rows of these arrays whose values are all finite: a series from a log's columns."""
+    stacked = np.column_stack([t_s, *columns]).astype(float)
+    return [tuple(row) for row in stacked[np.isfinite(stacked).all(axis=1)].tolist()]
 
 
 def _held(series: list, t_s: np.ndarray, default: float) -> np.ndarray:

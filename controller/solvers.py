@@ -38,7 +38,9 @@ _QPOASES_BANNER = re.compile(
 
 
 def _options(name: str) -> tuple[str, dict]:
-    common = {"print_time": False, "record_time": True, "error_on_fail": False}
+    # calc_lam_p: the multipliers of the parameters are never used, and computing them (a
+    # reverse sweep over the ~150 parameters after every solve) took a third of the call.
+    common = {"print_time": False, "record_time": True, "error_on_fail": False, "calc_lam_p": False}
     if name in ("sqpmethod", "sqp-rti"):
         return "sqpmethod", {
             **common,

@@ -68,6 +68,8 @@ def cmd_run(args) -> int:
             result = fly_mavlink(scenario, work, MavlinkRunOptions(speedup=args.speedup, link=args.link, **faults),
                                  stream=sys.stdout)
             tlogs = work / "tlogs"
+            for step_log in sorted(work.glob("agent*.csv")):  # the agents' step logs go beside the tlogs (report)
+                shutil.move(str(step_log), str(tlogs / step_log.name))
             write_run_dir(out, scenario, result.record, result.metrics, tlog_dir=tlogs)
         except RunFailure as exc:
             print(f"formation: run failed: {exc}", file=sys.stderr)
@@ -84,7 +86,7 @@ def cmd_run(args) -> int:
         write_run_dir(out, scenario, result.record, result.metrics)
     print(summary_table(result.metrics))
     print(f"wrote {out}/ (metrics.json, trajectory.csv, trajectories.png, controls.png, distance_error.png, "
-          f"separation.png{', tlogs/' if tlogs else ''})")
+          f"separation.png{', tlogs/ with agent<i>.csv' if tlogs else ''})")
     return 0
 
 

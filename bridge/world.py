@@ -14,7 +14,9 @@ answered ``deadline_s`` of wall time after the boundary counts one ``missed_dead
 keeps its last command; the world goes on.
 
 In both modes the world holds t = 0 until ``start_when_guided`` vehicles are in GUIDED,
-sending 1 Hz heartbeats meanwhile.
+sending heartbeats meanwhile, at 5 Hz rather than ArduPilot's 1 Hz: an agent listening
+(``udpin:``) finds its vehicle by its heartbeat, and at 1 Hz five agents took 2.0 s to be
+flying after the bridge was ready, at 5 Hz 1.0-1.2 s.
 
 **Free run** (``speedup`` X): simulated time follows the wall clock times X. At each control
 boundary, a GUIDED vehicle that never answered the previous boundary counts a missed
@@ -40,6 +42,8 @@ from sim.truth import TruthMonitor
 
 __all__ = ["WorldSettings", "WorldStats", "World"]
 
+_WAITING_HEARTBEAT_S = 0.2
+"""Heartbeat period while the world holds t = 0 (see the module's doc)."""
 _BOUNDARY_STATE = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE,
                    mavlink.MAVLINK_MSG_ID_VFR_HUD)
 
@@ -191,14 +195,14 @@ class World:
             self._run_free(should_stop, until_s)
 
     def _wait_for_start(self, should_stop) -> bool:
-        """Hold simulated time at 0, with 1 Hz heartbeats, until ``start_when_guided`` vehicles are in GUIDED."""
+        """Hold simulated time at 0, with 5 Hz heartbeats, until ``start_when_guided`` vehicles are in GUIDED."""
         self.publish(boundary=True)
         last_beat = self.clock()
         while not self.started:
             if should_stop():
                 return False
             self.poll(0.05)
-            if self.clock() - last_beat >= 1.0:
+            if self.clock() - last_beat >= _WAITING_HEARTBEAT_S:
                 self.heartbeats()
                 last_beat = self.clock()
             if len(self.guided()) >= self.settings.start_when_guided:

@@ -99,7 +99,8 @@ def free_udp_base(count: int, spacing: int) -> int:
 class _Process:
     """A child process of the run, in a session of its own; its output goes to ``log_path`` and is kept in ``lines``.
 
-    ``ready`` is set when the process prints a line ``ready``.
+    ``ready`` is set when the process prints a line ``ready``. ``started_s``, ``ready_s`` and
+    ``flying_s`` (an agent's "in GUIDED: flying") are monotonic times, for the start-up report.
     """
 
     def __init__(self, name: str, argv: list[str], log_path: Path) -> None:
@@ -109,6 +110,9 @@ class _Process:
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                      env={**os.environ, "PYTHONUNBUFFERED": "1", PARENT_PID_ENV: str(os.getpid())},
                                      start_new_session=True)
+        self.started_s = time.monotonic()
+        self.ready_s: float | None = None
+        self.flying_s: float | None = None
         self.lines: list[str] = []
         self.ready = threading.Event()
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -121,7 +125,10 @@ class _Process:
             self._log.flush()
             self.lines.append(line.rstrip("\n"))
             if line.strip() == "ready":
+                self.ready_s = time.monotonic()
                 self.ready.set()
+            elif self.flying_s is None and "in GUIDED: flying" in line:
+                self.flying_s = time.monotonic()
 
     def last_words(self) -> str:
         """The last non-empty line the process printed (solver banners aside), to say why it stopped."""
@@ -196,15 +203,30 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
             print(f"  bridge and {n} agents started (vehicle ports {base}..{base + 10 * (n - 1)}, "
                   f"neighbour ports {exchange}..{exchange + n - 1})", file=stream, flush=True)
         _wait(processes, scenario, options, stream)
+        flown_s = time.monotonic()
     finally:
         for p in processes:
             p.stop()
     truth = TruthSummary.from_json(json.loads((work_dir / "truth.json").read_text(encoding="utf-8")))
+    reading_s = time.monotonic()
     record = records_from_tlogs(scenario, work_dir / "tlogs", work_dir)
+    if stream is not None:
+        print(_timeline(processes, flown_s, time.monotonic() - reading_s), file=stream, flush=True)
     metrics = compute_metrics(
         record, truth, scenario=scenario.name, plant=scenario.plant_spec, transport="mavlink", seed=scenario.seed,
         limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start)
     return RunResult(record, metrics, truth, work_dir)
+
+
+def _timeline(processes: list[_Process], flown_s: float, reading_s: float) -> str:
+    """Where the command's wall time went: bridge start-up, the agents' start-up, the flight, the tlogs' reading."""
+    sitl, agents = processes[0], processes[1:]
+    bridge = sitl.ready_s - sitl.started_s
+    flying = [a.flying_s for a in agents if a.flying_s is not None]
+    agents_up = (max(flying) - sitl.ready_s) if len(flying) == len(agents) else float("nan")
+    flight = flown_s - (max(flying) if flying else sitl.ready_s)
+    return (f"  wall time: bridge ready {bridge:.2f} s, then all {len(agents)} agents flying {agents_up:.2f} s later "
+            f"(started together), flight {flight:.2f} s, reading the tlogs {reading_s:.2f} s")
 
 
 def _wait(processes: list[_Process], scenario: Scenario, options: MavlinkRunOptions, stream) -> None:

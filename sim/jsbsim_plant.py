@@ -28,7 +28,7 @@ import math
 import os
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import jsbsim
@@ -241,6 +241,24 @@ class JsbsimAircraft:
     def time_s(self) -> float:
         """JSBSim's simulated time since the start (the gusts' clock)."""
         return self.fdm["simulation/sim-time-sec"]
+
+    def set_wind(self, wind: Wind) -> None:
+        """Change the steady wind (speed, direction, vertical) from now on; gusts and turbulence stay as built.
+
+        In flight the wind goes straight into ``atmosphere/wind-*`` (only the initial conditions
+        need the detour of ``_set_initial_wind``); the aircraft meets it as a step, as in ArduPilot
+        SITL when SIM_WIND_SPD is changed.
+        """
+        wind_n, wind_e = wind.steady_ne
+        self.fdm["atmosphere/wind-north-fps"] = m_s_to_fps(wind_n)
+        self.fdm["atmosphere/wind-east-fps"] = m_s_to_fps(wind_e)
+        self.fdm["atmosphere/wind-down-fps"] = m_s_to_fps(-wind.vertical_m_s)
+        steady = replace(self.params.wind, speed_m_s=wind.speed_m_s, from_deg=wind.from_deg,
+                         vertical_m_s=wind.vertical_m_s)
+        self.params = replace(self.params, wind=steady)
+        if not self._windy and not steady.still:
+            self._windy = True
+            self._state_getters = (*self._state_getters[:2], self._air_course, *self._state_getters[3:])
 
     def set_altitude(self, altitude_m: float) -> None:
         """The altitude (AMSL) the elevator holds; the inner loop clamps it to the airframe's band."""

@@ -172,6 +172,12 @@ class KinematicAircraft:
         self.altitude_m += change
         self._climb_rate_m_s = change / duration_s
 
+    def set_wind(self, wind: Wind) -> None:
+        """Fly in ``wind`` from now on (the endpoint's SIM_WIND_SPD / SIM_WIND_DIR in flight); no turbulence here."""
+        if wind.turbulence != "none":
+            raise ValueError("the kinematic plant has no turbulence model: fly turbulence on a JSBSim plant")
+        self.wind = wind
+
     def set_altitude(self, altitude_m: float) -> None:
         """The altitude to move to (bookkeeping only: eq. (2.1) is planar)."""
         self._altitude_target_m = checked_altitude(altitude_m)

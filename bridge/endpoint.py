@@ -63,10 +63,13 @@ class LinkCounters:
 
 
 class UdpEndpoint:
-    """Vehicle ``plane`` on the wire: bound to ``bind_port``, sending to ``client_port`` on loopback."""
+    """Vehicle ``plane`` on the wire: bound to ``bind_port``, sending to ``client_port`` (on loopback by default)."""
 
     def __init__(self, plane: SimulatedPlane, *, client_port: int, bind_port: int = 0, host: str = "127.0.0.1",
-                 tlog_path: Path | None = None, signing_key: bytes | None = None, tcp_port: int | None = None) -> None:
+                 tlog_path: Path | None = None, signing_key: bytes | None = None, tcp_port: int | None = None,
+                 bind_host: str | None = None) -> None:
+        """``host``: where the vehicle sends (its client); ``bind_host``: the address its UDP socket and TCP server
+        are bound to (``host`` if None; ``0.0.0.0`` for every interface)."""
         self.plane = plane
         self.codec = plane.codec
         self.signing_key = signing_key
@@ -74,11 +77,12 @@ class UdpEndpoint:
         self.client = (host, client_port)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        bind_host = host if bind_host is None else bind_host
         try:
-            self.sock.bind((host, bind_port))
+            self.sock.bind((bind_host, bind_port))
         except OSError as exc:
             self.sock.close()
-            raise OSError(f"vehicle {plane.system_id}: cannot bind udp {host}:{bind_port}: {exc.strerror}") from None
+            raise OSError(f"vehicle {plane.system_id}: cannot bind udp {bind_host}:{bind_port}: {exc.strerror}") from None
         self.sock.setblocking(False)
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, _SO_RXQ_OVFL, 1)
@@ -86,7 +90,7 @@ class UdpEndpoint:
         except OSError:  # not Linux: drops are not counted
             self._ancillary = 0
         try:
-            self.tcp = TcpServer(tcp_port, system_id=plane.system_id, host=host, signing_key=signing_key) \
+            self.tcp = TcpServer(tcp_port, system_id=plane.system_id, host=bind_host, signing_key=signing_key) \
                 if tcp_port is not None else None
         except OSError:
             self.sock.close()

@@ -67,7 +67,7 @@ def cmd_agent(args) -> int:
         ("127.0.0.1", args.exchange_port + j) for j in range(scenario.vehicles) if j != v]
     try:
         faults = LinkFaults(loss=args.loss, duplicate=args.duplicate, reorder=args.reorder)
-        link = NeighbourLink(v, listen_port=args.exchange_port + v, peers=peers, seed=scenario.seed,
+        link = NeighbourLink(v, listen_port=args.exchange_port + v, peers=peers, seed=scenario.seed, host=args.exchange_host,
                              max_delay_steps=scenario.delay_max_steps, timeout_s=scenario.nmpc.neighbour_timeout_s,
                              lockstep=args.speedup is None, speedup=args.speedup or 1.0, faults=faults, signing_key=key,
                              points=scenario.nmpc.horizon_steps + 1, vehicles=scenario.vehicles)
@@ -124,7 +124,7 @@ def cmd_sitl(args) -> int:
             deadline_s=args.deadline, guided_timeout_s=args.guided_timeout,
             start_when_guided=args.wait_guided if args.wait_guided is not None else (1 if args.speedup is None else 0),
             signing_key=key, truth_path=Path(args.truth) if args.truth else None,
-            tcp_base_port=args.tcp_base_port or None,
+            tcp_base_port=args.tcp_base_port or None, out_host=args.out_host, bind_host=args.bind_host,
         )
         run_sitl(scenario, options, sys.stdout, until_s=args.duration)
     except (ValueError, OSError) as exc:
@@ -157,6 +157,8 @@ def add_mavlink_commands(sub) -> None:
                                             "exchange port + vehicle index)")
     agent.add_argument("--exchange-port", type=int, default=14700,
                        help="vehicle i (0-based) listens for predictions on this + i (default 14700)")
+    agent.add_argument("--exchange-host", default="127.0.0.1",
+                       help="address the agent listens for predictions on (0.0.0.0: all; default 127.0.0.1)")
     agent.add_argument("--speedup", type=float, help="free run: delays in wall time scaled by X (default: lockstep, "
                                                      "delays in simulated steps)")
     agent.add_argument("--arm", action="store_true", help="arm the vehicle after switching to GUIDED")
@@ -204,7 +206,11 @@ def add_mavlink_commands(sub) -> None:
     clock.add_argument("--speedup", type=float, help="free run at X times real time (1 = real time)")
     sitl.add_argument("--wind", metavar="SPEED@FROM",
                       help="steady wind, m/s from degrees (e.g. 10@270); default: the scenario's [wind]")
-    sitl.add_argument("--base-port", type=int, default=14550, help="vehicle i sends to 127.0.0.1:BASE+10i (default 14550)")
+    sitl.add_argument("--out-host", default="127.0.0.1",
+                      help="where the vehicles send their UDP output, the agents' host (default 127.0.0.1)")
+    sitl.add_argument("--bind-host", default="127.0.0.1",
+                      help="address the vehicles' UDP sockets and TCP servers bind to (0.0.0.0: all; default 127.0.0.1)")
+    sitl.add_argument("--base-port", type=int, default=14550, help="vehicle i sends to OUT_HOST:BASE+10i (default 14550)")
     sitl.add_argument("--tcp-base-port", type=int, default=5760,
                       help="vehicle i also serves TCP on 127.0.0.1:BASE+10i, as SITL's SERIAL0 (default 5760; 0: no TCP)")
     sitl.add_argument("--out", help="directory of the per-vehicle tlogs (default runs/sitl_<scenario>)")

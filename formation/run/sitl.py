@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import signal
+import socket
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
@@ -51,12 +52,21 @@ class SitlOptions:
     """Where to write what was flown (separations, incursions, deadlines) when the world stops."""
     tcp_base_port: int | None = None
     """Vehicle i also serves TCP on tcp_base_port + 10 i (ArduPilot SITL's SERIAL0: 5760); None: no TCP."""
+    out_host: str = "127.0.0.1"
+    """Where the vehicles send their UDP output (ArduPilot SITL's ``--out udp:HOST:PORT``): the agents' host."""
+    bind_host: str = "127.0.0.1"
+    """The address the vehicles' UDP sockets and TCP servers are bound to (``0.0.0.0``: every interface)."""
 
     def __post_init__(self) -> None:
         if not 1024 <= self.base_port <= 65535 - 100:
             raise ValueError(f"base port must be in 1024..65435, got {self.base_port}")
         if self.tcp_base_port is not None and not 1024 <= self.tcp_base_port <= 65535 - 100:
             raise ValueError(f"tcp base port must be in 1024..65435, got {self.tcp_base_port}")
+        for name in ("out_host", "bind_host"):
+            try:
+                socket.inet_aton(getattr(self, name))
+            except OSError:
+                raise ValueError(f"{name.replace('_', '-')} must be an IPv4 address, got {getattr(self, name)!r}") from None
 
 
 def vehicle_limits(scenario: Scenario) -> VehicleLimits:
@@ -88,7 +98,8 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
                                    sensors=SensorModel(scenario.sensors, sensor_seed(scenario, i)),
                                    airspeed_range_m_s=(max(hard.airspeed_min_m_s, limits.speed_min_m_s),
                                                        min(hard.airspeed_max_m_s, limits.speed_max_m_s)))
-            endpoints.append(UdpEndpoint(plane, client_port=options.base_port + 10 * i,
+            endpoints.append(UdpEndpoint(plane, client_port=options.base_port + 10 * i, host=options.out_host,
+                                         bind_host=options.bind_host,
                                          tlog_path=options.out_dir / f"vehicle{i + 1}.tlog",
                                          signing_key=options.signing_key,
                                          tcp_port=None if options.tcp_base_port is None else options.tcp_base_port + 10 * i))
@@ -141,9 +152,9 @@ def run_sitl(scenario: Scenario, options: SitlOptions, stream: TextIO, until_s: 
         print(f"sitl {scenario.name}: {len(world.aircraft)} vehicles, plant {scenario.plant_spec}, {mode}, "
               f"signing {'on' if options.signing_key else 'off'}{_weather_words(scenario)}", file=stream, flush=True)
         for e in world.endpoints:
-            tcp = f", tcp:127.0.0.1:{e.tcp.port}" if e.tcp is not None else ""
+            tcp = f", tcp:{options.bind_host}:{e.tcp.port}" if e.tcp is not None else ""
             print(f"vehicle {e.plane.system_id}: {e.address} sysid {e.plane.system_id} "
-                  f"(sent from udp:127.0.0.1:{e.local_port}){tcp}, tlog {e.tlog.path}", file=stream, flush=True)
+                  f"(sent from udp:{options.bind_host}:{e.local_port}){tcp}, tlog {e.tlog.path}", file=stream, flush=True)
         print("ready", file=stream, flush=True)
         world.run(lambda: stop["now"], until_s)
     finally:

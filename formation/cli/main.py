@@ -148,10 +148,10 @@ def _add_executor_options(parser: argparse.ArgumentParser) -> None:
                         help="parallel processes, or workers of the --dask cluster (default: CPU count)")
     parser.add_argument("--dask", action="store_true",
                         help="run on a local Dask cluster of --jobs single-threaded worker processes "
-                        "(needs formation[dask])")
+                        "(needs dask[distributed])")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on the workers of this running Dask scheduler, e.g. tcp://HOST:8786 "
-                        "(needs formation[dask]; every worker must see the scenario file at the same path)")
+                        "(needs dask[distributed]; every worker must see the scenario file at the same path)")
 
 
 def cmd_bench(args) -> int:

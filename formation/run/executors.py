@@ -9,7 +9,7 @@ Every kind is opened the same way and answers the same two verbs, those of ``con
 
 or, the same, ``for task, metrics in results_as_completed(executor, fly_seed, tasks)``.
 
-Dask (``pip install 'formation[dask]'``) is imported only when it is asked for. A run is a plain
+Dask (``pip install 'dask[distributed]'``, the project's ``dask`` extra) is imported only when it is asked for. A run is a plain
 function of picklable arguments, so a Dask worker flies it exactly as a pool process does:
 the same seed gives the same metrics on either.
 """
@@ -27,7 +27,7 @@ from typing import Any, Callable, Iterable, Iterator, Protocol
 
 __all__ = ["ExecutorChoice", "ExecutorUnavailable", "Executor", "open_executor", "results_as_completed", "DASK_MISSING"]
 
-DASK_MISSING = "dask is not installed: pip install 'formation[dask]' (or 'dask[distributed]')"
+DASK_MISSING = "Dask is not installed: pip install 'dask[distributed]' (the project's extra: pip install '.[dask]')"
 """The refusal when Dask is asked for but cannot be imported."""
 
 

@@ -121,7 +121,7 @@ def test_dask_asked_for_but_not_installed(monkeypatch):
         return real_import(name, *args, **kwargs)
 
     monkeypatch.setattr(builtins, "__import__", no_dask)
-    with pytest.raises(ExecutorUnavailable, match=r"dask is not installed: pip install 'formation\[dask\]'"):
+    with pytest.raises(ExecutorUnavailable, match=r"Dask is not installed: pip install 'dask\[distributed\]'"):
         with open_executor(ExecutorChoice(dask=True)):
             pass
 

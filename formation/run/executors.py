@@ -166,9 +166,9 @@ def _dask_client(choice: ExecutorChoice) -> Iterator[_Dask]:
             raise ExecutorUnavailable(f"--scheduler {choice.scheduler}: the Dask scheduler has no worker after "
                                       f"{choice.connect_timeout_s:g} s (start one: dask worker {choice.scheduler} "
                                       "--nthreads 1)") from None
-        workers = client.scheduler_info().get("workers", {})
-        threads = sum(w.get("nthreads", 1) for w in workers.values())
-        yield _Dask(client, f"on the Dask scheduler {choice.scheduler} ({len(workers)} workers, {threads} threads)")
+        threads = client.nthreads()  # worker address -> threads, of every worker (scheduler_info() lists only some)
+        yield _Dask(client, f"on the Dask scheduler {choice.scheduler} ({len(threads)} workers, "
+                            f"{sum(threads.values())} threads)")
 
 
 @contextmanager

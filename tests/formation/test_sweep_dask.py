@@ -86,6 +86,32 @@ def test_a_run_that_raises_on_a_worker_makes_the_sweep_raise(tmp_path, workers_s
                   stream=io.StringIO())
 
 
+@pytest.mark.slow
+def test_the_cli_sweeps_on_a_running_scheduler(tmp_path, capsys, workers_see_this_checkout):
+    distributed = pytest.importorskip("distributed")
+    scenario = _short_scenario(tmp_path)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        argv = ["sweep", str(scenario), "--seeds", "2", "--scheduler", cluster.scheduler_address,
+                "--out", str(tmp_path / "out")]
+        assert main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == f"sweeping 2 runs (2 seeds x safe) on the Dask scheduler {cluster.scheduler_address} " \
+                       "(1 workers, 1 threads)"
+    assert lines[1].startswith("  [  1/2] safe") and lines[2].startswith("  [  2/2] safe")
+    assert [r["seed"] for r in json.loads((tmp_path / "out" / "summary.json").read_text())["runs"]] == [1, 2]
+
+
+@pytest.mark.slow
+def test_a_scheduler_without_workers_is_refused_not_waited_for():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=0, processes=True, dashboard_address=None) as cluster:
+        start = time.monotonic()
+        with pytest.raises(ExecutorUnavailable, match="the Dask scheduler has no worker after 1 s"):
+            with open_executor(ExecutorChoice(scheduler=cluster.scheduler_address, connect_timeout_s=1.0)):
+                pass
+        assert time.monotonic() - start < 4.0
+
+
 def test_an_unreachable_scheduler_is_one_line_and_quick(capsys, tmp_path):
     start = time.monotonic()
     argv = ["sweep", str(_short_scenario(tmp_path)), "--seeds", "2", "--scheduler", "tcp://127.0.0.1:1",

@@ -135,6 +135,25 @@ def _send_one(msg_id: int) -> Callable[..., int]:
     return handler
 
 
+def _mission_start(plane: SimulatedPlane, command: int, p: tuple, frame: int | None, now_s: float) -> int:
+    """MAV_CMD_MISSION_START: fly the mission in AUTO from item ``p[0]`` (0: the first after home)."""
+    first = p[0] if math.isfinite(p[0]) else -1
+    if len(plane.mission.items) < 2 or not 0 <= first < len(plane.mission.items) or first != int(first):
+        return _denied_invalid(plane)
+    plane.navigator.start(plane.mission.items, int(first))
+    return plane.request_mode(mavlink.PLANE_MODE_AUTO)
+
+
+def _set_mission_current(plane: SimulatedPlane, command: int, p: tuple, frame: int | None, now_s: float) -> int:
+    """MAV_CMD_DO_SET_MISSION_CURRENT: the item to fly next."""
+    seq = p[0] if math.isfinite(p[0]) else -1
+    if not 0 <= seq < len(plane.mission.items) or seq != int(seq):
+        return _denied_invalid(plane)
+    plane.navigator.start(plane.mission.items, int(seq))
+    plane.queue(plane.mission_current_message())
+    return mavlink.MAV_RESULT_ACCEPTED
+
+
 _HANDLERS: dict[int, Callable[[SimulatedPlane, int, tuple, int | None, float], int]] = {
     mavlink.MAV_CMD_DO_SET_MODE: _set_mode,
     mavlink.MAV_CMD_COMPONENT_ARM_DISARM: _arm_disarm,
@@ -145,4 +164,6 @@ _HANDLERS: dict[int, Callable[[SimulatedPlane, int, tuple, int | None, float], i
     mavlink.MAV_CMD_REQUEST_MESSAGE: _request_message,
     mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _send_one(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
     mavlink.MAV_CMD_GET_HOME_POSITION: _send_one(mavlink.MAVLINK_MSG_ID_HOME_POSITION),
+    mavlink.MAV_CMD_MISSION_START: _mission_start,
+    mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: _set_mission_current,
 }

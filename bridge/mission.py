@@ -1,4 +1,4 @@
-"""The MAVLink mission protocol on the simulated vehicle, as ArduPlane answers it (no AUTO flight).
+"""The MAVLink mission protocol on the simulated vehicle, as ArduPlane answers it (AUTO flies it: ``bridge.auto_flight``).
 
 A ground station lists the mission (MISSION_REQUEST_LIST -> MISSION_COUNT, then
 MISSION_REQUEST_INT or MISSION_REQUEST -> MISSION_ITEM_INT per item, MISSION_ACK), uploads one
@@ -7,7 +7,7 @@ clears it (MISSION_CLEAR_ALL -> MISSION_ACK). As in ArduPlane, item 0 is home an
 upload's item 0 replaces it only as an item, and clearing leaves home alone. Geofence and rally
 points (other mission types) hold nothing: their count is 0 and an upload is refused.
 
-The items are stored and listed back; flying them (AUTO) is not simulated.
+The items are stored and listed back; AUTO flies the waypoints among them.
 """
 
 from __future__ import annotations

@@ -27,12 +27,14 @@ DEFAULT_RATES_HZ = MappingProxyType({
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.2,
     mavlink.MAVLINK_MSG_ID_WIND: 1.0,
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
 })
 """What a vehicle streams from the start, and how often."""
 STREAMABLE = frozenset(DEFAULT_RATES_HZ)
 """The messages a client may ask to be streamed."""
 DATA_STREAMS = MappingProxyType({
     mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: (mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
+                                              mavlink.MAVLINK_MSG_ID_MISSION_CURRENT,
                                               mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
                                               mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE),
     mavlink.MAV_DATA_STREAM_POSITION: (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED),

@@ -6,7 +6,8 @@ is due (``telemetry``). Everything it does follows ArduPlane where the controlle
 (../shared/MAVLINK.md):
 
 - HEARTBEAT as a fixed-wing ArduPilot vehicle (type 1, autopilot 3) with its mode and armed
-  state. Modes MANUAL 0, FBWA 5 and GUIDED 15 are simulated; the others get UNSUPPORTED.
+  state. Modes MANUAL 0, FBWA 5, AUTO 10 (the stored mission, ``bridge.auto_flight``), RTL 11,
+  LOITER 12 and GUIDED 15 are simulated; the others get UNSUPPORTED.
 - In GUIDED: SET_ATTITUDE_TARGET sets the roll (from the quaternion, clamped to ROLL_LIMIT_DEG);
   MAV_CMD_GUIDED_CHANGE_SPEED and MAV_CMD_DO_CHANGE_SPEED the airspeed (inside AIRSPEED_MIN/MAX,
   else FAILED); MAV_CMD_GUIDED_CHANGE_ALTITUDE the altitude. The attitude override lapses
@@ -33,6 +34,7 @@ import math
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
+from bridge.auto_flight import MissionNavigator
 from bridge.commands import run_command
 from bridge.mission import MissionStore
 from bridge.parameters import ParameterTable, Tunable, param_id
@@ -40,7 +42,7 @@ from bridge.streams import StreamSchedule
 from bridge.telemetry import encode_telemetry
 from mavlink.attitude import quaternion_to_euler
 from mavlink.dialect import mavlink
-from mavlink.modes import FBWA, GUIDED, LOITER, MANUAL, RTL, mode_name
+from mavlink.modes import AUTO, FBWA, GUIDED, LOITER, MANUAL, RTL, mode_name
 from mission.geodetic import GeodeticOrigin
 from mission.physics import GRAVITY_M_S2, wrap_pi
 from mission.sensors import SensorParams
@@ -50,11 +52,12 @@ from sim.snapshot import AircraftSnapshot
 
 __all__ = ["MODES", "SENSOR_PARAMS", "VehicleLimits", "Counters", "SimulatedPlane"]
 
-MODES = MappingProxyType({"MANUAL": MANUAL, "FBWA": FBWA, "GUIDED": GUIDED, "LOITER": LOITER, "RTL": RTL})
+MODES = MappingProxyType({"MANUAL": MANUAL, "FBWA": FBWA, "GUIDED": GUIDED, "LOITER": LOITER, "RTL": RTL, "AUTO": AUTO})
 """The ArduPlane modes this endpoint simulates."""
 _HEADING_HOLD_GAIN_1_S = 0.25  # commanded turn rate per radian of heading error, while holding
 _LOITER_ROLL_SHARE = 0.8  # the loiter circle is at least the radius flown at this share of the roll limit
 _LOITER_COURSE_GAIN_1_S = 1.0  # extra turn rate per radian between the course and the one aimed at, in a loiter
+_WAYPOINT_COURSE_GAIN_1_S = 0.5  # turn rate per radian between the course and the bearing to the waypoint, in AUTO
 _ATTITUDE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
 SENSOR_PARAMS = MappingProxyType({
     "SIM_GPS_HZ": ("gps_rate_hz", 1.0, 100.0),
@@ -127,6 +130,7 @@ class SimulatedPlane:
         self.parameters.add("AIRSPEED_MAX", v_max, limits.airspeed_min_m_s, limits.airspeed_max_m_s)
         self.parameters.add("ROLL_LIMIT_DEG", limits.roll_max_deg, 1.0, limits.roll_max_deg)
         self.parameters.add("WP_LOITER_RAD", 60.0, 1.0, 32767.0)  # ArduPlane's default; a jet flies a wider circle
+        self.parameters.add("WP_RADIUS", 90.0, 1.0, 32767.0)  # ArduPlane's default: a waypoint is reached within it
         for t in tunables:
             self.parameters.add(t.name, t.read(), t.minimum, t.maximum, t.write)
         self.sensors = sensors if sensors is not None else SensorModel(SensorParams(), 0)
@@ -149,6 +153,8 @@ class SimulatedPlane:
         self.answered_ms: int | None = None  # time_boot_ms of the last SET_ATTITUDE_TARGET
         self.last_snapshot = initial
         self.streams = StreamSchedule()
+        self.navigator = MissionNavigator(origin)
+        """AUTO's progress through ``mission`` (MISSION_CURRENT)."""
         self.mission = MissionStore(int(round(origin.latitude_deg * 1e7)), int(round(origin.longitude_deg * 1e7)),
                                     origin.altitude_m)
         self._outbox: list = []
@@ -237,6 +243,8 @@ class SimulatedPlane:
             snap = self.last_snapshot
             self.loiter_center_ne = {LOITER: (snap.north_m, snap.east_m), RTL: (0.0, 0.0)}.get(mode)  # home: the origin
             self.statustext(mavlink.MAV_SEVERITY_INFO, f"Mode {mode_name(mode)}")
+            if mode == AUTO:
+                self.navigator.start(self.mission.items, self.navigator.current)
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _start_hold(self, announce: bool) -> None:
@@ -257,16 +265,61 @@ class SimulatedPlane:
         self.last_snapshot = snapshot
         if self.guided and not self.holding and now_s > self.override_until_s:
             self._start_hold(announce=True)
+        if self.mode == AUTO:
+            self._fly_mission(snapshot)
         if self.guided and not self.holding:
             roll = self.target_roll_rad
+        elif self.mode == AUTO and self.loiter_center_ne is None:
+            roll = self._course_roll(snapshot, self._mission_bearing(snapshot))
         elif self.loiter_center_ne is not None:
             roll = self._loiter_roll(snapshot)
         else:  # hold the heading: a coordinated turn at a rate proportional to the heading error
             error = wrap_pi(self.hold_heading_rad - snapshot.yaw_rad)
             rate = _HEADING_HOLD_GAIN_1_S * error
             roll = math.atan(rate * max(snapshot.airspeed_m_s, 1.0) / GRAVITY_M_S2)
-        airspeed = max(self.target_airspeed_m_s, self.min_ground_speed_m_s)  # still air: ground speed = airspeed
-        return self._clamp_airspeed(airspeed), self._clamp_roll(roll), self.target_altitude_m
+        ground_speed = math.hypot(snapshot.velocity_north_m_s, snapshot.velocity_east_m_s)
+        shortfall = max(0.0, self.min_ground_speed_m_s - ground_speed)  # MIN_GNDSPD: airspeed added into a headwind
+        return self._clamp_airspeed(self.target_airspeed_m_s + shortfall), self._clamp_roll(roll), self.target_altitude_m
+
+    def _fly_mission(self, snapshot: AircraftSnapshot) -> None:
+        """AUTO's bookkeeping each frame: waypoints reached, the altitude of the current one, the end in RTL."""
+        items = self.mission.items
+        seq = self.navigator.reached(items, snapshot.north_m, snapshot.east_m, self.param("WP_RADIUS"))
+        if seq is not None:
+            self.queue(self.codec.mission_item_reached_encode(seq))
+            self.statustext(mavlink.MAV_SEVERITY_INFO, f"Reached waypoint #{seq}")
+            self.queue(self.mission_current_message())
+        target = self.navigator.target(items)
+        if target is None:
+            self.statustext(mavlink.MAV_SEVERITY_INFO, "Mission complete, changing mode to RTL")
+            self.request_mode(RTL)
+            return
+        if target.altitude_m is not None:
+            self.target_altitude_m = min(max(target.altitude_m, self.limits.altitude_min_m), self.limits.altitude_max_m)
+        if target.loiter and math.hypot(snapshot.north_m - target.north_m,
+                                        snapshot.east_m - target.east_m) < 2 * self.loiter_radius_m(snapshot.airspeed_m_s):
+            self.loiter_center_ne = (target.north_m, target.east_m)
+        elif not target.loiter:
+            self.loiter_center_ne = None
+
+    def _mission_bearing(self, snapshot: AircraftSnapshot) -> float:
+        target = self.navigator.target(self.mission.items)
+        return math.atan2(target.east_m - snapshot.east_m, target.north_m - snapshot.north_m)
+
+    def _course_roll(self, snapshot: AircraftSnapshot, wanted_course: float) -> float:
+        """Roll of a coordinated turn towards ``wanted_course`` (the course over ground, turned at most to the roll limit)."""
+        v = max(snapshot.airspeed_m_s, 1.0)
+        moving = math.hypot(snapshot.velocity_north_m_s, snapshot.velocity_east_m_s) > 1.0
+        course = math.atan2(snapshot.velocity_east_m_s, snapshot.velocity_north_m_s) if moving else snapshot.yaw_rad
+        return math.atan(_WAYPOINT_COURSE_GAIN_1_S * wrap_pi(wanted_course - course) * v / GRAVITY_M_S2)
+
+    def mission_current_message(self):
+        """MISSION_CURRENT: the item being flown, the mission's size, and whether AUTO is flying it."""
+        total = len(self.mission.items)
+        state = (mavlink.MISSION_STATE_ACTIVE if self.mode == AUTO else mavlink.MISSION_STATE_NOT_STARTED) if total > 1 \
+            else mavlink.MISSION_STATE_NO_MISSION
+        return self.codec.mission_current_encode(min(self.navigator.current, max(total - 1, 0)), total, state,
+                                                 int(self.mode == AUTO))
 
     def loiter_radius_m(self, airspeed_m_s: float) -> float:
         """The circle flown: WP_LOITER_RAD, or the radius of a turn at 80 % of the roll limit if that is wider."""
@@ -377,6 +430,12 @@ class SimulatedPlane:
     def _on_mission_clear_all(self, msg, now_s):
         return [self.mission.clear(self.codec, msg.mission_type, _sender(msg))]
 
+    def _on_mission_set_current(self, msg, now_s):
+        if not 0 <= msg.seq < len(self.mission.items):
+            return [self.codec.statustext_encode(mavlink.MAV_SEVERITY_WARNING, b"Mission set current: no such item")]
+        self.navigator.start(self.mission.items, msg.seq)
+        return [self.mission_current_message()]
+
     def _on_mission_ack(self, msg, now_s):
         return []  # the station's end of a download
 
@@ -427,6 +486,8 @@ class SimulatedPlane:
             return self.heartbeat()
         if msg_id == mavlink.MAVLINK_MSG_ID_WIND:
             return self.wind_message()
+        if msg_id == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
+            return self.mission_current_message()
         return encode_telemetry(self.codec, msg_id, self.sensed.snapshot, self.origin, now_s, self.system_id,
                                 self.sensed.fix)
 

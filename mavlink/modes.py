@@ -6,7 +6,7 @@ from types import MappingProxyType
 
 from mavlink.dialect import mavlink
 
-__all__ = ["MANUAL", "FBWA", "GUIDED", "LOITER", "RTL", "ARDUPLANE_MODE_NAMES", "FIXED_WING_AUTO_MODES", "mode_name"]
+__all__ = ["MANUAL", "FBWA", "GUIDED", "LOITER", "RTL", "AUTO", "ARDUPLANE_MODE_NAMES", "FIXED_WING_AUTO_MODES", "mode_name"]
 
 MANUAL = mavlink.PLANE_MODE_MANUAL
 """The pilot's sticks drive the surfaces directly."""
@@ -18,6 +18,8 @@ LOITER = mavlink.PLANE_MODE_LOITER
 """Circle about the point where the mode was entered (MAVSDK's hold)."""
 RTL = mavlink.PLANE_MODE_RTL
 """Fly home and circle about it."""
+AUTO = mavlink.PLANE_MODE_AUTO
+"""Fly the stored mission."""
 
 ARDUPLANE_MODE_NAMES = MappingProxyType({
     mavlink.PLANE_MODE_MANUAL: "MANUAL", mavlink.PLANE_MODE_CIRCLE: "CIRCLE", mavlink.PLANE_MODE_STABILIZE: "STABILIZE",

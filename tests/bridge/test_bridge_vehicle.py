@@ -72,7 +72,7 @@ def test_set_mode_message_is_acknowledged_and_unsimulated_modes_are_unsupported(
     ack = plane.handle(_wire(GCS.set_mode_encode(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 5)), 0.0)[0]
     assert (ack.command, ack.result) == (mavlink.MAVLINK_MSG_ID_SET_MODE, mavlink.MAV_RESULT_ACCEPTED)
     assert plane.mode == MODES["FBWA"]
-    assert _command(plane, mavlink.MAV_CMD_DO_SET_MODE, 1, 10) == mavlink.MAV_RESULT_UNSUPPORTED  # AUTO
+    assert _command(plane, mavlink.MAV_CMD_DO_SET_MODE, 1, 1) == mavlink.MAV_RESULT_UNSUPPORTED  # CIRCLE
     assert _command(plane, mavlink.MAV_CMD_DO_SET_MODE, 1, float("nan")) == mavlink.MAV_RESULT_DENIED
     assert plane.mode == MODES["FBWA"]
 

@@ -132,6 +132,7 @@ class _Log:
     def row(self, values) -> None:
         if self._file is not None:
             self._writer.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in values])
+            self._file.flush()  # a row a step: what an agent killed mid-flight logged is kept
 
     def close(self) -> None:
         if self._file is not None:

@@ -150,6 +150,9 @@ class SimulatedPlane:
         """Where LOITER, RTL (home) and GUIDED after its timeout circle; None: fly the held heading."""
         self.override_until_s = -math.inf  # GUIDED roll override valid until this simulated time
         self.holding = True
+        self.abandoned = False
+        """GUIDED, but its override lapsed after GUID_TIMEOUT (its controller is silent): the world stops waiting
+        for it until a SET_ATTITUDE_TARGET comes again."""
         self.answered_ms: int | None = None  # time_boot_ms of the last SET_ATTITUDE_TARGET
         self.last_snapshot = initial
         self.streams = StreamSchedule()
@@ -254,6 +257,7 @@ class SimulatedPlane:
         self.hold_heading_rad = snap.yaw_rad
         if announce:  # GUIDED without a command for GUID_TIMEOUT: loiter about where it is, as ArduPlane does
             self.counters.guided_timeouts += 1
+            self.abandoned = True
             self.loiter_center_ne = (snap.north_m, snap.east_m)
             self.statustext(mavlink.MAV_SEVERITY_WARNING,
                             f"Guided timeout: loiter {self.loiter_radius_m(snap.airspeed_m_s):.0f}m "
@@ -375,6 +379,7 @@ class SimulatedPlane:
         self.answered_ms = int(msg.time_boot_ms)
         if self.holding:
             self.holding = False
+        self.abandoned = False
         return []
 
     def _on_set_mode(self, msg, now_s):

@@ -179,9 +179,11 @@ class World:
         return [i for i, e in enumerate(self.endpoints) if e.plane.guided]
 
     def waiting_for(self) -> list[int]:
-        """GUIDED vehicles that have not answered the current boundary."""
+        """GUIDED vehicles that have not answered the current boundary (those whose controller fell silent past
+        GUID_TIMEOUT, and which loiter by now, are not waited for: a dead agent does not stall the world)."""
         ms = self.boundary_ms
-        return [i for i in self.guided() if self.endpoints[i].plane.answered_ms != ms]
+        return [i for i in self.guided()
+                if self.endpoints[i].plane.answered_ms != ms and not self.endpoints[i].plane.abandoned]
 
     def _reached(self, until_s: float | None) -> bool:
         return until_s is not None and self.time_s >= until_s - 1e-9
@@ -245,6 +247,8 @@ class World:
                 if self.frame_index % s.frames_per_period == 0:
                     for i in guided_then & set(self.guided()):  # in GUIDED since the previous boundary
                         answered = self.endpoints[i].plane.answered_ms
+                        if self.endpoints[i].plane.abandoned:
+                            continue
                         if answered is None or answered < previous_boundary_ms:
                             self.stats.missed_deadlines[i] += 1
                     previous_boundary_ms, guided_then = self.boundary_ms, set(self.guided())

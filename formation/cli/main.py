@@ -49,6 +49,8 @@ def cmd_run(args) -> int:
         raise ScenarioError("--speedup applies to --transport mavlink only")
     if args.link != "udp" and args.transport != "mavlink":
         raise ScenarioError("--link applies to --transport mavlink only")
+    if args.tolerate_agent_loss and args.transport != "mavlink":
+        raise ScenarioError("--tolerate-agent-loss applies to --transport mavlink only")
     faults = {name: getattr(args, name) for name in ("loss", "duplicate", "reorder")}
     for name, value in faults.items():
         if not 0.0 <= value <= 1.0:
@@ -65,7 +67,8 @@ def cmd_run(args) -> int:
 
         work = new_work_dir(out.resolve().parent)
         try:
-            result = fly_mavlink(scenario, work, MavlinkRunOptions(speedup=args.speedup, link=args.link, **faults),
+            result = fly_mavlink(scenario, work, MavlinkRunOptions(speedup=args.speedup, link=args.link,
+                                                                   tolerate_agent_loss=args.tolerate_agent_loss, **faults),
                                  stream=sys.stdout)
             tlogs = work / "tlogs"
             for step_log in sorted(work.glob("agent*.csv")):  # the agents' step logs go beside the tlogs (report)
@@ -85,6 +88,8 @@ def cmd_run(args) -> int:
         result = fly_inprocess(scenario, progress=_progress_printer(sys.stdout))
         write_run_dir(out, scenario, result.record, result.metrics)
     print(summary_table(result.metrics))
+    for lost in result.lost_agents:
+        print(f"  lost during the run: {lost}")
     print(f"wrote {out}/ (metrics.json, trajectory.csv, trajectories.png, controls.png, distance_error.png, "
           f"separation.png{', tlogs/ with agent<i>.csv' if tlogs else ''})")
     return 0
@@ -215,6 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--delay-max", type=int, help="d_max, control steps (default: the scenario's)")
     run.add_argument("--wind", metavar="SPEED@FROM",
                      help="steady wind, m/s from degrees (e.g. 10@270); default: the scenario's [wind]")
+    run.add_argument("--tolerate-agent-loss", action="store_true",
+                     help="mavlink: an agent that dies is reported and the others fly on (default: the run fails)")
     run.add_argument("--link", choices=("udp", "tcp"), default="udp",
                      help="how the agents reach their vehicles (mavlink; tcp: the vehicles' 5760-style servers)")
     run.add_argument("--loss", type=float, default=0.0, help="probability a neighbour prediction is lost (mavlink)")

@@ -66,6 +66,9 @@ class MavlinkRunOptions:
     """Probability that a neighbour prediction is held 1-2 steps longer."""
     link: str = "udp"
     """How the agents reach their vehicles: ``udp`` (udpin on 14550-style ports) or ``tcp`` (5760-style)."""
+    tolerate_agent_loss: bool = False
+    """An agent that dies does not end the run: it is reported (``RunResult.lost_agents``) and the others fly on;
+    its vehicle loiters after GUID_TIMEOUT, as ArduPlane does, and the world stops waiting for it."""
 
     def __post_init__(self) -> None:
         if self.link not in ("udp", "tcp"):
@@ -202,7 +205,8 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
         if stream is not None:
             print(f"  bridge and {n} agents started (vehicle ports {base}..{base + 10 * (n - 1)}, "
                   f"neighbour ports {exchange}..{exchange + n - 1})", file=stream, flush=True)
-        _wait(processes, scenario, options, stream)
+        lost: list[_Process] = []
+        _wait(processes, scenario, options, stream, lost)
         flown_s = time.monotonic()
     finally:
         for p in processes:
@@ -215,7 +219,8 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     metrics = compute_metrics(
         record, truth, scenario=scenario.name, plant=scenario.plant_spec, transport="mavlink", seed=scenario.seed,
         limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start)
-    return RunResult(record, metrics, truth, work_dir)
+    return RunResult(record, metrics, truth, work_dir,
+                     tuple(f"{p.name} (exit status {p.proc.returncode}: {p.last_words()})" for p in lost))
 
 
 def _timeline(processes: list[_Process], flown_s: float, reading_s: float) -> str:
@@ -229,8 +234,11 @@ def _timeline(processes: list[_Process], flown_s: float, reading_s: float) -> st
             f"(started together), flight {flight:.2f} s, reading the tlogs {reading_s:.2f} s")
 
 
-def _wait(processes: list[_Process], scenario: Scenario, options: MavlinkRunOptions, stream) -> None:
+def _wait(processes: list[_Process], scenario: Scenario, options: MavlinkRunOptions, stream,
+          lost: list[_Process]) -> None:
     """Until the agents exit 0 and the bridge has exited; RunFailure on a non-zero exit or past the time limit.
+
+    With ``tolerate_agent_loss`` an agent's non-zero exit is appended to ``lost`` instead.
 
     The limit is the start-up timeout plus 2 / speedup times the scenario's duration in a free
     run, 3 times it in lockstep.
@@ -241,9 +249,14 @@ def _wait(processes: list[_Process], scenario: Scenario, options: MavlinkRunOpti
     while True:
         for p in processes:
             code = p.proc.poll()
-            if code not in (None, 0):
+            if code in (None, 0) or p in lost:
+                continue
+            if p is processes[0] or not options.tolerate_agent_loss:
                 raise RunFailure(f"{p.name} exited with status {code}: {p.last_words()} (log: {p.log_path})")
-        if all(a.proc.poll() == 0 for a in agents) and processes[0].proc.poll() is not None:
+            lost.append(p)
+            if stream is not None:
+                print(f"  {p.name} lost (exit status {code}: {p.last_words()}); the others fly on", file=stream, flush=True)
+        if all(a.proc.poll() is not None for a in agents) and processes[0].proc.poll() is not None:
             return
         if time.monotonic() > limit:
             hung = [p.name for p in processes if p.proc.poll() is None]
@@ -314,10 +327,12 @@ def _fill_flown(rec: RunRecord, v: int, origin, telemetry: tuple[dict, dict, dic
             rec.command[k, v] = last_cmd
 
 
-def _fill_agent_steps(rec: RunRecord, keys: np.ndarray, v: int, rows: dict[int, dict], step_ms: int) -> None:
+def _fill_agent_steps(rec: RunRecord, keys: np.ndarray, v: int, rows: dict[int, dict], step_ms: int,
+                      slots_ne: np.ndarray) -> None:
     """Vehicle ``v``'s desired slots, solves, avoidance flags and priority ``keys`` at every step, from its step log.
 
-    A step the agent did not log keeps the desired slot and the key of the step before.
+    A step the agent did not log (it was late, or dead: ``tolerate_agent_loss``) has the slot where the mission
+    puts it (``slots_ne``, (steps, 2)) and keeps the key of the step before.
     """
     for k in range(len(rec.time_s)):
         row = rows.get(k * step_ms)
@@ -329,9 +344,10 @@ def _fill_agent_steps(rec: RunRecord, keys: np.ndarray, v: int, rows: dict[int, 
             rec.obstacle_avoidance[k, v] = row["avoiding_obstacle"] == "1"
             rec.collision_avoidance[k, v] = row["avoiding_collision"] == "1"
             keys[k, v] = (int(row["not_avoiding_obstacle"]), int(row["error_cm"]), v)
-        elif k > 0:
-            rec.desired_ne[k, v] = rec.desired_ne[k - 1, v]
-            keys[k, v] = keys[k - 1, v]
+        else:
+            rec.desired_ne[k, v] = slots_ne[k]
+            if k > 0:
+                keys[k, v] = keys[k - 1, v]
 
 
 def _initial_command(state0: np.ndarray, limits) -> np.ndarray:
@@ -363,7 +379,7 @@ def records_from_tlogs(scenario: Scenario, tlog_dir: Path, log_dir: Path) -> Run
         telemetry = _telemetry_at_steps(_read_tlog(tlog_dir / f"vehicle{v + 1}.tlog", v + 1), step_ms)
         rows = _agent_rows(log_dir / f"agent{v + 1}.csv")
         _fill_flown(rec, v, scenario.origin, telemetry, step_ms)
-        _fill_agent_steps(rec, keys, v, rows, step_ms)
+        _fill_agent_steps(rec, keys, v, rows, step_ms, scenario.mission(v).slot_track(rec.time_s)[:, :2])
         rec.initial_command[v] = _initial_command(rec.state[0, v], scenario.nmpc.limits)
     for k in range(steps):
         rec.priority[k] = priority_ranks([tuple(keys[k, v]) for v in range(nv)])

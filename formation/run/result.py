@@ -23,3 +23,5 @@ class RunResult:
     """Separations and conflicts at the plant's fine steps."""
     work_dir: Path | None = None
     """Over MAVLink: where the tlogs, truth.json and the processes' logs were written."""
+    lost_agents: tuple[str, ...] = ()
+    """Over MAVLink with ``tolerate_agent_loss``: each agent that died, as "agent 2 (exit status -9: ...)"."""

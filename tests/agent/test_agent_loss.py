@@ -1,0 +1,67 @@
+"""An agent killed mid-flight: the run fails with its reason, or, with tolerate_agent_loss, the others fly on."""
+
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from formation.run.over_mavlink import MavlinkRunOptions, RunFailure, _Process, fly_mavlink
+from formation.scenario.loader import load_scenario
+from tests.bridge.bridge_harness import SCENARIOS
+
+pytestmark = [pytest.mark.mavlink, pytest.mark.slow]
+
+
+def _scenario(tmp_path, duration_s):
+    text = (SCENARIOS / "paper_arrow.toml").read_text(encoding="utf-8").replace("duration_s = 200.0",
+                                                                                  f"duration_s = {duration_s}")
+    path = tmp_path / "short.toml"
+    path.write_text(text, encoding="utf-8")
+    return load_scenario(path)
+
+
+def _kill_agent_2_once_flying(monkeypatch, after_s: float) -> list:
+    """Capture the run's processes; SIGKILL agent 2 ``after_s`` wall seconds after it says it is flying."""
+    started = []
+    real_init = _Process.__init__
+
+    def init(self, name, argv, log_path):
+        real_init(self, name, argv, log_path)
+        started.append(self)
+        if name == "agent 2":
+            def killer(p=self):
+                end = time.monotonic() + 60
+                while p.flying_s is None and time.monotonic() < end:
+                    time.sleep(0.02)
+                time.sleep(after_s)
+                os.killpg(p.proc.pid, signal.SIGKILL)
+            threading.Thread(target=killer, daemon=True).start()
+
+    monkeypatch.setattr(_Process, "__init__", init)
+    return started
+
+
+def test_a_killed_agent_fails_the_run_with_its_name(tmp_path, monkeypatch):
+    _kill_agent_2_once_flying(monkeypatch, 0.5)
+    with pytest.raises(RunFailure, match=r"agent 2 exited with status -9"):
+        fly_mavlink(_scenario(tmp_path, 60.0), tmp_path / "work")
+
+
+def test_with_tolerate_agent_loss_the_others_fly_on_and_the_world_stops_waiting(tmp_path, monkeypatch):
+    scenario = _scenario(tmp_path, 60.0)
+    started = _kill_agent_2_once_flying(monkeypatch, 0.5)
+    result = fly_mavlink(scenario, tmp_path / "work", MavlinkRunOptions(tolerate_agent_loss=True))
+    assert len(result.lost_agents) == 1 and result.lost_agents[0].startswith("agent 2 (exit status -9")
+    assert all(p.proc.returncode == 0 for p in started if p.name not in ("agent 2",))
+    missed = result.metrics["missed_deadlines"]
+    # the world waited for vehicle 2 until GUID_TIMEOUT (3 s simulated = 6 steps) had passed, then no more
+    assert result.metrics["collisions"] == 0
+    assert 1 <= result.truth.missed_deadlines[1] <= 7, result.truth.missed_deadlines
+    assert [m for i, m in enumerate(result.truth.missed_deadlines) if i != 1] == [0, 0, 0, 0]
+    assert missed == sum(result.truth.missed_deadlines)
+    assert result.record.state.shape[0] == scenario.steps  # the whole mission was flown
+    moved = np.linalg.norm(result.record.state[-1, 1, :2] - result.record.state[-20, 1, :2])
+    assert moved > 100.0  # vehicle 2 still flies (it loiters), its telemetry still logged

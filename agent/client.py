@@ -32,6 +32,7 @@ from typing import TextIO
 import numpy as np
 
 from agent.neighbour_link import NeighbourLink
+from agent.traffic import TrafficTable
 from controller import FormationNmpc
 from mavlink.connection import mavutil
 from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, mavlink
@@ -231,6 +232,9 @@ class _Pilot:
         self.own_wind = WindEstimator()
         """The agent's estimate from ground velocity, airspeed and heading, while no WIND comes."""
         self.airspeed_m_s: float | None = None
+        self.traffic = TrafficTable(config.vehicle_id, link.vehicles or 0, config.origin)
+        """The other aircraft as the vehicle's ADS-B receiver reports them: stand-ins for silent neighbours."""
+        self.last_vehicle_ms: int | None = None
         self.steps = 0
         self.nacks = 0
 
@@ -254,9 +258,10 @@ class _Pilot:
         return heartbeat
 
     def request_state_streams(self) -> None:
-        """GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD (airspeed) and WIND at the control rate (SET_MESSAGE_INTERVAL)."""
+        """GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD (airspeed), WIND and ADSB_VEHICLE (the others' positions) at the
+        control rate (SET_MESSAGE_INTERVAL)."""
         for msg_id in (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE,
-                       mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_WIND):
+                       mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_WIND, mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE):
             self.conn.mav.command_long_send(*self.target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, self.ts * 1e6,
                                             0, 0, 0, 0, 0)
 
@@ -308,6 +313,12 @@ class _Pilot:
             if kind == "VFR_HUD":
                 self.airspeed_m_s = float(msg.airspeed) if math.isfinite(msg.airspeed) else None
                 continue
+            if kind == "ADSB_VEHICLE":
+                if self.last_vehicle_ms is not None:
+                    self.traffic.take(msg, (self.last_vehicle_ms - self.config.mission_start_ms) * 1e-3)
+                continue
+            if kind == "GLOBAL_POSITION_INT":
+                self.last_vehicle_ms = int(msg.time_boot_ms)
             if kind not in ("GLOBAL_POSITION_INT", "ATTITUDE"):
                 continue
             self.telemetry.keep(msg)
@@ -387,6 +398,7 @@ class _Pilot:
         state = state_from_telemetry(config.origin, gpi, attitude, self.psi, wind)
         self.psi = state[2]
         heard = self.link.poll(t, self.ts)
+        heard = heard + self.traffic.stand_ins(heard, t, self.ts, self.nmpc.settings.horizon_steps)
         result = self.nmpc.step(t, state, heard, wind)
         self.link.publish(self.nmpc.prediction_message(t, result))
         v_cmd, roll_cmd = self._command(t_ms, result.command)

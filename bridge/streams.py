@@ -13,7 +13,7 @@ from types import MappingProxyType
 
 from mavlink.dialect import mavlink
 
-__all__ = ["DEFAULT_RATES_HZ", "STREAMABLE", "DATA_STREAMS", "StreamSchedule"]
+__all__ = ["DEFAULT_RATES_HZ", "ON_REQUEST", "STREAMABLE", "DATA_STREAMS", "StreamSchedule"]
 
 DEFAULT_RATES_HZ = MappingProxyType({
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
@@ -30,7 +30,10 @@ DEFAULT_RATES_HZ = MappingProxyType({
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
 })
 """What a vehicle streams from the start, and how often."""
-STREAMABLE = frozenset(DEFAULT_RATES_HZ)
+ON_REQUEST = frozenset({mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE})
+"""Streamed only when a client asks (SET_MESSAGE_INTERVAL): ADSB_VEHICLE, the other aircraft as an ADS-B receiver
+hears them (one message per aircraft each interval)."""
+STREAMABLE = frozenset(DEFAULT_RATES_HZ) | ON_REQUEST
 """The messages a client may ask to be streamed."""
 DATA_STREAMS = MappingProxyType({
     mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: (mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,

@@ -43,7 +43,7 @@ from bridge.telemetry import encode_telemetry
 from mavlink.attitude import quaternion_to_euler
 from mavlink.dialect import mavlink
 from mavlink.modes import AUTO, FBWA, GUIDED, LOITER, MANUAL, RTL, mode_name
-from mission.geodetic import GeodeticOrigin
+from mission.geodetic import GeodeticOrigin, geodetic_from_ned
 from mission.physics import GRAVITY_M_S2, wrap_pi
 from mission.sensors import SensorParams
 from mission.wind import WindEstimator, from_deg_of
@@ -140,6 +140,8 @@ class SimulatedPlane:
         self.wind_estimator = WindEstimator()
         self.sensed = Sensed(initial, None)
         """What the autopilot knows now: the telemetry's content."""
+        self.traffic: list[tuple[int, AircraftSnapshot]] = []
+        """The other aircraft as an ADS-B receiver would hear them: (system id, their state), set by the world."""
         self.target_airspeed_m_s = self._clamp_airspeed(initial.airspeed_m_s)
         self.target_altitude_m = initial.altitude_m
         self.target_roll_rad = 0.0
@@ -468,7 +470,27 @@ class SimulatedPlane:
         self.last_snapshot = snapshot
         self.sensed = sensed = self.sensors.observe(now_s, snapshot)
         self.wind_estimator.fuse_fix(sensed.fix)
-        return [self.message(mid, now_s) for mid in self.streams.due(now_s, force)] + self.take_outbox()
+        out = []
+        for mid in self.streams.due(now_s, force):
+            out += self.traffic_messages() if mid == mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE else [self.message(mid, now_s)]
+        return out + self.take_outbox()
+
+    def traffic_messages(self) -> list:
+        """ADSB_VEHICLE for each aircraft of ``traffic`` (ICAO address = its system id), as an ADS-B In receiver
+        reports it: geometric altitude, heading = course over ground, horizontal and vertical speed."""
+        flags = (mavlink.ADSB_FLAGS_VALID_COORDS | mavlink.ADSB_FLAGS_VALID_ALTITUDE | mavlink.ADSB_FLAGS_VALID_HEADING
+                 | mavlink.ADSB_FLAGS_VALID_VELOCITY | mavlink.ADSB_FLAGS_VALID_CALLSIGN)
+        out = []
+        for system_id, snap in self.traffic:
+            lat, lon, _ = geodetic_from_ned(self.origin, snap.north_m, snap.east_m)
+            course = math.degrees(math.atan2(snap.velocity_east_m_s, snap.velocity_north_m_s)) % 360.0
+            speed = math.hypot(snap.velocity_north_m_s, snap.velocity_east_m_s)
+            out.append(self.codec.adsb_vehicle_encode(
+                system_id, int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7)),
+                mavlink.ADSB_ALTITUDE_TYPE_GEOMETRIC, int(round(snap.altitude_m * 1000)), int(round(course * 100)) % 36000,
+                min(int(round(speed * 100)), 65535), max(-32768, min(32767, int(round(-snap.velocity_down_m_s * 100)))),
+                f"UAV{system_id}".encode("ascii"), mavlink.ADSB_EMITTER_TYPE_UAV, 0, flags, 0))
+        return out
 
     def heartbeat(self):
         """HEARTBEAT as ArduPlane sends it: fixed wing, ArduPilot, mode number, mode flags, armed state."""

@@ -136,8 +136,11 @@ class World:
         """Send every vehicle's due telemetry (at a ``boundary``, its state whatever the rates)."""
         busy = time.perf_counter()
         t = self.time_s
-        for a, e in zip(self.aircraft, self.endpoints):
-            e.send(e.plane.telemetry(t, a.snapshot(), force=_BOUNDARY_STATE if boundary else ()), t)
+        snapshots = [a.snapshot() for a in self.aircraft]
+        for i, e in enumerate(self.endpoints):
+            if e.plane.streams.interval_s(mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE) is not None:  # only when asked for
+                e.plane.traffic = [(j + 1, snap) for j, snap in enumerate(snapshots) if j != i]
+            e.send(e.plane.telemetry(t, snapshots[i], force=_BOUNDARY_STATE if boundary else ()), t)
         self.stats.bridge_s += time.perf_counter() - busy
 
     def heartbeats(self) -> None:

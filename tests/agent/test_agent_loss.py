@@ -1,5 +1,6 @@
 """An agent killed mid-flight: the run fails with its reason, or, with tolerate_agent_loss, the others fly on."""
 
+import csv
 import os
 import signal
 import threading
@@ -65,3 +66,9 @@ def test_with_tolerate_agent_loss_the_others_fly_on_and_the_world_stops_waiting(
     assert result.record.state.shape[0] == scenario.steps  # the whole mission was flown
     moved = np.linalg.norm(result.record.state[-1, 1, :2] - result.record.state[-20, 1, :2])
     assert moved > 100.0  # vehicle 2 still flies (it loiters), its telemetry still logged
+    # the others still avoid its aircraft: after its predictions timed out (3 s), a stand-in from the ADS-B traffic
+    with open(tmp_path / "work" / "agent2.csv", newline="", encoding="utf-8") as f:
+        died_s = float(list(csv.DictReader(f))[-1]["time_s"])
+    with open(tmp_path / "work" / "agent1.csv", newline="", encoding="utf-8") as f:
+        later = [r for r in csv.DictReader(f) if float(r["time_s"]) > died_s + 4.0]
+    assert later and all(r["neighbours_heard"] == "4" for r in later)

@@ -1,0 +1,63 @@
+"""ADS-B traffic: the bridge reports the other aircraft; an agent flies stand-ins for neighbours gone silent."""
+
+import math
+
+import numpy as np
+
+from agent.traffic import TrafficTable
+from bridge.vehicle import SimulatedPlane, VehicleLimits
+from controller.neighbours import NeighbourPrediction
+from mavlink.dialect import mavlink, new_codec
+from mission.geodetic import GeodeticOrigin
+from sim.snapshot import AircraftSnapshot
+
+ORIGIN = GeodeticOrigin(-35.363261, 149.165230, 584.0)
+
+
+def _snap(north, east, v_n, v_e):
+    return AircraftSnapshot(north_m=north, east_m=east, altitude_m=3000.0, roll_rad=0.0, pitch_rad=0.0,
+                            yaw_rad=math.atan2(v_e, v_n) % (2 * math.pi), roll_rate_rad_s=0.0, pitch_rate_rad_s=0.0,
+                            yaw_rate_rad_s=0.0, airspeed_m_s=math.hypot(v_n, v_e), velocity_north_m_s=v_n,
+                            velocity_east_m_s=v_e, velocity_down_m_s=0.0, throttle=0.5)
+
+
+def _traffic_from_a_plane():
+    plane = SimulatedPlane(1, new_codec(1, 1), ORIGIN, VehicleLimits(95, 205, 35, 300, 6000), _snap(0, 0, 0, 150))
+    plane.streams.set_interval(mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, 0.5, 0.0)
+    plane.traffic = [(2, _snap(1000.0, 2000.0, 100.0, -120.0)), (3, _snap(-500.0, 300.0, 0.0, 150.0))]
+    out = plane.telemetry(0.0, _snap(0, 0, 0, 150))
+    decoder = new_codec(255, 190)
+    return [decoder.parse_buffer(m.pack(new_codec(1, 1)))[0] for m in out if m.get_type() == "ADSB_VEHICLE"]
+
+
+def test_the_bridge_reports_the_other_aircraft_and_the_agent_reads_them_back():
+    reports = _traffic_from_a_plane()
+    assert [m.ICAO_address for m in reports] == [2, 3]
+    table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
+    assert all(table.take(m, 10.0) for m in reports)
+    heard = [NeighbourPrediction(1, 9.5, 0.5, np.zeros((6, 2)), 5.0, False),
+             NeighbourPrediction(2, 9.5, 0.5, np.zeros((6, 2)), 5.0, False)]
+    assert table.stand_ins(heard, 10.0, 0.5, 5) == []  # both heard on the exchange: no stand-in
+    stand_ins = table.stand_ins(heard[1:], 10.5, 0.5, 5)  # vehicle 1 (system id 2) fell silent
+    assert [p.vehicle_id for p in stand_ins] == [1]
+    p = stand_ins[0]
+    assert p.avoiding_obstacle and p.distance_error_m == 0.0 and p.stamp_s == 10.5  # it has priority: it cannot yield
+    expected = np.array([[1000.0 + 100.0 * (0.5 + 0.5 * k), 2000.0 - 120.0 * (0.5 + 0.5 * k)] for k in range(6)])
+    np.testing.assert_allclose(p.positions_ne, expected, atol=0.05)  # 1e-7 deg and cm/s on the wire
+
+
+def test_no_stand_in_for_a_neighbour_never_heard_or_for_stale_traffic():
+    table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
+    for m in _traffic_from_a_plane():
+        table.take(m, 0.0)
+    assert table.stand_ins([], 0.0, 0.5, 5) == []  # the first steps of a run: nobody heard yet
+    table.stand_ins([NeighbourPrediction(1, 0.0, 0.5, np.zeros((6, 2)), 5.0, False)], 0.5, 0.5, 5)
+    assert [p.vehicle_id for p in table.stand_ins([], 1.0, 0.5, 5)] == [1]
+    assert table.stand_ins([], 2.5, 0.5, 5) == []  # the report is 2.5 s old: too old to fly on
+
+
+def test_traffic_of_ourselves_or_outside_the_formation_is_ignored():
+    table = TrafficTable(own_id=1, vehicles=2, origin=ORIGIN)
+    reports = _traffic_from_a_plane()
+    assert table.take(reports[0], 0.0) is False  # ICAO 2 = vehicle 1 = ourselves
+    assert table.take(reports[1], 0.0) is False  # ICAO 3: not one of the 2 vehicles

@@ -72,3 +72,42 @@ def test_with_tolerate_agent_loss_the_others_fly_on_and_the_world_stops_waiting(
     with open(tmp_path / "work" / "agent1.csv", newline="", encoding="utf-8") as f:
         later = [r for r in csv.DictReader(f) if float(r["time_s"]) > died_s + 4.0]
     assert later and all(r["neighbours_heard"] == "4" for r in later)
+
+
+def test_an_agent_restarted_with_the_same_id_rejoins(tmp_path, monkeypatch):
+    """Agent 2 is killed, then started again with the same arguments: it takes its vehicle back (the world waits
+    for it again) and flies it back to its slot; the run ends normally."""
+    scenario = _scenario(tmp_path, 150.0)
+    argvs, restarted = {}, []
+    real_init = _Process.__init__
+
+    def init(self, name, argv, log_path):
+        real_init(self, name, argv, log_path)
+        argvs[name] = argv
+        if name == "agent 2":
+            def kill_and_restart(p=self):
+                end = time.monotonic() + 60
+                while p.flying_s is None and time.monotonic() < end:
+                    time.sleep(0.02)
+                time.sleep(0.5)
+                os.killpg(p.proc.pid, signal.SIGKILL)
+                time.sleep(1.0)
+                again = [a if not a.endswith("agent2.csv") else a.replace("agent2.csv", "agent2-again.csv")
+                         for a in argvs["agent 2"]]
+                restarted.append(_Process("agent 2 again", again, tmp_path / "agent2-again.log"))
+            threading.Thread(target=kill_and_restart, daemon=True).start()
+
+    monkeypatch.setattr(_Process, "__init__", init)
+    try:
+        result = fly_mavlink(scenario, tmp_path / "work", MavlinkRunOptions(tolerate_agent_loss=True))
+    finally:
+        for p in restarted:
+            p.stop()
+    assert len(result.lost_agents) == 1 and restarted
+    assert restarted[0].proc.returncode == 0  # the new agent flew to the end of the mission
+    with open(tmp_path / "work" / "agent2-again.csv", newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert rows and float(rows[-1]["time_s"]) >= scenario.duration_s - 1.0
+    assert result.metrics["collisions"] == 0
+    error_at_end = float(np.linalg.norm(result.record.state[-1, 1, :2] - result.record.desired_ne[-1, 1]))
+    assert error_at_end < 100.0, error_at_end  # back near its slot

@@ -66,6 +66,9 @@ class MavlinkRunOptions:
     """Probability that a neighbour prediction is held 1-2 steps longer."""
     link: str = "udp"
     """How the agents reach their vehicles: ``udp`` (udpin on 14550-style ports) or ``tcp`` (5760-style)."""
+    station_tcp: bool = False
+    """Serve the vehicles' TCP servers (5760-style) while the agents fly over UDP, for ground stations to attach;
+    the ports are printed with the start-up line ("station tcp ports A..B")."""
     tolerate_agent_loss: bool = False
     """An agent that dies does not end the run: it is reported (``RunResult.lost_agents``) and the others fly on;
     its vehicle loiters after GUID_TIMEOUT, as ArduPlane does, and the world stops waiting for it."""
@@ -175,7 +178,7 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     while any(base <= exchange + i <= base + 10 * (n - 1) for i in range(n)):  # the two ranges apart
         exchange = free_udp_base(n, 1)
     tcp_base = None
-    if options.link == "tcp":
+    if options.link == "tcp" or options.station_tcp:
         tcp_base = free_udp_base(n, 10)
         while any(abs(tcp_base - p) < 10 * n for p in (base, exchange)):
             tcp_base = free_udp_base(n, 10)
@@ -196,15 +199,17 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
                 raise RunFailure(f"the bridge (formation sitl) did not start: {sitl.last_words()}")
         for v in range(n):
             argv = [_formation(), "agent", *common, "--vehicle", str(v + 1),
-                    "--mavlink", (f"tcp:127.0.0.1:{tcp_base + 10 * v}" if tcp_base else f"udpin:127.0.0.1:{base + 10 * v}"),
+                    "--mavlink", (f"tcp:127.0.0.1:{tcp_base + 10 * v}" if options.link == "tcp"
+                                  else f"udpin:127.0.0.1:{base + 10 * v}"),
                     "--exchange-port", str(exchange),
                     "--seed", str(scenario.seed), "--penalty", scenario.nmpc.penalty, "--solver", scenario.nmpc.solver,
                     "--delay-max", str(scenario.delay_max_steps), "--log", str(work_dir / f"agent{v + 1}.csv"), *clock,
                     "--loss", f"{options.loss:g}", "--duplicate", f"{options.duplicate:g}", "--reorder", f"{options.reorder:g}"]
             processes.append(_Process(f"agent {v + 1}", argv, work_dir / f"agent{v + 1}.log"))
         if stream is not None:
+            stations = f", station tcp ports {tcp_base}..{tcp_base + 10 * (n - 1)}" if options.station_tcp else ""
             print(f"  bridge and {n} agents started (vehicle ports {base}..{base + 10 * (n - 1)}, "
-                  f"neighbour ports {exchange}..{exchange + n - 1})", file=stream, flush=True)
+                  f"neighbour ports {exchange}..{exchange + n - 1}{stations})", file=stream, flush=True)
         lost: list[_Process] = []
         _wait(processes, scenario, options, stream, lost)
         flown_s = time.monotonic()

@@ -40,7 +40,7 @@ from mavlink.modes import GUIDED
 from mavlink.signing import enable_signing
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 from mission.physics import nearest_angle
-from mission.wind import WindEstimator, air_relative, wind_ne_from
+from mission.wind import WindEstimator, air_relative, to_centimetres, wind_ne_from
 
 __all__ = ["AgentConfig", "AgentOutcome", "state_from_telemetry", "run_agent", "AGENT_LOG_COLUMNS",
            "EXIT_NO_VEHICLE", "EXIT_TELEMETRY_LOST"]
@@ -368,7 +368,7 @@ class _Pilot:
         """The vehicle's wind estimate from its WIND message (ignored unless finite and below 100 m/s)."""
         if math.isfinite(msg.speed) and math.isfinite(msg.direction) and 0 <= msg.speed < 100:
             w_n, w_e = wind_ne_from(float(msg.speed), float(msg.direction))
-            self.autopilot_wind_ne = (round(w_n, 2) + 0.0, round(w_e, 2) + 0.0)  # the message's float32, to 1 cm/s
+            self.autopilot_wind_ne = to_centimetres((w_n, w_e))  # the message's float32, to 1 cm/s
 
     def wind_ne(self, t: float, gpi, attitude) -> tuple[float, float]:
         """The wind the model flies in: the vehicle's WIND if it sends one, else the agent's own estimate."""
@@ -376,8 +376,7 @@ class _Pilot:
             self.own_wind.update(t, (gpi.vx * 0.01, gpi.vy * 0.01), self.airspeed_m_s, float(attitude.yaw))
         if self.autopilot_wind_ne is not None:
             return self.autopilot_wind_ne
-        w_n, w_e = self.own_wind.estimate_ne
-        return round(float(w_n), 2) + 0.0, round(float(w_e), 2) + 0.0
+        return to_centimetres(self.own_wind.estimate_ne)
 
     def _refused(self, ack) -> None:
         self.nacks += 1

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.neighbours import NeighbourPrediction
+from mavlink.dialect import mavlink
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 
 __all__ = ["TrafficReport", "TrafficTable"]
@@ -52,7 +53,7 @@ class TrafficTable:
         """Keep ADSB_VEHICLE ``msg`` heard at ``time_s``; False (and ignored) unless it is another aircraft of the
         formation with valid coordinates and velocity."""
         vid = int(msg.ICAO_address) - 1
-        needed = 1 | 8  # ADSB_FLAGS_VALID_COORDS | ADSB_FLAGS_VALID_VELOCITY
+        needed = mavlink.ADSB_FLAGS_VALID_COORDS | mavlink.ADSB_FLAGS_VALID_VELOCITY
         if not (0 <= vid < self.vehicles) or vid == self.own_id or (msg.flags & needed) != needed:
             return False
         north, east, _ = ned_from_geodetic(self.origin, msg.lat * 1e-7, msg.lon * 1e-7, 0.0)

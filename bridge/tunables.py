@@ -29,14 +29,11 @@ def _wind_tunables(aircraft: Plant) -> tuple[Tunable, ...]:
     if not hasattr(aircraft, "set_wind"):
         return ()
 
-    def current():
-        return aircraft.params.wind if isinstance(aircraft, JsbsimAircraft) else aircraft.wind
-
     def writer(field):
         def write(value: float) -> None:
-            aircraft.set_wind(replace(current(), **{field: value}))
+            aircraft.set_wind(replace(aircraft.wind, **{field: value}))
         return write
-    return tuple(Tunable(name, (lambda f=field: getattr(current(), f)), writer(field), low, high)
+    return tuple(Tunable(name, (lambda f=field: getattr(aircraft.wind, f)), writer(field), low, high)
                  for name, (field, low, high) in WIND_PARAMS.items())
 
 

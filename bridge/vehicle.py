@@ -46,7 +46,7 @@ from mavlink.modes import AUTO, FBWA, GUIDED, LOITER, MANUAL, RTL, mode_name
 from mission.geodetic import GeodeticOrigin, geodetic_from_ned
 from mission.physics import GRAVITY_M_S2, wrap_pi
 from mission.sensors import SensorParams
-from mission.wind import WindEstimator, from_deg_of
+from mission.wind import WindEstimator, from_deg_of, to_centimetres
 from sim.sensors import Sensed, SensorModel
 from sim.snapshot import AircraftSnapshot
 
@@ -179,7 +179,11 @@ class SimulatedPlane:
         if not self.parameters.allows(name, value) or self._empties_airspeed_range(name, value):
             self.counters.bad_param_sets += 1
             return False
-        self.parameters.assign(name, value)
+        try:
+            self.parameters.assign(name, value)
+        except ValueError:  # the plant or the sensors refused it (SIM_GPS_HZ 0.05: between ideal and 0.1 Hz)
+            self.counters.bad_param_sets += 1
+            return False
         self.target_airspeed_m_s = self._clamp_airspeed(self.target_airspeed_m_s)
         return True
 
@@ -284,8 +288,10 @@ class SimulatedPlane:
             rate = _HEADING_HOLD_GAIN_1_S * error
             roll = math.atan(rate * max(snapshot.airspeed_m_s, 1.0) / GRAVITY_M_S2)
         ground_speed = math.hypot(snapshot.velocity_north_m_s, snapshot.velocity_east_m_s)
-        shortfall = max(0.0, self.min_ground_speed_m_s - ground_speed)  # MIN_GNDSPD: airspeed added into a headwind
-        return self._clamp_airspeed(self.target_airspeed_m_s + shortfall), self._clamp_roll(roll), self.target_altitude_m
+        shortfall = self.min_ground_speed_m_s - ground_speed  # MIN_GNDSPD: the airspeed it takes, into a headwind too
+        airspeed = max(self.target_airspeed_m_s, snapshot.airspeed_m_s + shortfall) if self.min_ground_speed_m_s > 0 \
+            else self.target_airspeed_m_s
+        return self._clamp_airspeed(airspeed), self._clamp_roll(roll), self.target_altitude_m
 
     def _fly_mission(self, snapshot: AircraftSnapshot) -> None:
         """AUTO's bookkeeping each frame: waypoints reached, the altitude of the current one, the end in RTL."""
@@ -520,8 +526,7 @@ class SimulatedPlane:
 
     def wind_estimate_ne(self) -> tuple[float, float]:
         """The autopilot's (north, east) wind estimate, to 1 cm/s (finer means nothing; still air reads exactly 0)."""
-        w_n, w_e = self.wind_estimator.estimate_ne
-        return round(float(w_n), 2) + 0.0, round(float(w_e), 2) + 0.0
+        return to_centimetres(self.wind_estimator.estimate_ne)
 
     def wind_message(self):
         """WIND (ardupilotmega) as ArduPlane sends it: where the wind comes from (deg), its speed, vertical speed."""

@@ -26,7 +26,7 @@ def air_relative_track(track: np.ndarray, wind_ne) -> np.ndarray:
     v = track[:, 4]
     g_n, g_e = v * track[:, 2], v * track[:, 3]
     a_n, a_e = g_n - w_n, g_e - w_e
-    v_a = np.hypot(a_n, a_e)
+    v_a = np.maximum(np.hypot(a_n, a_e), 1.0)  # a wind as fast as the slot's ground velocity: no course; 1 m/s floor
     turn = GRAVITY_M_S2 * np.tan(track[:, 5]) / v  # the ground velocity's turn rate
     air_turn = turn * (a_n * g_n + a_e * g_e) / v_a**2
     out = track.copy()

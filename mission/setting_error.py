@@ -25,6 +25,10 @@ class SettingError(ValueError):
         self.owner, self.field, self.value, self.why, self.refs = owner, field, value, why, refs
         super().__init__(f"{owner}.{field} = {value!r}: {self.reason()}")
 
+    def __reduce__(self):
+        """Pickled with its constructor's arguments, so that it crosses process pools and Dask workers whole."""
+        return type(self), (self.owner, self.field, self.value, self.why, self.refs)
+
     def reason(self, name: Callable[[str], str] = str) -> str:
         """``why`` with each field of ``refs`` spelled by ``name`` (the field's own name by default)."""
         return self.why.format(*(name(ref) for ref in self.refs))

@@ -18,7 +18,8 @@ import numpy as np
 
 from mission.setting_error import SettingError, check_choice, check_non_negative
 
-__all__ = ["TURBULENCE_SEVERITIES", "Wind", "wind_ne_from", "from_deg_of", "air_relative", "WindEstimator"]
+__all__ = ["TURBULENCE_SEVERITIES", "Wind", "wind_ne_from", "from_deg_of", "air_relative", "WindEstimator",
+           "to_centimetres"]
 
 TURBULENCE_SEVERITIES = ("none", "light", "moderate", "severe")
 """MIL-F-8785C's severities (JSBSim's milspec/Tustin turbulence), as a scenario names them."""
@@ -89,6 +90,12 @@ class Wind:
         """Steady wind plus gust at ``t_s`` (no turbulence): what the kinematic plant flies."""
         gust = self.gust_m_s * self.gust_factor(t_s)
         return wind_ne_from(self.speed_m_s + gust, self.from_deg)
+
+
+def to_centimetres(wind_ne) -> tuple[float, float]:
+    """``wind_ne`` to 1 cm/s, as the WIND message's estimate is taken (finer means nothing; a still-air estimate
+    of 1e-14 m/s reads exactly 0, which keeps still-air runs on the still-air NLP)."""
+    return round(float(wind_ne[0]), 2) + 0.0, round(float(wind_ne[1]), 2) + 0.0
 
 
 def air_relative(ground_ne, wind_ne) -> tuple[float, float]:

@@ -30,6 +30,7 @@ import shutil
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
+from types import MappingProxyType
 
 import jsbsim
 import numpy as np
@@ -52,7 +53,7 @@ _STATE_PROPERTIES = ("position/lat-geod-deg", "position/long-gc-deg", "flight-pa
 _DETAIL_PROPERTIES = ("position/h-sl-ft", "aero/beta-rad", "attitude/theta-rad")
 _AIR_PROPERTIES = ("velocities/v-north-fps", "velocities/v-east-fps", "atmosphere/total-wind-north-fps",
                    "atmosphere/total-wind-east-fps")
-TURBULENCE = {"light": (3, 15.0), "moderate": (4, 30.0), "severe": (6, 45.0)}
+TURBULENCE = MappingProxyType({"light": (3, 15.0), "moderate": (4, 30.0), "severe": (6, 45.0)})
 """Severity -> (JSBSim milspec severity: probability of exceedance 1e-2, 1e-3, 1e-5; wind at 20 ft, kt),
 MIL-F-8785C's light, moderate and severe turbulence."""
 _KT_TO_FPS = 1852.0 / 3600.0 / 0.3048
@@ -236,6 +237,11 @@ class JsbsimAircraft:
         self.fdm["atmosphere/gust-north-fps"] = m_s_to_fps(gust_n)
         self.fdm["atmosphere/gust-east-fps"] = m_s_to_fps(gust_e)
         return self.fdm.run()
+
+    @property
+    def wind(self) -> Wind:
+        """The weather flown in now (the scenario's, or SIM_WIND_SPD / SIM_WIND_DIR's since)."""
+        return self.params.wind
 
     @property
     def time_s(self) -> float:

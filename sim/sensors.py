@@ -88,8 +88,12 @@ class SensorModel:
             while self._next_fix_s <= t_s + 1e-9:  # the fix of the instant the receiver measures; the truth between
                 self._take_fix(self._next_fix_s, truth, extrapolate_from_s=t_s)  # calls is the truth of the call
                 self._next_fix_s += period
-        while self._pending and self._pending[0][0] <= t_s + 1e-9:
-            self._fix = self._pending.pop(0)[1]
+        arrived = [f for due, f in self._pending if due <= t_s + 1e-9]  # any order: SIM_GPS_LAG_MS may have changed
+        if arrived:
+            self._pending = [(due, f) for due, f in self._pending if due > t_s + 1e-9]
+            newest = max(arrived, key=lambda f: f.time_s)
+            if self._fix is None or newest.time_s > self._fix.time_s:
+                self._fix = newest
         fix = self._fix
         if fix is None:  # no fix yet: the autopilot knows where it started
             north, east, alt = truth.north_m, truth.east_m, truth.altitude_m

@@ -47,8 +47,11 @@ def bench_plant(scenario: Scenario, simulated_s: float = 200.0) -> dict:
     v = scenario.reference.speed_m_s
     chunks = int(round(simulated_s / ts))
     wall, fine_steps = _weave(aircraft, ts, v, chunks, together=True)
-    alone_wall, alone_steps = _weave(build_aircraft(scenario, initial_states(scenario, scenario.seed)), ts, v, chunks,
-                                     together=False)
+    if all(a.kind == "kinematic" for a in aircraft):  # JSBSim aircraft advance one by one either way
+        alone_wall, alone_steps = _weave(build_aircraft(scenario, initial_states(scenario, scenario.seed)), ts, v,
+                                         chunks, together=False)
+    else:
+        alone_wall, alone_steps = wall, fine_steps
     stepping = {}
     if all(a.kind == "jsbsim" for a in aircraft):  # JSBSim: its own stepping, without reading any state out
         start = time.perf_counter()

@@ -212,7 +212,7 @@ def add_mavlink_commands(sub) -> None:
                       help="address the vehicles' UDP sockets and TCP servers bind to (0.0.0.0: all; default 127.0.0.1)")
     sitl.add_argument("--base-port", type=int, default=14550, help="vehicle i sends to OUT_HOST:BASE+10i (default 14550)")
     sitl.add_argument("--tcp-base-port", type=int, default=5760,
-                      help="vehicle i also serves TCP on 127.0.0.1:BASE+10i, as SITL's SERIAL0 (default 5760; 0: no TCP)")
+                      help="vehicle i also serves TCP on BIND_HOST:BASE+10i, as SITL's SERIAL0 (default 5760; 0: no TCP)")
     sitl.add_argument("--out", help="directory of the per-vehicle tlogs (default runs/sitl_<scenario>)")
     sitl.add_argument("--signing-key", help="file holding a MAVLink 2 signing key (64 hex digits or a passphrase)")
     sitl.add_argument("--guided-timeout", type=float, default=3.0, help="GUID_TIMEOUT, s (default 3)")

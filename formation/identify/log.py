@@ -8,7 +8,8 @@ commands or VFR_HUD.airspeed + aspd_error; TECS.spdem; tecs_status) against the 
 Only the segments flown in an automatic fixed-wing mode (GUIDED and ArduPlane's AUTO, RTL,
 LOITER, CIRCLE, TAKEOFF; PX4's missions, loiter, RTL, takeoff, orbit and offboard as a fixed
 wing) are used, each at least 5 s long and without a gap of telemetry over 1 s, and only while
-airborne (armed, not landed by the vehicle's own judgement, and above 8 m/s of airspeed);
+airborne (above 8 m/s of airspeed, and not landed by the vehicle's own landed state; armed, for
+a log without a landed state);
 QuadPlane (VTOL) modes, manual flight and the ground are not. A log in which the vehicle is
 never airborne is refused as a whole (``LogIdentification.refused``). One time constant is fitted
 to all segments together (each simulated from its own first sample). A fit is refused

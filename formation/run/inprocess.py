@@ -10,7 +10,8 @@ through ``DelayedExchange``; the loop reads like the physics:
 The controller gets what an agent would: the state as the vehicle's sensors show it
 (``sim.sensors``, seeded as the endpoints seed theirs) and the autopilot's wind estimate
 (``mission.wind.WindEstimator``, to 1 cm/s, as the endpoint's WIND message carries it). With
-ideal sensors in still air that is the plant's own state. The record and the truth keep the
+ideal sensors and a zero estimate (still air on the kinematic plant) that is the plant's own
+state; on JSBSim the estimate reads the sideslip, and the state is built from it. The record and the truth keep the
 true states. With ideal sensors the sensors sample once a control step; with real ones every
 50 ms, as the bridge's world does.
 """
@@ -32,7 +33,7 @@ from formation.run.plants import build_aircraft, sensor_seed
 from formation.run.result import RunResult
 from formation.scenario import Scenario, initial_states
 from mission.physics import nearest_angle
-from mission.wind import WindEstimator, air_relative
+from mission.wind import WindEstimator, air_relative, to_centimetres
 from sim.fleet import advance_positions_together
 from sim.sensors import SensorModel
 from sim.truth import TruthMonitor
@@ -137,8 +138,7 @@ class _VehicleView:
         """(state as sensed, wind estimate) of ``aircraft`` at ``t_s``."""
         nav = self.sense(t_s, aircraft).snapshot
         ground = (nav.velocity_north_m_s, nav.velocity_east_m_s)
-        w_n, w_e = self.wind.estimate_ne
-        wind = (round(float(w_n), 2) + 0.0, round(float(w_e), 2) + 0.0)
+        wind = to_centimetres(self.wind.estimate_ne)
         if self.sensors.params.ideal and wind == (0.0, 0.0):
             self.psi = float(true_state[2])
             return true_state, wind

@@ -171,6 +171,7 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     started is stopped in all cases. Progress lines go to ``stream`` if given.
     """
     wall_start = time.perf_counter()
+    _check_the_file_says_it(scenario)
     work_dir.mkdir(parents=True, exist_ok=True)
     n = scenario.vehicles
     base = free_udp_base(n, 10)
@@ -226,6 +227,18 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
         limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start)
     return RunResult(record, metrics, truth, work_dir,
                      tuple(f"{p.name} (exit status {p.proc.returncode}: {p.last_words()})" for p in lost))
+
+
+def _check_the_file_says_it(scenario: Scenario) -> None:
+    """ValueError unless the bridge, which reads ``scenario.path`` (with the seed, plant and steady wind passed on its
+    command line), gets this scenario's gusts, turbulence and sensors: changes made in code would be lost silently."""
+    from formation.scenario.loader import load_scenario
+
+    w = scenario.wind
+    on_file = load_scenario(scenario.path).with_overrides(plant=scenario.plant_spec, wind=(w.speed_m_s, w.from_deg))
+    if on_file.wind != w or on_file.sensors != scenario.sensors:
+        raise ValueError(f"{scenario.path}: over MAVLink the bridge reads the scenario file, and its [wind] / [sensors] "
+                         "differ from this scenario's (gusts, turbulence or sensors changed in code are not passed on)")
 
 
 def _timeline(processes: list[_Process], flown_s: float, reading_s: float) -> str:

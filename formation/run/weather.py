@@ -13,19 +13,22 @@ import json
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
+from types import MappingProxyType
 from typing import TextIO
 
 from formation.results.metrics import format_metric
 from formation.run.executors import ExecutorChoice, open_executor, results_as_completed
 from formation.run.sweep import run_succeeded, smallest, task_scenario_path, upper_median
+from formation.scenario import ScenarioError
 from mission.sensors import SensorParams
+from mission.setting_error import SettingError
 from mission.wind import Wind
 
 __all__ = ["Condition", "conditions", "fly_condition", "run_weather", "weather_table"]
 
 WIND_SPEEDS_M_S = (5.0, 10.0, 15.0)
-RELATIVE_FROM_DEG = {"front": 0.0, "side": -90.0, "behind": 180.0}
-_PHRASES = {"front": "from ahead", "side": "from the left", "behind": "from behind"}
+RELATIVE_FROM_DEG = MappingProxyType({"front": 0.0, "side": -90.0, "behind": 180.0})
+_PHRASES = MappingProxyType({"front": "from ahead", "side": "from the left", "behind": "from behind"})
 GPS_5HZ = SensorParams(gps_rate_hz=5.0, gps_lag_s=0.2, gps_noise_m=1.0, gps_velocity_noise_m_s=0.1,
                        airspeed_noise_m_s=0.5)
 """The issue's GPS case: 5 Hz, 200 ms late, 1 m of noise (with 0.1 m/s of velocity and 0.5 m/s of airspeed noise)."""
@@ -132,6 +135,16 @@ def _plot(rows: list[dict], path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def _flyable(scenario, condition: Condition, stream: TextIO) -> bool:
+    """Whether ``scenario`` can fly ``condition`` (turbulence needs JSBSim); says so when it cannot."""
+    try:
+        replace(scenario, wind=condition.wind, sensors=condition.sensors)
+    except SettingError as exc:
+        print(f"  left out: {condition.label} ({exc.reason()})", file=stream, flush=True)
+        return False
+    return True
+
+
 def run_weather(scenario_path: Path, *, seeds: list[int], plant: str | None, out_dir: Path, jobs: int | None,
                 stream: TextIO, only: list[str] | None = None, dask: bool = False,
                 scheduler: str | None = None) -> list[dict]:
@@ -143,7 +156,10 @@ def run_weather(scenario_path: Path, *, seeds: list[int], plant: str | None, out
 
     scenario = load_scenario(scenario_path).with_overrides(plant=plant)
     chosen = [c for c in conditions(math.degrees(scenario.reference.psi0_rad))
-              if not only or any(o in c.label for o in only)]
+              if (not only or any(o in c.label for o in only)) and _flyable(scenario, c, stream)]
+    if not chosen:
+        raise ScenarioError(f"formation weather: no condition to fly on {scenario.plant_spec}"
+                            f"{' among --only ' + ', '.join(only) if only else ''}")
     tasks = [(task_scenario_path(scenario_path), s, plant, c) for c in chosen for s in seeds]
     by_label: dict[str, list[dict]] = {c.label: [] for c in chosen}
     with open_executor(ExecutorChoice(jobs=jobs, dask=dask, scheduler=scheduler)) as pool:

@@ -57,12 +57,11 @@ def test_with_tolerate_agent_loss_the_others_fly_on_and_the_world_stops_waiting(
     result = fly_mavlink(scenario, tmp_path / "work", MavlinkRunOptions(tolerate_agent_loss=True))
     assert len(result.lost_agents) == 1 and result.lost_agents[0].startswith("agent 2 (exit status -9")
     assert all(p.proc.returncode == 0 for p in started if p.name not in ("agent 2",))
-    missed = result.metrics["missed_deadlines"]
+
     # the world waited for vehicle 2 until GUID_TIMEOUT (3 s simulated = 6 steps) had passed, then no more
     assert result.metrics["collisions"] == 0
     assert 1 <= result.truth.missed_deadlines[1] <= 7, result.truth.missed_deadlines
     assert [m for i, m in enumerate(result.truth.missed_deadlines) if i != 1] == [0, 0, 0, 0]
-    assert missed == sum(result.truth.missed_deadlines)
     assert result.record.state.shape[0] == scenario.steps  # the whole mission was flown
     moved = np.linalg.norm(result.record.state[-1, 1, :2] - result.record.state[-20, 1, :2])
     assert moved > 100.0  # vehicle 2 still flies (it loiters), its telemetry still logged

@@ -334,3 +334,34 @@ def test_the_mission_protocol_lists_home_stores_an_upload_and_clears_it():
     assert send(gcs.mission_count_encode(1, 1, 2, fence))[0].type == mavlink.MAV_MISSION_UNSUPPORTED
     assert send(gcs.mission_clear_all_encode(1, 1))[0].type == mavlink.MAV_MISSION_ACCEPTED
     assert send(gcs.mission_request_list_encode(1, 1))[0].count == 1  # home stays
+
+
+@pytest.mark.parametrize("wind_from_deg, wind_m_s", [(0.0, 0.0), (90.0, 20.0)])
+def test_minimum_ground_speed_holds_in_closed_loop_in_still_air_and_into_a_headwind(wind_from_deg, wind_m_s):
+    """DO_CHANGE_SPEED ground speed 180 while flying east at 150 m/s airspeed: after 60 s the ground speed is 180,
+    in still air and against a 20 m/s headwind (the airspeed then about 200)."""
+    from mission.wind import Wind
+    from sim.kinematic_plant import KinematicAircraft, KinematicPlantParams
+
+    aircraft = KinematicAircraft(np.array([0.0, 0.0, math.pi / 2, 150.0, 0.0]), KinematicPlantParams(), 3000.0,
+                                 Wind(wind_m_s, wind_from_deg))
+    plane = SimulatedPlane(1, new_codec(1, 1), ORIGIN, VehicleLimits(95.0, 250.0, 35.0, 300.0, 6000.0),
+                           aircraft.snapshot(), airspeed_range_m_s=(100.0, 240.0))
+    _guided(plane)
+    assert _command(plane, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.SPEED_TYPE_AIRSPEED, 150) == mavlink.MAV_RESULT_ACCEPTED
+    assert _command(plane, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.SPEED_TYPE_GROUNDSPEED, 180) == \
+        mavlink.MAV_RESULT_ACCEPTED
+    for k in range(1200):
+        airspeed, roll, altitude = plane.flight_command(k * 0.05, aircraft.snapshot())
+        aircraft.advance(np.array([airspeed, 0.0]), 0.05)
+    snap = aircraft.snapshot()
+    assert math.hypot(snap.velocity_north_m_s, snap.velocity_east_m_s) == pytest.approx(180.0, abs=1.0)
+
+
+def test_a_sensor_parameter_the_sensors_refuse_is_answered_with_the_value_in_force():
+    plane = _plane()
+    reply = plane.handle(_wire(GCS.param_set_encode(1, 1, b"SIM_GPS_HZ", 0.05, mavlink.MAV_PARAM_TYPE_REAL32)), 0.0)
+    assert reply[0].get_type() == "PARAM_VALUE" and reply[0].param_value == 0.0  # 0.05 Hz: neither ideal nor >= 0.1
+    assert plane.counters.bad_param_sets == 1 and plane.sensors.params.gps_rate_hz == 0.0
+    plane.handle(_wire(GCS.param_set_encode(1, 1, b"SIM_GPS_HZ", 5.0, mavlink.MAV_PARAM_TYPE_REAL32)), 0.0)
+    assert plane.sensors.params.gps_rate_hz == 5.0

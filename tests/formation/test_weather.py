@@ -33,3 +33,14 @@ def test_a_crosswind_condition_flies_and_reports(tmp_path):
            "solver_failures": 0, "solves": 2000}
     table = weather_table([row])
     assert table.splitlines()[2].startswith(f"| {side.label} | 1 | 1 | 0 | 0 |") and "8.4 / 8.4" in table
+
+
+def test_weather_on_the_kinematic_plant_leaves_turbulence_out_with_one_line(tmp_path, capsys):
+    from formation.cli.main import main
+
+    code = main(["weather", str(SCENARIOS / "paper_arrow.toml"), "--plant", "kinematic", "--only", "turbulence",
+                 "--seeds", "1", "--out", str(tmp_path / "w")])
+    captured = capsys.readouterr()
+    assert code == 2 and "no condition to fly on kinematic among --only turbulence" in captured.err
+    assert "left out: light turbulence" in captured.out and "Traceback" not in captured.err
+    assert not (tmp_path / "w").exists()

@@ -114,3 +114,42 @@ def test_navigation_solution_keeps_up_with_a_turning_aircraft_despite_the_lag():
                                                   nav.velocity_east_m_s - truth.velocity_east_m_s))
         aircraft.advance(np.array([150.0, math.radians(30)]), 0.05)
     assert worst_m < 1.5 and worst_m_s < 1.0, (worst_m, worst_m_s)
+
+
+def test_a_shorter_lag_set_in_flight_takes_effect_at_once():
+    """SIM_GPS_LAG_MS 1000 -> 0 at 5 s: the fixes still pending do not hold back the new, prompt ones."""
+    model = SensorModel(SensorParams(gps_rate_hz=10.0, gps_lag_s=1.0), seed=1)
+    for k in range(101):
+        model.observe(0.05 * k, _truth(0.05 * k))
+    model.params = replace(model.params, gps_lag_s=0.0)
+    sensed = model.observe(5.1, _truth(5.1))
+    assert sensed.fix.time_s == pytest.approx(5.1)
+
+
+def test_a_setting_error_crosses_a_process_boundary_whole():
+    import pickle
+
+    from mission.setting_error import SettingError
+
+    error = SettingError("SensorParams", "gps_rate_hz", 0.05, "must be 0 (ideal) or within [0.1, {0}]", ("max",))
+    again = pickle.loads(pickle.dumps(error))
+    assert str(again) == str(error) and again.field == "gps_rate_hz" and again.refs == ("max",)
+
+
+def test_the_estimate_fuses_each_fix_once_and_the_wind_message_says_where_it_blows_from():
+    from bridge.vehicle import SimulatedPlane, VehicleLimits
+    from mavlink.dialect import new_codec
+    from mission.geodetic import GeodeticOrigin
+
+    estimator = WindEstimator(time_constant_s=10.0)
+    model = SensorModel(SensorParams(gps_rate_hz=5.0), seed=1)
+    truth = _truth(0.0)
+    drifting = replace(truth, velocity_north_m_s=-10.0)  # 10 m/s from the north, flying east at 150 m/s airspeed
+    first = estimator.fuse_fix(model.observe(0.0, drifting).fix)
+    again = estimator.fuse_fix(model.observe(0.05, drifting).fix)  # the same fix (5 Hz): nothing new
+    assert first == pytest.approx([-10.0, 0.0], abs=1e-9) and again == pytest.approx(first)
+    plane = SimulatedPlane(1, new_codec(1, 1), GeodeticOrigin(-35.36, 149.17, 584.0),
+                           VehicleLimits(95.0, 205.0, 35.0, 300.0, 6000.0), drifting)
+    plane.telemetry(0.0, drifting)
+    wind = plane.wind_message()
+    assert wind.direction == pytest.approx(0.0, abs=0.01) and wind.speed == pytest.approx(10.0, abs=0.01)

@@ -232,7 +232,7 @@ class _Pilot:
         self.own_wind = WindEstimator()
         """The agent's estimate from ground velocity, airspeed and heading, while no WIND comes."""
         self.airspeed_m_s: float | None = None
-        self.traffic = TrafficTable(config.vehicle_id, link.vehicles or 0, config.origin)
+        self.traffic = TrafficTable(config.vehicle_id, getattr(link, "vehicles", None) or 0, config.origin)
         """The other aircraft as the vehicle's ADS-B receiver reports them: stand-ins for silent neighbours."""
         self.last_vehicle_ms: int | None = None
         self.steps = 0

@@ -63,3 +63,19 @@ def test_stations_on_every_vehicle_change_nothing(tmp_path):
     assert strip(watched.metrics) == strip(plain.metrics)
     assert np.array_equal(watched.record.state, plain.record.state)
     assert watched.metrics["missed_deadlines"] == 0
+
+
+def test_agents_over_tcp_fly_exactly_as_over_udp(tmp_path):
+    """Issue 13: `formation agent` on tcp: (the vehicles' 5760-style servers) flies the same lockstep run as on UDP.
+
+    The deadline is 10 s: the comparison is of what is flown, and once, with the machine busy, a 2 s deadline was
+    missed over TCP (a missed deadline is a different flight, not a different transport)."""
+    path = tmp_path / "short.toml"
+    path.write_text((SCENARIOS / "paper_arrow.toml").read_text(encoding="utf-8").replace("duration_s = 200.0",
+                                                                                       "duration_s = 60.0"))
+    scenario = load_scenario(path)
+    udp = fly_mavlink(scenario, tmp_path / "udp", MavlinkRunOptions(deadline_s=10.0))
+    tcp = fly_mavlink(scenario, tmp_path / "tcp", MavlinkRunOptions(deadline_s=10.0, link="tcp"))
+    strip = lambda d: {k: v for k, v in d.items() if k not in ("wall_time_s", "solver")}  # noqa: E731
+    assert strip(tcp.metrics) == strip(udp.metrics)
+    assert np.array_equal(tcp.record.state, udp.record.state)

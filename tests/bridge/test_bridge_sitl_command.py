@@ -124,3 +124,21 @@ def test_mavproxy_over_tcp_lists_the_mission(tmp_path):
         code, _, err = _stop(proc)
     assert code == 0, err
     assert "Detected vehicle 1:1" in output and "Saved 1 waypoints" in output, output
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not MAVPROXY.exists(), reason=f"MAVProxy is not installed at {MAVPROXY} (make test installs it)")
+def test_mavproxy_over_tcp_lists_and_sets_parameters(tmp_path):
+    """Issue 13: MAVProxy fetches the whole parameter list over TCP and sets one, which changes the vehicle."""
+    base, tcp_base = free_base_port(), free_base_port()
+    proc, _ = _start_sitl(tmp_path, base, "--speedup", "1", "--tcp-base-port", str(tcp_base))
+    try:
+        output = _mavproxy_until(tmp_path, f"tcp:127.0.0.1:{tcp_base}",
+                                 "repeat add 2 param set WP_RADIUS 120; repeat add 2 param show WP_RADIUS",
+                                 lambda said: any(line.split()[:2] == ["WP_RADIUS", "120.0"] for line in said if line.strip()),
+                                 "MAVProxy to show WP_RADIUS 120.0")
+    finally:
+        code, _, err = _stop(proc)
+    assert code == 0, err
+    received = [line for line in output.splitlines() if line.startswith("Received ") and line.endswith(" parameters")]
+    assert received and int(received[0].split()[1]) >= 15, output  # the whole list, by the parameter protocol

@@ -110,6 +110,22 @@ def cmd_weather(args) -> int:
     return 0
 
 
+def cmd_bench_scale(args) -> int:
+    """``formation bench-scale``: wall time, cost per aircraft-step and memory against the number of aircraft."""
+    from formation.bench.scale_bench import bench_scale
+    from formation.scenario.loader import scenario_path
+
+    if not args.counts or min(args.counts) < 1:
+        raise ScenarioError("--counts must be one or more numbers of aircraft >= 1")
+    require_positive("--duration", args.duration)
+    source = scenario_path(args.scenario)
+    try:
+        bench_scale(source, args.counts, args.duration, Path(args.out), sys.stdout, mavlink=not args.no_mavlink)
+    except ValueError as exc:  # no [formation] count in the file
+        raise ScenarioError(str(exc)) from None
+    return 0
+
+
 def cmd_sweep(args) -> int:
     """``formation sweep``: fly many seeds (and penalty modes) in parallel and write their summary."""
     from formation.run.sweep import run_sweep
@@ -254,6 +270,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_executor_options(weather)
     weather.add_argument("--out", help="output directory (default runs/<scenario>_weather)")
     weather.set_defaults(func=cmd_weather)
+
+    scale = sub.add_parser("bench-scale", help="wall time and memory against the number of aircraft (in one "
+                                               "process and over MAVLink)")
+    scale.add_argument("scenario", help="a scenario with a generated formation ([formation] count), e.g. arrow20")
+    scale.add_argument("--counts", type=int, nargs="+", default=[5, 10, 20, 50])
+    scale.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run (default 60)")
+    scale.add_argument("--no-mavlink", action="store_true", help="in one process only")
+    scale.add_argument("--out", default="runs/bench_scale", help="output directory (default runs/bench_scale)")
+    scale.set_defaults(func=cmd_bench_scale)
 
     bench = sub.add_parser("bench", help="measure NMPC step times with obstacles and four neighbours active")
     bench.add_argument("scenario")

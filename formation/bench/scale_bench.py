@@ -1,0 +1,181 @@
+"""Cost against the number of aircraft: one scenario's formation grown to N, flown in one process and over MAVLink.
+
+``formation bench-scale SCENARIO --counts 5 10 20 50`` writes the scenario with
+``[formation] count = N`` (and ``--duration``) into the output directory, so that the bridge
+and the agents of a MAVLink run read the same file, and flies each: in one process
+(kinematic) and over MAVLink in lockstep (the bridge and N agent processes). It records the
+wall time, the real-time factor, the cost per aircraft-step, the collisions and the peak
+memory, and writes ``scale.json``, ``scale.md`` and ``scale.png``. Memory: in one process its
+peak resident size (``getrusage``); over MAVLink the largest sum of the resident sizes of this
+process and its children, sampled every 0.2 s from ``/proc`` (Linux), and the largest single
+child. (``RUSAGE_CHILDREN`` would not do: a child's peak includes the parent's pages it held
+between fork and exec.)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import resource
+import threading
+import time
+from pathlib import Path
+from typing import TextIO
+
+from formation.results.metrics import format_metric
+
+__all__ = ["scaled_scenario_file", "bench_scale"]
+
+
+def scaled_scenario_file(source: Path, count: int, duration_s: float, out_dir: Path) -> Path:
+    """A copy of ``source`` with ``[formation] count = count`` and ``duration_s``; ValueError if it has no count key."""
+    text = source.read_text(encoding="utf-8")
+    text, n_count = re.subn(r"(?m)^count\s*=\s*\d+", f"count = {count}", text)
+    text, n_duration = re.subn(r"(?m)^duration_s\s*=\s*[0-9.eE+-]+", f"duration_s = {duration_s!r}", text)
+    if n_count != 1 or n_duration != 1:
+        raise ValueError(f"{source}: bench-scale needs a generated formation ([formation] count) and a duration_s")
+    path = out_dir / f"{source.stem}_{count}.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def _self_peak_rss_mb() -> float:
+    """Peak resident memory (MB) of this process."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _rss_mb(pid: int) -> float:
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return 0.0
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat", encoding="ascii") as f:
+                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        out.append(int(entry))
+            except (OSError, ValueError, IndexError):
+                continue
+    return out
+
+
+class _MemorySampler:
+    """The largest total and the largest single child resident size (MB) while a MAVLink run flies."""
+
+    def __init__(self) -> None:
+        self.total_mb = 0.0
+        self.child_mb = 0.0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self) -> "_MemorySampler":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+    def _run(self) -> None:
+        me = os.getpid()
+        while not self._stop.wait(0.2):
+            sizes = [_rss_mb(c) for c in _children(me)]
+            self.total_mb = max(self.total_mb, _rss_mb(me) + sum(sizes))
+            self.child_mb = max([self.child_mb, *sizes])
+
+
+def _row(n: int, transport: str, metrics: dict, wall_s: float, duration_s: float, rss_mb: float,
+         largest_process_mb: float) -> dict:
+    steps = metrics["solver"]["solves"]
+    return {"aircraft": n, "transport": transport, "wall_s": wall_s, "real_time_factor": duration_s / wall_s,
+            "ms_per_aircraft_step": wall_s / steps * 1e3 if steps else None, "collisions": metrics["collisions"],
+            "missed_deadlines": metrics.get("missed_deadlines", 0), "peak_rss_mb": rss_mb,
+            "largest_process_mb": largest_process_mb,
+            "solve_median_ms": metrics["solver"]["median_ms"], "solve_p99_ms": metrics["solver"]["p99_ms"]}
+
+
+def bench_scale(source: Path, counts: list[int], duration_s: float, out_dir: Path, stream: TextIO,
+                mavlink: bool = True) -> list[dict]:
+    """Fly ``source`` grown to each of ``counts`` aircraft; returns (and writes) one row per (N, transport)."""
+    from formation.run.inprocess import fly_inprocess
+    from formation.run.over_mavlink import fly_mavlink
+    from formation.scenario import load_scenario
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for n in counts:
+        path = scaled_scenario_file(source, n, duration_s, out_dir)
+        scenario = load_scenario(path).with_overrides(plant="kinematic")
+        start = time.perf_counter()
+        result = fly_inprocess(scenario)
+        peak = _self_peak_rss_mb()
+        rows.append(_row(n, "inprocess", result.metrics, time.perf_counter() - start, duration_s, peak, peak))
+        _say(rows[-1], stream)
+        if mavlink:
+            start = time.perf_counter()
+            with _MemorySampler() as memory:
+                result = fly_mavlink(scenario, out_dir / f"work_{n}")
+            rows.append(_row(n, "mavlink", result.metrics, time.perf_counter() - start, duration_s, memory.total_mb,
+                             memory.child_mb))
+            _say(rows[-1], stream)
+    (out_dir / "scale.json").write_text(json.dumps({"source": str(source), "duration_s": duration_s, "rows": rows},
+                                                   indent=2) + "\n", encoding="utf-8")
+    (out_dir / "scale.md").write_text(scale_table(rows), encoding="utf-8")
+    _plot(rows, out_dir / "scale.png", f"{source.stem} grown to N aircraft, {duration_s:g} s, kinematic")
+    print(scale_table(rows), file=stream, flush=True)
+    return rows
+
+
+def _say(row: dict, stream: TextIO) -> None:
+    print(f"  {row['aircraft']:3d} aircraft, {row['transport']:9s}: {row['wall_s']:7.1f} s wall, "
+          f"{row['real_time_factor']:5.1f}x real time, {row['ms_per_aircraft_step']:.2f} ms per aircraft-step, "
+          f"collisions {row['collisions']}, missed deadlines {row['missed_deadlines']}", file=stream, flush=True)
+
+
+def scale_table(rows: list[dict]) -> str:
+    """scale.md: one row per (N, transport)."""
+    lines = ["| aircraft | transport | wall (s) | x real time | ms per aircraft-step | solve median / p99 (ms) "
+             "| collisions | missed deadlines | peak memory, all (MB) | largest process (MB) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        lines.append(f"| {r['aircraft']} | {r['transport']} | {r['wall_s']:.1f} | {r['real_time_factor']:.1f} | "
+                     f"{r['ms_per_aircraft_step']:.2f} | {format_metric(r['solve_median_ms'])} / "
+                     f"{format_metric(r['solve_p99_ms'])} | {r['collisions']} | {r['missed_deadlines']} | "
+                     f"{r['peak_rss_mb']:.0f} | {r['largest_process_mb']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _plot(rows: list[dict], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for transport in ("inprocess", "mavlink"):
+        mine = [r for r in rows if r["transport"] == transport]
+        if not mine:
+            continue
+        n = [r["aircraft"] for r in mine]
+        axes[0].plot(n, [r["wall_s"] for r in mine], "o-", label=transport)
+        axes[1].plot(n, [r["ms_per_aircraft_step"] for r in mine], "o-", label=transport)
+    axes[0].set_ylabel("wall time (s)")
+    axes[1].set_ylabel("wall time per aircraft-step (ms)")
+    for ax in axes:
+        ax.set_xlabel("aircraft")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

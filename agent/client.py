@@ -258,11 +258,12 @@ class _Pilot:
         return heartbeat
 
     def request_state_streams(self) -> None:
-        """GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD (airspeed), WIND and ADSB_VEHICLE (the others' positions) at the
-        control rate (SET_MESSAGE_INTERVAL)."""
+        """GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD (airspeed) and WIND at the control rate, and ADSB_VEHICLE (the
+        others' positions: N - 1 messages each time, the fallback for silent neighbours) at 1 Hz (SET_MESSAGE_INTERVAL)."""
         for msg_id in (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE,
                        mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_WIND, mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE):
-            self.conn.mav.command_long_send(*self.target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, self.ts * 1e6,
+            interval_us = 1e6 if msg_id == mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE else self.ts * 1e6
+            self.conn.mav.command_long_send(*self.target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, interval_us,
                                             0, 0, 0, 0, 0)
 
     def enter_guided(self, heartbeat) -> bool:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,7 +12,7 @@ from formation.results.record import RunRecord
 from formation.results.truth import TruthSummary
 
 __all__ = ["RENDEZVOUS_ERROR_M", "RENDEZVOUS_HOLD_S", "rendezvous_index", "command_violations", "compute_metrics",
-           "format_metric"]
+           "format_metric", "weather_of"]
 
 RENDEZVOUS_ERROR_M = 50.0
 """Distance error (m) under which a vehicle counts as in its slot, for the rendezvous time."""
@@ -74,6 +75,12 @@ def _max_or_none(x: np.ndarray) -> float | None:
 def _none_if_nan(x: float) -> float | None:
     """None for None, NaN or an infinity (JSON has no such numbers); else ``x`` as a float."""
     return None if x is None or not math.isfinite(x) else float(x)
+
+
+def weather_of(wind, sensors) -> dict:
+    """metrics.json's ``weather`` (beyond RESULTS.md's keys): the wind and the sensors the run flew with, so that a
+    windy run does not read as a still-air one. ``wind`` and ``sensors`` are ``Wind`` and ``SensorParams``."""
+    return {"wind": dataclasses.asdict(wind), "sensors": dataclasses.asdict(sensors)}
 
 
 def compute_metrics(record: RunRecord, truth: TruthSummary, *, scenario: str, plant: str, transport: str, seed: int,

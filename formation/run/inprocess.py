@@ -25,7 +25,7 @@ import numpy as np
 
 from controller import FormationNmpc
 from controller.neighbours import NeighbourTable
-from formation.results.metrics import compute_metrics
+from formation.results.metrics import compute_metrics, weather_of
 from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary
 from formation.run.exchange import DelayedExchange
@@ -95,6 +95,7 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
         rec, summary, scenario=scenario.name, plant=scenario.plant_spec, transport="inprocess", seed=scenario.seed,
         limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start,
     )
+    metrics["weather"] = weather_of(scenario.wind, scenario.sensors)
     return RunResult(rec, metrics, summary)
 
 

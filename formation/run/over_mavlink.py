@@ -31,7 +31,7 @@ from typing import TextIO
 import numpy as np
 
 from agent.client import state_from_telemetry
-from formation.results.metrics import compute_metrics
+from formation.results.metrics import compute_metrics, weather_of
 from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary
 from formation.run.lifetime import PARENT_PID_ENV
@@ -225,6 +225,7 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     metrics = compute_metrics(
         record, truth, scenario=scenario.name, plant=scenario.plant_spec, transport="mavlink", seed=scenario.seed,
         limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start)
+    metrics["weather"] = weather_of(scenario.wind, scenario.sensors)
     return RunResult(record, metrics, truth, work_dir,
                      tuple(f"{p.name} (exit status {p.proc.returncode}: {p.last_words()})" for p in lost))
 

@@ -25,6 +25,8 @@ def test_a_crosswind_condition_flies_and_reports(tmp_path):
     side = next(c for c in conditions(90.0) if c.label.startswith("10 m/s from the left"))
     m = fly_condition(str(SCENARIOS / "paper_arrow.toml"), 1, "kinematic", side)
     assert m["condition"] == side.label
+    assert m["weather"]["wind"] == {**m["weather"]["wind"], "speed_m_s": 10.0, "from_deg": 0.0, "turbulence": "none"}
+    assert m["weather"]["sensors"]["gps_rate_hz"] == 0.0  # ideal: metrics.json says what the run flew in
     assert m["collisions"] == 0 and m["obstacle_incursions"] == 0
     assert m["formation_error_max_settled_m"] < 15.0  # the bar for 10 m/s of crosswind (here: kinematic)
     row = {"condition": side.label, "seeds": 1, "successes": 1, "runs_with_collision": 0, "runs_with_incursion": 0,

@@ -12,10 +12,10 @@ import math
 from mavlink.dialect import mavlink
 from mission.geodetic import GeodeticOrigin, geodetic_from_ned
 from mission.physics import wrap_pi
-from sim.sensors import GpsFix
+from sim.sensors import GpsFix, fix_of
 from sim.snapshot import AircraftSnapshot
 
-__all__ = ["SIM_EPOCH_UNIX_S", "sim_unix_us", "encode_telemetry"]
+__all__ = ["SIM_EPOCH_UNIX_S", "sim_unix_us", "encode_telemetry", "encode_traffic"]
 
 SIM_EPOCH_UNIX_S = 1767225600  # simulated t = 0 is 2026-01-01T00:00:00Z (SYSTEM_TIME, tlog stamps)
 
@@ -61,8 +61,7 @@ def encode_telemetry(codec: "mavlink.MAVLink", msg_id: int, snapshot: AircraftSn
     if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME:
         return codec.system_time_encode(sim_unix_us(now_s), ms)
     if msg_id == mavlink.MAVLINK_MSG_ID_GPS_RAW_INT:  # a healthy 3D fix, as the receiver delivered it
-        f = fix if fix is not None else GpsFix(now_s, s.north_m, s.east_m, s.altitude_m, s.velocity_north_m_s,
-                                               s.velocity_east_m_s, s.velocity_down_m_s, s.airspeed_m_s, s.yaw_rad)
+        f = fix if fix is not None else fix_of(now_s, s)
         lat, lon, _ = geodetic_from_ned(origin, f.north_m, f.east_m)
         ground_speed = math.hypot(f.velocity_north_m_s, f.velocity_east_m_s)
         course_cdeg = int(round(math.degrees(math.atan2(f.velocity_east_m_s, f.velocity_north_m_s)) * 100)) % 36000
@@ -83,6 +82,24 @@ def encode_telemetry(codec: "mavlink.MAVLink", msg_id: int, snapshot: AircraftSn
         version = (0 << 24) | (1 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV  # formation 0.1.0
         return codec.autopilot_version_encode(caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, system_id)
     return None
+
+
+def encode_traffic(codec: "mavlink.MAVLink", traffic: list[tuple[int, AircraftSnapshot]], origin: GeodeticOrigin) -> list:
+    """ADSB_VEHICLE for each (system id, snapshot) of ``traffic`` (ICAO address = the system id), as an ADS-B In
+    receiver reports it: geometric altitude, heading = course over ground, horizontal and vertical speed."""
+    flags = (mavlink.ADSB_FLAGS_VALID_COORDS | mavlink.ADSB_FLAGS_VALID_ALTITUDE | mavlink.ADSB_FLAGS_VALID_HEADING
+             | mavlink.ADSB_FLAGS_VALID_VELOCITY | mavlink.ADSB_FLAGS_VALID_CALLSIGN)
+    out = []
+    for system_id, snap in traffic:
+        lat, lon, _ = geodetic_from_ned(origin, snap.north_m, snap.east_m)
+        course = math.degrees(math.atan2(snap.velocity_east_m_s, snap.velocity_north_m_s)) % 360.0
+        speed = math.hypot(snap.velocity_north_m_s, snap.velocity_east_m_s)
+        out.append(codec.adsb_vehicle_encode(
+            system_id, int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7)),
+            mavlink.ADSB_ALTITUDE_TYPE_GEOMETRIC, int(round(snap.altitude_m * 1000)), int(round(course * 100)) % 36000,
+            min(int(round(speed * 100)), 65535), max(-32768, min(32767, int(round(-snap.velocity_down_m_s * 100)))),
+            f"UAV{system_id}".encode("ascii"), mavlink.ADSB_EMITTER_TYPE_UAV, 0, flags, 0))
+    return out
 
 
 def _cm_s(v_m_s: float) -> int:

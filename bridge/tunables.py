@@ -1,7 +1,8 @@
-"""The plant parameters a vehicle exposes as MAVLink parameters (FML_*), read and written for real."""
+"""The plant, wind and sensor settings a vehicle exposes as MAVLink parameters (FML_*, SIM_*), read and written for real."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from types import MappingProxyType
 
@@ -9,8 +10,9 @@ from bridge.parameters import Tunable
 from sim.jsbsim_plant import JsbsimAircraft
 from sim.kinematic_plant import KinematicAircraft
 from sim.plant import Plant
+from sim.sensors import SensorModel
 
-__all__ = ["JSBSIM_GAIN_PARAMS", "WIND_PARAMS", "tunables_for"]
+__all__ = ["JSBSIM_GAIN_PARAMS", "WIND_PARAMS", "SENSOR_PARAMS", "tunables_for", "sensor_tunables"]
 
 JSBSIM_GAIN_PARAMS = MappingProxyType({
     "FML_ROLL_TC": "roll_shaping_s", "FML_ROLL_P": "roll_kp", "FML_ROLL_I": "roll_ki", "FML_ROLL_D": "roll_rate_kd",
@@ -22,6 +24,29 @@ JSBSIM_GAIN_PARAMS = MappingProxyType({
 _KINEMATIC_PARAMS = MappingProxyType({"FML_ALPHA_V": "alpha_v_s", "FML_ALPHA_ROLL": "alpha_roll_s"})
 WIND_PARAMS = MappingProxyType({"SIM_WIND_SPD": ("speed_m_s", 0.0, 50.0), "SIM_WIND_DIR": ("from_deg", -360.0, 360.0)})
 """ArduPilot SITL's steady-wind parameters: speed (m/s) and the direction it blows from (deg), changed in flight."""
+
+
+SENSOR_PARAMS = MappingProxyType({
+    "SIM_GPS_HZ": ("gps_rate_hz", 1.0, 100.0),
+    "SIM_GPS_LAG_MS": ("gps_lag_s", 1e-3, 2000.0),
+    "SIM_GPS_NOISE": ("gps_noise_m", 1.0, 100.0),
+    "SIM_GPS_VNOISE": ("gps_velocity_noise_m_s", 1.0, 10.0),
+    "SIM_ARSPD_RND": ("airspeed_noise_m_s", 1.0, 20.0),
+    "SIM_ATT_RND_DEG": ("attitude_noise_rad", math.pi / 180.0, 10.0),
+})
+"""Parameter -> (``SensorParams`` field, field units per parameter unit, largest value). SIM_GPS_HZ, SIM_GPS_LAG_MS,
+SIM_GPS_NOISE and SIM_ARSPD_RND are ArduPilot SITL's names; SIM_GPS_VNOISE and SIM_ATT_RND_DEG are the project's.
+SIM_GPS_HZ 0 is the ideal receiver (a fix at every message)."""
+
+
+def sensor_tunables(sensors: SensorModel) -> tuple[Tunable, ...]:
+    """The ``SENSOR_PARAMS`` of one vehicle's sensors, read and written for real (0 to the table's largest value)."""
+    def writer(field, scale):
+        def write(value: float) -> None:
+            sensors.params = replace(sensors.params, **{field: value * scale})
+        return write
+    return tuple(Tunable(name, (lambda f=field, k=scale: getattr(sensors.params, f) / k), writer(field, scale), 0.0, high)
+                 for name, (field, scale, high) in SENSOR_PARAMS.items())
 
 
 def _wind_tunables(aircraft: Plant) -> tuple[Tunable, ...]:

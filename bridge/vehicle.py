@@ -31,26 +31,29 @@ it starts in MANUAL, disarmed, and arming is a state the vehicle reports.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from types import MappingProxyType
 
 from bridge.auto_flight import MissionNavigator
 from bridge.commands import run_command
+from bridge.ftp import ftp_nak
 from bridge.mission import MissionStore
 from bridge.parameters import ParameterTable, Tunable, param_id
+from bridge.steering import circle_roll, course_roll
 from bridge.streams import StreamSchedule
-from bridge.telemetry import encode_telemetry
+from bridge.telemetry import encode_telemetry, encode_traffic
+from bridge.tunables import sensor_tunables
 from mavlink.attitude import quaternion_to_euler
 from mavlink.dialect import mavlink
 from mavlink.modes import AUTO, FBWA, GUIDED, LOITER, MANUAL, RTL, mode_name
-from mission.geodetic import GeodeticOrigin, geodetic_from_ned
+from mission.geodetic import GeodeticOrigin
 from mission.physics import GRAVITY_M_S2, wrap_pi
 from mission.sensors import SensorParams
 from mission.wind import WindEstimator, from_deg_of, to_centimetres
 from sim.sensors import Sensed, SensorModel
 from sim.snapshot import AircraftSnapshot
 
-__all__ = ["MODES", "SENSOR_PARAMS", "VehicleLimits", "Counters", "SimulatedPlane"]
+__all__ = ["MODES", "VehicleLimits", "Counters", "SimulatedPlane"]
 
 MODES = MappingProxyType({"MANUAL": MANUAL, "FBWA": FBWA, "GUIDED": GUIDED, "LOITER": LOITER, "RTL": RTL, "AUTO": AUTO})
 """The ArduPlane modes this endpoint simulates."""
@@ -59,17 +62,6 @@ _LOITER_ROLL_SHARE = 0.8  # the loiter circle is at least the radius flown at th
 _LOITER_COURSE_GAIN_1_S = 1.0  # extra turn rate per radian between the course and the one aimed at, in a loiter
 _WAYPOINT_COURSE_GAIN_1_S = 0.5  # turn rate per radian between the course and the bearing to the waypoint, in AUTO
 _ATTITUDE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
-SENSOR_PARAMS = MappingProxyType({
-    "SIM_GPS_HZ": ("gps_rate_hz", 1.0, 100.0),
-    "SIM_GPS_LAG_MS": ("gps_lag_s", 1e-3, 2000.0),
-    "SIM_GPS_NOISE": ("gps_noise_m", 1.0, 100.0),
-    "SIM_GPS_VNOISE": ("gps_velocity_noise_m_s", 1.0, 10.0),
-    "SIM_ARSPD_RND": ("airspeed_noise_m_s", 1.0, 20.0),
-    "SIM_ATT_RND_DEG": ("attitude_noise_rad", math.pi / 180.0, 10.0),
-})
-"""Parameter -> (``SensorParams`` field, field units per parameter unit, largest value). SIM_GPS_HZ, SIM_GPS_LAG_MS,
-SIM_GPS_NOISE and SIM_ARSPD_RND are ArduPilot SITL's names; SIM_GPS_VNOISE and SIM_ATT_RND_DEG are the project's.
-SIM_GPS_HZ 0 is the ideal receiver (a fix at every message)."""
 
 
 @dataclass(frozen=True)
@@ -131,12 +123,9 @@ class SimulatedPlane:
         self.parameters.add("ROLL_LIMIT_DEG", limits.roll_max_deg, 1.0, limits.roll_max_deg)
         self.parameters.add("WP_LOITER_RAD", 60.0, 1.0, 32767.0)  # ArduPlane's default; a jet flies a wider circle
         self.parameters.add("WP_RADIUS", 90.0, 1.0, 32767.0)  # ArduPlane's default: a waypoint is reached within it
-        for t in tunables:
-            self.parameters.add(t.name, t.read(), t.minimum, t.maximum, t.write)
         self.sensors = sensors if sensors is not None else SensorModel(SensorParams(), 0)
-        for name, (field_name, scale, maximum) in SENSOR_PARAMS.items():
-            self.parameters.add(name, getattr(self.sensors.params, field_name) / scale, 0.0, maximum,
-                                self._sensor_writer(field_name, scale))
+        for t in (*tunables, *sensor_tunables(self.sensors)):
+            self.parameters.add(t.name, t.read(), t.minimum, t.maximum, t.write)
         self.wind_estimator = WindEstimator()
         self.sensed = Sensed(initial, None)
         """What the autopilot knows now: the telemetry's content."""
@@ -165,11 +154,6 @@ class SimulatedPlane:
         self._outbox: list = []
 
     # ---------------------------------------------------------------- parameters
-    def _sensor_writer(self, field_name: str, scale: float):
-        def write(value: float) -> None:
-            self.sensors.params = replace(self.sensors.params, **{field_name: value * scale})
-        return write
-
     def param(self, name: str) -> float:
         """The value in force of parameter ``name``."""
         return self.parameters.value(name)
@@ -280,9 +264,10 @@ class SimulatedPlane:
         if self.guided and not self.holding:
             roll = self.target_roll_rad
         elif self.mode == AUTO and self.loiter_center_ne is None:
-            roll = self._course_roll(snapshot, self._mission_bearing(snapshot))
+            roll = course_roll(snapshot, self._mission_bearing(snapshot), _WAYPOINT_COURSE_GAIN_1_S)
         elif self.loiter_center_ne is not None:
-            roll = self._loiter_roll(snapshot)
+            roll = circle_roll(snapshot, self.loiter_center_ne, self.loiter_radius_m(snapshot.airspeed_m_s),
+                               _LOITER_COURSE_GAIN_1_S)
         else:  # hold the heading: a coordinated turn at a rate proportional to the heading error
             error = wrap_pi(self.hold_heading_rad - snapshot.yaw_rad)
             rate = _HEADING_HOLD_GAIN_1_S * error
@@ -318,13 +303,6 @@ class SimulatedPlane:
         target = self.navigator.target(self.mission.items)
         return math.atan2(target.east_m - snapshot.east_m, target.north_m - snapshot.north_m)
 
-    def _course_roll(self, snapshot: AircraftSnapshot, wanted_course: float) -> float:
-        """Roll of a coordinated turn towards ``wanted_course`` (the course over ground, turned at most to the roll limit)."""
-        v = max(snapshot.airspeed_m_s, 1.0)
-        moving = math.hypot(snapshot.velocity_north_m_s, snapshot.velocity_east_m_s) > 1.0
-        course = math.atan2(snapshot.velocity_east_m_s, snapshot.velocity_north_m_s) if moving else snapshot.yaw_rad
-        return math.atan(_WAYPOINT_COURSE_GAIN_1_S * wrap_pi(wanted_course - course) * v / GRAVITY_M_S2)
-
     def mission_current_message(self):
         """MISSION_CURRENT: the item being flown, the mission's size, and whether AUTO is flying it."""
         total = len(self.mission.items)
@@ -337,23 +315,6 @@ class SimulatedPlane:
         """The circle flown: WP_LOITER_RAD, or the radius of a turn at 80 % of the roll limit if that is wider."""
         tightest = max(airspeed_m_s, 1.0) ** 2 / (GRAVITY_M_S2 * math.tan(_LOITER_ROLL_SHARE * self.roll_limit_rad))
         return max(self.param("WP_LOITER_RAD"), tightest)
-
-    def _loiter_roll(self, snapshot: AircraftSnapshot) -> float:
-        """Roll that circles clockwise about ``loiter_center_ne``: the circle's own bank, plus a turn towards it.
-
-        The course aimed at is the circle's tangent turned towards the centre by atan((d - R) / (R / 2)):
-        outside the circle it points in, inside it points out, on it it follows it.
-        """
-        v = max(snapshot.airspeed_m_s, 1.0)
-        radius = self.loiter_radius_m(v)
-        north, east = snapshot.north_m - self.loiter_center_ne[0], snapshot.east_m - self.loiter_center_ne[1]
-        distance = math.hypot(north, east)
-        bearing = math.atan2(east, north)  # from the centre to the aircraft
-        wanted = bearing + math.pi / 2 + math.atan2(distance - radius, radius / 2)
-        moving = math.hypot(snapshot.velocity_north_m_s, snapshot.velocity_east_m_s) > 1.0
-        course = math.atan2(snapshot.velocity_east_m_s, snapshot.velocity_north_m_s) if moving else snapshot.yaw_rad
-        rate = v / radius + _LOITER_COURSE_GAIN_1_S * wrap_pi(wanted - course)
-        return math.atan(rate * v / GRAVITY_M_S2)
 
     # ---------------------------------------------------------------- incoming
     def handle(self, msg, now_s: float) -> list:
@@ -478,25 +439,9 @@ class SimulatedPlane:
         self.wind_estimator.fuse_fix(sensed.fix)
         out = []
         for mid in self.streams.due(now_s, force):
-            out += self.traffic_messages() if mid == mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE else [self.message(mid, now_s)]
+            out += encode_traffic(self.codec, self.traffic, self.origin) if mid == mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE \
+                else [self.message(mid, now_s)]
         return out + self.take_outbox()
-
-    def traffic_messages(self) -> list:
-        """ADSB_VEHICLE for each aircraft of ``traffic`` (ICAO address = its system id), as an ADS-B In receiver
-        reports it: geometric altitude, heading = course over ground, horizontal and vertical speed."""
-        flags = (mavlink.ADSB_FLAGS_VALID_COORDS | mavlink.ADSB_FLAGS_VALID_ALTITUDE | mavlink.ADSB_FLAGS_VALID_HEADING
-                 | mavlink.ADSB_FLAGS_VALID_VELOCITY | mavlink.ADSB_FLAGS_VALID_CALLSIGN)
-        out = []
-        for system_id, snap in self.traffic:
-            lat, lon, _ = geodetic_from_ned(self.origin, snap.north_m, snap.east_m)
-            course = math.degrees(math.atan2(snap.velocity_east_m_s, snap.velocity_north_m_s)) % 360.0
-            speed = math.hypot(snap.velocity_north_m_s, snap.velocity_east_m_s)
-            out.append(self.codec.adsb_vehicle_encode(
-                system_id, int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7)),
-                mavlink.ADSB_ALTITUDE_TYPE_GEOMETRIC, int(round(snap.altitude_m * 1000)), int(round(course * 100)) % 36000,
-                min(int(round(speed * 100)), 65535), max(-32768, min(32767, int(round(-snap.velocity_down_m_s * 100)))),
-                f"UAV{system_id}".encode("ascii"), mavlink.ADSB_EMITTER_TYPE_UAV, 0, flags, 0))
-        return out
 
     def heartbeat(self):
         """HEARTBEAT as ArduPlane sends it: fixed wing, ArduPilot, mode number, mode flags, armed state."""
@@ -538,26 +483,3 @@ class SimulatedPlane:
 def _sender(msg) -> tuple[int, int]:
     """(system, component) of ``msg``'s sender: where an answer goes."""
     return msg.get_srcSystem(), msg.get_srcComponent()
-
-
-FTP_NAK = 129
-"""MAVLink FTP opcode of a negative answer."""
-FTP_ERR_FILE_NOT_FOUND = 10
-FTP_ERR_UNKNOWN_COMMAND = 7
-_FTP_FILE_OPCODES = {3, 4, 6, 7, 8, 9}  # ListDirectory, OpenFileRO, CreateFile, WriteFile, RemoveFile, CreateDirectory
-
-
-def ftp_nak(request: bytes) -> list[int] | None:
-    """The 251-byte FTP payload that NAKs ``request`` (None if it is shorter than the FTP header).
-
-    Header: seq (2 bytes), session, opcode, size, req_opcode, burst_complete, padding, offset
-    (4 bytes), then data. The answer's seq is the request's plus one; its data is one error
-    byte: FileNotFound for a file or directory operation, UnknownCommand for anything else.
-    """
-    if len(request) < 12:
-        return None
-    seq = (request[0] | (request[1] << 8)) + 1
-    opcode = request[3]
-    error = FTP_ERR_FILE_NOT_FOUND if opcode in _FTP_FILE_OPCODES else FTP_ERR_UNKNOWN_COMMAND
-    reply = [seq & 0xFF, (seq >> 8) & 0xFF, request[2], FTP_NAK, 1, opcode, 0, 0, 0, 0, 0, 0, error]
-    return reply + [0] * (251 - len(reply))

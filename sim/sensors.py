@@ -27,7 +27,7 @@ import numpy as np
 from mission.sensors import SensorParams
 from sim.snapshot import AircraftSnapshot
 
-__all__ = ["GpsFix", "Sensed", "SensorModel"]
+__all__ = ["GpsFix", "Sensed", "SensorModel", "fix_of"]
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ class SensorModel:
         """What the autopilot knows at ``t_s`` of an aircraft whose true state is ``truth``."""
         p = self.params
         if p.ideal:
-            return Sensed(truth, _fix_of(t_s, truth))
+            return Sensed(truth, fix_of(t_s, truth))
         noise = self._rng.normal
         att = p.attitude_noise_rad
         airspeed = max(0.0, truth.airspeed_m_s + noise(0.0, p.airspeed_noise_m_s)) if p.airspeed_noise_m_s \
@@ -148,7 +148,7 @@ def _carried_forward(fix: GpsFix, t_s: float, airspeed_m_s: float, yaw_rad: floa
             fix.altitude_m - v_d * dt, v_n, v_e, v_d)
 
 
-def _fix_of(t_s: float, truth: AircraftSnapshot) -> GpsFix:
+def fix_of(t_s: float, truth: AircraftSnapshot) -> GpsFix:
     """The ideal receiver's fix: the truth, now."""
     return GpsFix(t_s, truth.north_m, truth.east_m, truth.altitude_m, truth.velocity_north_m_s,
                   truth.velocity_east_m_s, truth.velocity_down_m_s, truth.airspeed_m_s, truth.yaw_rad)

@@ -265,7 +265,7 @@ def test_gps_raw_int_extended_sys_state_and_home_stream_from_the_start():
 
 def test_mavlink_ftp_is_answered_with_a_nak():
     """Issue 13: an FTP request unanswered made ground stations wait for their timeouts before the parameter fallback."""
-    from bridge.vehicle import FTP_ERR_FILE_NOT_FOUND, FTP_ERR_UNKNOWN_COMMAND, FTP_NAK
+    from bridge.ftp import FTP_ERR_FILE_NOT_FOUND, FTP_ERR_UNKNOWN_COMMAND, FTP_NAK
 
     plane = _plane()
     gcs = new_codec(255, 190)

@@ -27,6 +27,7 @@ import numpy as np
 
 from controller.air_track import air_relative_track
 from controller.encounters import EncounterRules, PairOrders, closest_approach, prediction_key
+from controller.model_error import ModelCorrection, ModelErrorEstimator
 from controller.neighbours import NeighbourPrediction, aligned_positions
 from controller.penalties import course_closest_approach
 from controller.priority import PriorityKey, has_priority_over, priority_key
@@ -75,6 +76,8 @@ class NmpcStep:
     """Whether this vehicle yields to at least one neighbour."""
     yielding_to: tuple[int, ...]
     """Ids of the neighbours whose predictions this vehicle avoids."""
+    model_correction: ModelCorrection | None = None
+    """The model's correction flown at this step (``controller.model_error``; None when it is off)."""
 
     @property
     def airspeed_cmd_m_s(self) -> float:
@@ -123,6 +126,10 @@ class FormationNmpc:
         self._orders = PairOrders(mission.vehicle_id, EncounterRules(
             safe.encounter_radius_m, 2 * safe.protected_radius_m, safe.collision_lookahead_s))
         self._own_history: list[NeighbourPrediction] = []
+        self._last_miss: dict[int, float] = {}  # neighbour id -> the current CPA's miss at the step before
+        self._model_error = (ModelErrorEstimator(settings.model_error, settings.alpha_v_s, settings.sample_time_s)
+                             if settings.model_error.enabled else None)
+        self._last_seen: tuple[float, np.ndarray] | None = None  # (t, state) of the step before
         self._wind = np.zeros(2)
 
     # ------------------------------------------------------------------ helpers
@@ -189,6 +196,7 @@ class FormationNmpc:
         state = self._checked_state(state)
         self._wind = self._checked_wind(wind_ne)
         u_prev = self.last_command if self.last_command is not None else self.initial_command(state)
+        correction = self._learn_model_error(t_s, state)
         track, desired_now, error_now = self._sample_reference(t_s, state)
         z_guess = self._warm_start(u_prev)
         p, avoiding_obstacle, guess_states = self._parameters(state, u_prev, track, z_guess)
@@ -215,9 +223,21 @@ class FormationNmpc:
             avoiding_obstacle=avoiding_obstacle,
             avoiding_collision=bool(yielding),
             yielding_to=tuple(yielding),
+            model_correction=correction,
         )
         self._remember(self.prediction_message(t_s, result))
+        self._last_seen = (t_s, state)
         return result
+
+    def _learn_model_error(self, t_s: float, state: np.ndarray) -> ModelCorrection | None:
+        """Take in the step flown since the one before (``controller.model_error``); the correction to fly now."""
+        if self._model_error is None:
+            return None
+        if self._last_seen is not None and self.last_command is not None:
+            t_before, before = self._last_seen
+            if abs(t_s - t_before - self.settings.sample_time_s) < 1e-6:
+                self._model_error.update(before, self.last_command, state)
+        return self._model_error.correction
 
     def _remember(self, own: NeighbourPrediction) -> None:
         """Keep the own predictions the neighbours may still compare against (the timeout plus the lag)."""
@@ -245,6 +265,9 @@ class FormationNmpc:
         """The slot's track over the horizon, its position now, and the distance to it now."""
         times = t_s + self.settings.sample_time_s * np.arange(self._n + 1)
         track = air_relative_track(self.mission.slot_track(times), self._wind)
+        if self._model_error is not None:  # the roll that turns the slot's rate at the estimated efficiency
+            track = track.copy()
+            track[:, 5] = np.arctan(np.tan(track[:, 5]) / self._model_error.correction.turn_efficiency)
         desired_now = track[0, :2]
         error_now = float(np.hypot(state[0] - desired_now[0], state[1] - desired_now[1]))
         return track, desired_now, error_now
@@ -261,6 +284,9 @@ class FormationNmpc:
         p = np.zeros(self._n_param)
         self._put(p, "x0", state)
         self._put(p, "wind", self._wind)
+        model = (self._model_error.correction if self._model_error is not None
+                 else ModelCorrection.nominal(self.settings.alpha_v_s))
+        self._put(p, "model", model.as_parameters())
         self._put(p, "u_prev", u_prev)
         self._put(p, "track", track.T)
         switches = self._obstacle_switches(state)
@@ -346,10 +372,13 @@ class FormationNmpc:
         heard = _by_vehicle(neighbours, self.mission.vehicle_id, self.settings.sample_time_s, t_s)
         self._orders.forget_all_but(heard)
         safe_mode = self.settings.penalty == "safe"
+        last_miss, self._last_miss = self._last_miss, {}
         for vid, history in heard.items():
             positions = aligned_positions(history[-1], t_s, n)
             cpa = self._current_cpa(state, positions) if safe_mode else None
-            if not self._yields_to(t_s, own_key, history) and not self._emergency(cpa):
+            if cpa is not None:
+                self._last_miss[vid] = cpa[1]
+            if not self._yields_to(t_s, own_key, history) and not self._emergency(cpa, last_miss.get(vid)):
                 continue
             d_now = float(np.hypot(*(state[:2] - positions[0])))
             switches = self._pair_switches(d_now, guess_states, positions, cpa)
@@ -370,18 +399,26 @@ class FormationNmpc:
         their_vel = (positions[1] - positions[0]) / self.settings.sample_time_s
         return closest_approach(positions[0] - state[:2], their_vel - own_vel, self.settings.safety.collision_lookahead_s)
 
-    def _emergency(self, cpa: tuple[float, float] | None) -> bool:
-        """Safe mode's last resort: the CPA (None outside safe mode) is closer than 0.75 d_D and less than
-        ``emergency_lookahead_s`` away.
+    def _emergency(self, cpa: tuple[float, float] | None, miss_before_m: float | None) -> bool:
+        """Safe mode's last resort: the CPA (None outside safe mode), less than ``emergency_lookahead_s``
+        away, will be closer than 0.75 d_D: its miss now, or the miss carried to the CPA's time at the
+        rate it shrank since the step before (``miss_before_m``; None when the neighbour was not heard).
 
         Then the UAV with priority avoids too, whatever the order says: the yielder alone can
         no longer make it (it is squeezed between several neighbours, or the order changed late).
+        The trend catches a yielder that is losing: squeezed between two UAVs crossing its path,
+        its miss fell 20-45 m a step and was still 166 m 4 s before the closest approach (paper_arrow
+        seed 100, 95.5 m apart in the end without it). A yielder holding its miss near d_D
+        (head-on: it loses a metre or two a step) is left to pass alone.
         """
         safe = self.settings.safety
         if cpa is None or safe.emergency_lookahead_s <= 0:
             return False
         t_cpa, miss = cpa
-        return t_cpa < safe.emergency_lookahead_s and miss < 0.75 * safe.protected_radius_m
+        if t_cpa >= safe.emergency_lookahead_s:
+            return False
+        rate = 0.0 if miss_before_m is None else min(miss - miss_before_m, 0.0) / self.settings.sample_time_s
+        return miss + rate * t_cpa < 0.75 * safe.protected_radius_m
 
     def _yields_to(self, t_s: float, own_key: PriorityKey, history: list[NeighbourPrediction]) -> bool:
         """Whether this UAV yields to the neighbour of ``history`` (its predictions, oldest first)."""

@@ -56,6 +56,7 @@ def parameter_layout(horizon_steps: int, n_obstacles: int, n_neighbours: int) ->
     return [
         ("x0", 5),
         ("wind", 2),
+        ("model", 3),
         ("u_prev", 2),
         ("track", TRACK_COLUMNS * (n + 1)),
         ("obstacles", OBSTACLE_COLUMNS * n_obstacles),
@@ -100,10 +101,11 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     u_half_dm = ca.DM(u_half)
     u = ca.repmat(u_mid_dm, 1, n) + ca.repmat(u_half_dm, 1, n) * z
     wind = parts["wind"]
-    X = _rollout_states(s, parts["x0"], u, wind)
+    correction = parts["model"] if s.model_error.enabled else None
+    X = _rollout_states(s, parts["x0"], u, wind, correction)
 
     cost = _CostTerms()
-    _add_tracking(cost, s, X, u, ca.reshape(parts["track"], TRACK_COLUMNS, n + 1))
+    _add_tracking(cost, s, X, u, ca.reshape(parts["track"], TRACK_COLUMNS, n + 1), correction)
     obstacle_raw = _add_obstacles(cost, s, X, wind, parts["obstacles"], n_obstacles)
     _add_neighbours(cost, s, X, wind, parts["neighbours"])
 
@@ -127,17 +129,24 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     )
 
 
-def _rollout_states(s: NmpcSettings, x0, u, wind):
-    """X = [x0, x1, ..., xN] (5, N + 1): eq. (2.5) stepped under the commands u (2, N) in the wind (2,)."""
-    step_fn = discrete_model_function(s.alpha_v_s, s.alpha_roll_s, s.sample_time_s, s.model_substeps)
+def _rollout_states(s: NmpcSettings, x0, u, wind, correction=None):
+    """X = [x0, x1, ..., xN] (5, N + 1): eq. (2.5) stepped under the commands u (2, N) in the wind (2,);
+    with the model's ``correction`` [eta, alpha_v, offset] (``controller.model_error``) when given."""
+    corrected = correction is not None
+    step_fn = discrete_model_function(s.alpha_v_s, s.alpha_roll_s, s.sample_time_s, s.model_substeps, corrected)
+    extra = (correction,) if corrected else ()
     xs = [x0]
     for k in range(s.horizon_steps):
-        xs.append(step_fn(xs[-1], u[:, k], wind))
+        xs.append(step_fn(xs[-1], u[:, k], wind, *extra))
     return ca.horzcat(*xs)
 
 
-def _add_tracking(cost: _CostTerms, s: NmpcSettings, X, u, track) -> None:
-    """Q and P of (3.2) over the horizon, then Q_N: the terminal error and a cost-to-go."""
+def _add_tracking(cost: _CostTerms, s: NmpcSettings, X, u, track, correction=None) -> None:
+    """Q and P of (3.2) over the horizon, then Q_N: the terminal error and a cost-to-go.
+
+    With a model ``correction``, P's speed term compares the airspeed the command settles at
+    (command plus the estimated offset) with the slot's; the roll term's roll_d is corrected by the caller.
+    """
     n = s.horizon_steps
     L = s.length_scale_m
     V = s.speed_scale_m_s
@@ -151,8 +160,9 @@ def _add_tracking(cost: _CostTerms, s: NmpcSettings, X, u, track) -> None:
 
     for k in range(1, n):
         track_terms(k, w.position)
+    settled = u[0, :] if correction is None else u[0, :] + correction[2]  # the airspeed each command settles at
     for k in range(n):
-        cost.add(w.speed_command, (u[0, k] - track[4, k]) / V)
+        cost.add(w.speed_command, (settled[k] - track[4, k]) / V)
         cost.add(w.roll_command, u[1, k] - track[5, k])
     # Q_N: the terminal error, and a cost-to-go: the error lookahead_s later if the UAV
     # and its slot both kept their terminal velocities, e + tau (v_uav - v_slot).

@@ -18,7 +18,8 @@ import numpy as np
 from controller.solvers import SOLVERS
 from mission.setting_error import SettingError, check_above, check_choice, check_integer, check_non_negative, check_positive
 
-__all__ = ["CommandLimits", "CostWeights", "SafetySettings", "NmpcSettings", "PENALTY_MODES", "MAX_HORIZON_STEPS"]
+__all__ = ["CommandLimits", "CostWeights", "SafetySettings", "ModelErrorSettings", "NmpcSettings", "PENALTY_MODES",
+           "MAX_HORIZON_STEPS"]
 
 PENALTY_MODES = ("safe", "smooth", "paper")
 MAX_HORIZON_STEPS = 25
@@ -134,6 +135,29 @@ class SafetySettings:
 
 
 @dataclass(frozen=True)
+class ModelErrorSettings:
+    """Whether and how the NMPC learns what its model gets wrong (``controller.model_error``)."""
+
+    enabled: bool = False
+    """Off: the model is eq. (2.1) as written; on: ``controller.model_error`` fits the turn efficiency
+    in flight and the model flies with it."""
+    fit_speed: bool = False
+    """Also fit the airspeed loop's lag and steady offset (with ``enabled``). Off by default: on the JSBSim
+    A-4 the fitted lag (8-15 s, the response to small command changes) set the airspeed command oscillating
+    (docs/model_error.md)."""
+    memory_s: float = 60.0
+    """Time constant of the fit's exponential forgetting."""
+    prior_samples: float = 20.0
+    """Weight of the nominal model, in samples of a typical manoeuvre (a 10 deg banked turn, a 5 m/s speed step)."""
+
+    def __post_init__(self) -> None:
+        for name in ("enabled", "fit_speed"):
+            if not isinstance(getattr(self, name), bool):
+                raise SettingError("ModelErrorSettings", name, getattr(self, name), "must be true or false")
+        check_positive(self, "memory_s", "prior_samples")
+
+
+@dataclass(frozen=True)
 class NmpcSettings:
     """Everything one vehicle's NMPC needs besides the mission it flies."""
 
@@ -151,6 +175,8 @@ class NmpcSettings:
     """The tracking cost's weights (3.2)."""
     safety: SafetySettings = field(default_factory=SafetySettings)
     """Collision and obstacle zones and penalties (3.3)-(3.6)."""
+    model_error: ModelErrorSettings = field(default_factory=ModelErrorSettings)
+    """The in-flight estimate of the model's errors (offset-free tracking), off by default."""
     penalty: str = "safe"
     """The collision and obstacle rules, one of ``PENALTY_MODES``:
 

@@ -17,7 +17,7 @@ import re
 from dataclasses import dataclass, fields, replace
 from typing import Any, Callable, Mapping, Union
 
-from controller.settings import CommandLimits, CostWeights, NmpcSettings, SafetySettings
+from controller.settings import CommandLimits, CostWeights, ModelErrorSettings, NmpcSettings, SafetySettings
 from formation.scenario.model import GivenState, Scenario, StartBox, normalise_plant_spec
 from mavlink.signing_key import parse_signing_key
 from mission.formations import FormationShape
@@ -28,7 +28,7 @@ from mission.reference import ReferenceTrajectory, TurnSegment
 from mission.sensors import SensorParams
 from mission.wind import Wind
 
-__all__ = ["Kind", "Key", "Items", "Fields", "NUMBER", "INTEGER", "STRING", "PAIR", "SLOTS", "SCENARIO", "SHAPE",
+__all__ = ["Kind", "Key", "Items", "Fields", "NUMBER", "INTEGER", "STRING", "BOOLEAN", "PAIR", "SLOTS", "SCENARIO", "SHAPE",
            "SCENARIO_UNCHECKED_PLANT", "SETTINGS", "key_path"]
 
 
@@ -53,6 +53,10 @@ def _check_number(value: Any):
 
 def _check_integer(value: Any):
     return None if isinstance(value, int) and not isinstance(value, bool) else ("", value, "expected an integer")
+
+
+def _check_boolean(value: Any):
+    return None if isinstance(value, bool) else ("", value, "expected true or false")
 
 
 def _check_string(value: Any):
@@ -87,6 +91,7 @@ class Kind:
 NUMBER = Kind("number", _check_number, float)
 INTEGER = Kind("integer", _check_integer)
 STRING = Kind("string", _check_string)
+BOOLEAN = Kind("boolean", _check_boolean)
 PAIR = Kind("[a, b]", _check_pair, lambda v: (float(v[0]), float(v[1])))
 SLOTS = Kind("[[right_km, forward_km], ...]", _check_slots, lambda v: [(float(a), float(b)) for a, b in v])
 
@@ -201,6 +206,13 @@ SAFETY = Fields(SafetySettings, {
     "emergency_lookahead_s": Key("safety.emergency_lookahead_s"),
     "encounter_radius_d_d": Key("safety.encounter_radius_d_d"),
 })
+MODEL_ERROR = Fields(ModelErrorSettings, {
+    "enabled": Key("controller.model_error.enabled", BOOLEAN),
+    "fit_speed": Key("controller.model_error.fit_speed", BOOLEAN),
+    "memory_s": Key("controller.model_error.memory_s"),
+    "prior_samples": Key("controller.model_error.prior_samples"),
+})
+"""``[controller.model_error]``: the in-flight fit of the model's errors (off unless ``enabled = true``)."""
 NMPC = Fields(NmpcSettings, {
     "horizon_steps": Key("controller.horizon_steps", INTEGER, required=True),
     "sample_time_s": Key("controller.sample_time_s", required=True),
@@ -209,6 +221,7 @@ NMPC = Fields(NmpcSettings, {
     "limits": LIMITS,
     "weights": WEIGHTS,
     "safety": SAFETY,
+    "model_error": MODEL_ERROR,
     "penalty": Key("controller.penalty", STRING),
     "solver": Key("controller.solver", STRING),
     "max_neighbours": Key("controller.max_neighbours", INTEGER),  # the reader's default: every other UAV
@@ -294,5 +307,6 @@ SCENARIO = Fields(Scenario, {
 SCENARIO_UNCHECKED_PLANT = SCENARIO.with_key("plant_spec", Key("aircraft.plant", STRING))
 """The same, with ``aircraft.plant`` taken as written (an agent must not import sim/ to check it)."""
 
-SETTINGS = {CommandLimits: LIMITS, CostWeights: WEIGHTS, SafetySettings: SAFETY, NmpcSettings: NMPC}
+SETTINGS = {CommandLimits: LIMITS, CostWeights: WEIGHTS, SafetySettings: SAFETY, ModelErrorSettings: MODEL_ERROR,
+            NmpcSettings: NMPC}
 """The keys of each settings dataclass."""

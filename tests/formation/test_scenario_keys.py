@@ -14,7 +14,7 @@ import re
 
 import pytest
 
-from controller.settings import PENALTY_MODES, CommandLimits, CostWeights, NmpcSettings, SafetySettings
+from controller.settings import PENALTY_MODES, CommandLimits, CostWeights, ModelErrorSettings, NmpcSettings, SafetySettings
 from controller.solvers import SOLVERS
 from formation.scenario import ScenarioError, load_scenario
 from formation.scenario.keys import SCENARIO, SETTINGS, Fields, Key, key_path
@@ -23,7 +23,7 @@ from sim.kinematic_plant import KinematicPlantParams
 from tests.paths import SCENARIOS
 
 ARROW = SCENARIOS / "paper_arrow.toml"
-NESTED = {CommandLimits: "limits", CostWeights: "weights", SafetySettings: "safety"}
+NESTED = {CommandLimits: "limits", CostWeights: "weights", SafetySettings: "safety", ModelErrorSettings: "model_error"}
 """Where each settings class sits in ``NmpcSettings``."""
 CHOICES = {"penalty": PENALTY_MODES, "solver": SOLVERS}
 PLANT_KEYS = {"alpha_v_s": "aircraft.alpha_v_s", "alpha_roll_s": "aircraft.alpha_roll_s", "step_s": "aircraft.plant_step_s"}
@@ -67,6 +67,8 @@ def _from_key_units(key: str, file_value):
 
 def _other_value(name: str, file_value):
     """A valid value different from ``file_value``, as TOML text and as Python."""
+    if isinstance(file_value, bool):
+        return ("false" if file_value else "true"), not file_value
     if isinstance(file_value, str):
         choices = CHOICES[name]
         new = choices[(choices.index(file_value) + 1) % len(choices)]
@@ -77,9 +79,9 @@ def _other_value(name: str, file_value):
     return repr(new), new
 
 
-SETTINGS_FIELDS = [(cls, f.name) for cls in (CommandLimits, CostWeights, SafetySettings, NmpcSettings)
+SETTINGS_FIELDS = [(cls, f.name) for cls in (CommandLimits, CostWeights, SafetySettings, ModelErrorSettings, NmpcSettings)
                    for f in dataclasses.fields(cls) if not (cls is NmpcSettings and f.name in NESTED.values())]
-"""Every field of every settings class, but the three that hold the other classes."""
+"""Every field of every settings class, but the four that hold the other classes."""
 
 
 def test_every_field_of_every_settings_class_has_a_key() -> None:

@@ -25,7 +25,7 @@ from typing import TextIO
 
 from formation.results.metrics import format_metric
 
-__all__ = ["scaled_scenario_file", "bench_scale"]
+__all__ = ["scaled_scenario_file", "bench_scale", "scale_table", "MemorySampler"]
 
 
 def scaled_scenario_file(source: Path, count: int, duration_s: float, out_dir: Path) -> Path:
@@ -56,21 +56,27 @@ def _rss_mb(pid: int) -> float:
     return 0.0
 
 
-def _children(pid: int) -> list[int]:
-    out = []
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (children, their children, ...), from /proc."""
+    parent_of = {}
     for entry in os.listdir("/proc"):
         if entry.isdigit():
             try:
                 with open(f"/proc/{entry}/stat", encoding="ascii") as f:
-                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
-                        out.append(int(entry))
+                    parent_of[int(entry)] = int(f.read().rsplit(")", 1)[1].split()[1])
             except (OSError, ValueError, IndexError):
                 continue
+    out, frontier = [], [pid]
+    while frontier:
+        below = [c for c, p in parent_of.items() if p in frontier]
+        out += below
+        frontier = below
     return out
 
 
-class _MemorySampler:
-    """The largest total and the largest single child resident size (MB) while a MAVLink run flies."""
+class MemorySampler:
+    """The largest total and the largest single resident size (MB) of this process and every process below it,
+    sampled every 0.2 s while a MAVLink run flies."""
 
     def __init__(self) -> None:
         self.total_mb = 0.0
@@ -78,7 +84,7 @@ class _MemorySampler:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
-    def __enter__(self) -> "_MemorySampler":
+    def __enter__(self) -> "MemorySampler":
         self._thread.start()
         return self
 
@@ -89,7 +95,7 @@ class _MemorySampler:
     def _run(self) -> None:
         me = os.getpid()
         while not self._stop.wait(0.2):
-            sizes = [_rss_mb(c) for c in _children(me)]
+            sizes = [_rss_mb(c) for c in _descendants(me)]
             self.total_mb = max(self.total_mb, _rss_mb(me) + sum(sizes))
             self.child_mb = max([self.child_mb, *sizes])
 
@@ -123,7 +129,7 @@ def bench_scale(source: Path, counts: list[int], duration_s: float, out_dir: Pat
         _say(rows[-1], stream)
         if mavlink:
             start = time.perf_counter()
-            with _MemorySampler() as memory:
+            with MemorySampler() as memory:
                 result = fly_mavlink(scenario, out_dir / f"work_{n}")
             rows.append(_row(n, "mavlink", result.metrics, time.perf_counter() - start, duration_s, memory.total_mb,
                              memory.child_mb))

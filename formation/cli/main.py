@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import shutil
 import sys
 from contextlib import contextmanager
@@ -11,6 +12,7 @@ from pathlib import Path
 
 from controller.settings import PENALTY_MODES
 from controller.solvers import SOLVERS
+from formation.bench.profiling import PROFILE_DIR_ENV, profiled
 from formation.cli.logs import add_log_commands
 from formation.cli.mavlink_commands import add_mavlink_commands
 from formation.cli.output import parse_wind, print_error, require_positive, summary_table, write_fitted_time_constants
@@ -176,11 +178,23 @@ def _add_executor_options(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_bench(args) -> int:
-    """``formation bench``: measure the NMPC step, the plants and whole runs."""
-    from formation.bench.nmpc_bench import run_bench
+    """``formation bench``: the NMPC step, whole runs, the plants, the MAVLink command and its profile; the scale."""
+    from formation.bench.suite import run_suite
+    from formation.scenario.loader import scenario_path
 
     scenario = load_scenario(args.scenario)
-    run_bench(scenario, solvers=args.solver or list(SOLVERS), stream=sys.stdout, out=Path(args.out) if args.out else None)
+    if args.repeats < 1:
+        raise ScenarioError(f"--repeats must be >= 1, got {args.repeats}")
+    if args.scale is not None and (not args.scale or min(args.scale) < 1):
+        raise ScenarioError("--scale must be one or more numbers of aircraft >= 1")
+    require_positive("--scale-duration", args.scale_duration)
+    scale_source = scenario_path(args.scale_scenario) if args.scale else None
+    try:
+        run_suite(scenario, solvers=args.solver or list(SOLVERS), stream=sys.stdout,
+                  out=Path(args.out) if args.out else None, repeats=args.repeats, mavlink=not args.no_mavlink,
+                  scale_counts=args.scale, scale_source=scale_source, scale_duration_s=args.scale_duration)
+    except ValueError as exc:  # the scale scenario has no [formation] count
+        raise ScenarioError(str(exc)) from None
     return 0
 
 
@@ -280,10 +294,17 @@ def build_parser() -> argparse.ArgumentParser:
     scale.add_argument("--out", default="runs/bench_scale", help="output directory (default runs/bench_scale)")
     scale.set_defaults(func=cmd_bench_scale)
 
-    bench = sub.add_parser("bench", help="measure NMPC step times with obstacles and four neighbours active")
+    bench = sub.add_parser("bench", help="measure the NMPC step, whole runs, the plants, the MAVLink command and its "
+                                          "profile (and with --scale the cost against N): JSON and Markdown")
     bench.add_argument("scenario")
     bench.add_argument("--solver", choices=SOLVERS, action="append", help="solver(s) to measure (default: all)")
-    bench.add_argument("--out", help="write the figures as JSON here")
+    bench.add_argument("--repeats", type=int, default=3, help="repeats of each timed item; medians (default 3)")
+    bench.add_argument("--no-mavlink", action="store_true", help="leave out the MAVLink command and its profile")
+    bench.add_argument("--scale", type=int, nargs="+", metavar="N", help="also fly --scale-scenario grown to these "
+                                                                       "numbers of aircraft (e.g. 5 10 20 50)")
+    bench.add_argument("--scale-scenario", default="arrow20", help="a scenario with [formation] count (default arrow20)")
+    bench.add_argument("--scale-duration", type=float, default=60.0, help="simulated seconds per scale run (default 60)")
+    bench.add_argument("--out", help="write the figures as JSON here, and as Markdown beside it (.md)")
     bench.set_defaults(func=cmd_bench)
 
     ident = sub.add_parser("identify-airframe",
@@ -314,6 +335,10 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "seed", None) is not None and args.seed < 0:
         return print_error(f"--seed must be >= 0, got {args.seed}")
     try:
+        profile_dir = os.environ.get(PROFILE_DIR_ENV)
+        if profile_dir:  # a process of a profiled run (formation bench --profile): profile this command
+            name = args.func.__name__.removeprefix("cmd_").replace("_", "-")
+            return profiled(lambda: args.func(args), Path(profile_dir), name)
         return args.func(args)
     except ScenarioError as exc:
         return print_error(exc)

@@ -1,0 +1,60 @@
+"""formation bench: the profile summary puts each kind of work where it belongs; the suite writes JSON and Markdown."""
+
+import json
+import time
+
+import casadi as ca
+import pytest
+
+from formation.bench.profiling import KINDS, profiled, summarise_profiles
+from formation.cli import main
+from tests.paths import SCENARIOS
+
+
+def _work() -> int:
+    x = ca.SX.sym("x", 40)
+    f = ca.Function("f", [x], [ca.sumsqr(ca.sin(x) * ca.cos(x))])
+    for _ in range(3000):
+        f(1.0)
+    time.sleep(0.3)
+    return 0
+
+
+def test_the_profile_summary_splits_a_process_into_kinds_of_work(tmp_path):
+    assert profiled(_work, tmp_path, "agent") == 0
+    roles = summarise_profiles(tmp_path)
+    agents = roles["agents"]
+    assert agents["processes"] == 1
+    assert agents["waiting"] == pytest.approx(0.3, abs=0.05)  # the sleep
+    assert agents["solves"] > 0.0  # casadi's compiled code
+    assert sum(agents[k] for k in KINDS) == pytest.approx(agents["total_s"], rel=1e-6)
+
+
+def test_a_profile_is_written_when_the_command_fails(tmp_path):
+    def broken():
+        raise RuntimeError("boom")
+
+    with pytest.raises(RuntimeError):
+        profiled(broken, tmp_path, "sitl")
+    assert len(list(tmp_path.glob("sitl-*.prof"))) == 1 and "bridge" in summarise_profiles(tmp_path)
+
+
+@pytest.mark.slow
+@pytest.mark.jsbsim
+def test_bench_without_mavlink_writes_its_figures_as_json_and_markdown(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert main(["bench", str(SCENARIOS / "paper_arrow.toml"), "--solver", "sqp-rti", "--repeats", "1", "--no-mavlink",
+                 "--out", str(out)]) == 0
+    figures = json.loads(out.read_text())
+    assert [r["solver"] for r in figures["step"]] == ["sqp-rti"]
+    assert [r["plant"] for r in figures["inprocess"]] == ["kinematic", "jsbsim:A4"]
+    assert all(r["repeats"] == 1 and r["wall_s"] > 0 for r in figures["inprocess"])
+    assert "mavlink" not in figures and "scale" not in figures
+    markdown = out.with_suffix(".md").read_text()
+    assert "| sqp-rti |" in markdown and "| jsbsim:A4 |" in markdown
+
+
+def test_bench_refuses_bad_counts(capsys):
+    assert main(["bench", str(SCENARIOS / "paper_arrow.toml"), "--repeats", "0"]) == 2
+    assert main(["bench", str(SCENARIOS / "paper_arrow.toml"), "--scale", "0"]) == 2
+    assert "--scale" in capsys.readouterr().err

@@ -32,6 +32,7 @@ from typing import TextIO
 import numpy as np
 
 from agent.neighbour_link import NeighbourLink
+from agent.reach import far_neighbours
 from agent.traffic import TrafficTable
 from controller import FormationNmpc
 from mavlink.connection import mavutil
@@ -400,7 +401,7 @@ class _Pilot:
         heard = self.link.poll(t, self.ts)
         heard = heard + self.traffic.stand_ins(heard, t, self.ts, self.nmpc.settings.horizon_steps)
         result = self.nmpc.step(t, state, heard, wind)
-        self.link.publish(self.nmpc.prediction_message(t, result))
+        self.link.publish(self.nmpc.prediction_message(t, result), self._far_neighbours(t, state, wind))
         v_cmd, roll_cmd = self._command(t_ms, result.command)
         self.steps += 1
         self.next_step_ms = t_ms + int(round(self.ts * 1000))
@@ -415,6 +416,14 @@ class _Pilot:
         if t + self.ts >= config.duration_s - 1e-9:
             return self._done()
         return None
+
+    def _far_neighbours(self, t: float, state: np.ndarray, wind) -> frozenset[int]:
+        """The neighbours provably out of reach (``agent.reach``): they get this prediction on heartbeats only."""
+        settings = self.nmpc.settings
+        speed = settings.limits.speed_max_m_s + math.hypot(*wind)
+        steps = self.link.heartbeat_steps + 1 + self.link.max_delay_steps + settings.priority_lag_steps
+        return far_neighbours(self.link.table.newest(), state[:2], t, self.nmpc.encounter_rules, speed,
+                              2 * steps * settings.sample_time_s)
 
     def _command(self, t_ms: int, command) -> tuple[float, float]:
         """MAV_CMD_GUIDED_CHANGE_SPEED when the airspeed changed, then SET_ATTITUDE_TARGET answering ``t_ms``."""

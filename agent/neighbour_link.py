@@ -1,7 +1,10 @@
-"""Neighbour predictions over UDP: publish to every neighbour, receive with the paper's delay.
+"""Neighbour predictions over UDP: publish to the neighbours, receive with the paper's delay.
 
 Each agent listens on its own UDP port and sends each prediction (one MAVLink 2 frame,
-``agent/prediction_message.py``, signed when a key is set) to every neighbour's port.
+``agent/prediction_message.py``, signed when a key is set) to every neighbour's port, every
+step to those within reach and every ``heartbeat_steps`` steps to those provably out of it
+(``publish``'s ``far_ids``, from ``agent.reach``): the traffic grows with the neighbours in
+reach, not with N squared.
 The receiving side applies the artificial delay of PAPER_NOTES before the NMPC sees a
 message: d in [0, d_max] control steps from ``mission.delays.delay_steps`` (seeded, keyed by
 sender, receiver and step), so a prediction stamped at step k becomes visible at step
@@ -75,6 +78,8 @@ class LinkStats:
     bad: int = 0
     implausible: int = 0
     released: int = 0
+    held_back: int = 0
+    """Predictions not sent to a neighbour out of reach (between heartbeats)."""
     delays: list = field(default_factory=list)
 
 
@@ -84,9 +89,16 @@ class NeighbourLink:
     def __init__(self, vehicle_id: int, *, listen_port: int, peers: list[tuple[str, int]], seed: int,
                  max_delay_steps: int, timeout_s: float, lockstep: bool = True, speedup: float = 1.0,
                  faults: LinkFaults = LinkFaults(), signing_key: bytes | None = None, host: str = "127.0.0.1",
-                 points: int | None = None, vehicles: int | None = None) -> None:
+                 points: int | None = None, vehicles: int | None = None, peer_ids: list[int] | None = None,
+                 heartbeat_steps: int = 1) -> None:
+        if peer_ids is not None and len(peer_ids) != len(peers):
+            raise ValueError(f"peer_ids must name every peer: {len(peer_ids)} ids for {len(peers)} peers")
+        if heartbeat_steps < 1:
+            raise ValueError(f"heartbeat_steps must be >= 1, got {heartbeat_steps}")
         self.vehicle_id = vehicle_id
         self.peers = peers
+        self.peer_ids = peer_ids
+        self.heartbeat_steps = heartbeat_steps
         self.seed = seed
         self.max_delay_steps = max_delay_steps
         self.lockstep = lockstep
@@ -112,10 +124,16 @@ class NeighbourLink:
                           f"{exc.strerror}") from None
         self.sock.setblocking(False)
 
-    def publish(self, prediction: NeighbourPrediction) -> None:
-        """Send ``prediction`` to every neighbour (one that is not listening is the network's loss)."""
+    def publish(self, prediction: NeighbourPrediction, far_ids: frozenset[int] = frozenset()) -> None:
+        """Send ``prediction`` to every neighbour (one that is not listening is the network's loss); to those of
+        ``far_ids`` (out of reach; needs ``peer_ids``) only on the heartbeat steps."""
         frame = encode_prediction(self.codec, prediction).pack(self.codec)
-        for peer in self.peers:
+        step = int(round(prediction.stamp_s / prediction.sample_time_s))
+        heartbeat = step % self.heartbeat_steps == 0
+        for i, peer in enumerate(self.peers):
+            if not heartbeat and self.peer_ids is not None and self.peer_ids[i] in far_ids:
+                self.stats.held_back += 1
+                continue
             try:
                 self.sock.sendto(frame, peer)
                 self.stats.sent += 1

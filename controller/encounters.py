@@ -50,6 +50,12 @@ class EncounterRules:
     lookahead_s: float
     """... within this many seconds under constant velocity: in conflict."""
 
+    def reach_m(self, speed_m_s: float, uncertain_s: float = 0.0) -> float:
+        """How far apart two aircraft no faster than ``speed_m_s`` (over ground) must be, their positions known to
+        ``uncertain_s`` (the age of what is known of them), for no conflict to begin: the closest approach within
+        the look-ahead is then beyond both the encounter radius and the conflict miss."""
+        return max(self.encounter_radius_m, self.conflict_miss_m) + 2.0 * speed_m_s * (self.lookahead_s + uncertain_s)
+
 
 def closest_approach(rel_ne: np.ndarray, rel_vel_ne: np.ndarray, horizon_s: float) -> tuple[float, float]:
     """(time, miss distance) of the closest approach of two points in constant relative motion.
@@ -146,6 +152,11 @@ class PairOrders:
             return None
         mine = next((p for p in own_history if p.stamp_s == theirs.stamp_s), None)
         return None if mine is None else self.yields_to(mine, theirs)
+
+    def forget(self, vehicle_id: int) -> None:
+        """Drop what is held about one neighbour (one out of reach: no conflict can be ongoing with it)."""
+        self._locked.pop(vehicle_id, None)
+        self._seen_stamp.pop(vehicle_id, None)
 
     def forget_all_but(self, heard_ids) -> None:
         """Drop what is held about the neighbours no longer heard."""

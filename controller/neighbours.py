@@ -86,6 +86,10 @@ class NeighbourTable:
         held.sort(key=lambda p: p.stamp_s)
         return True
 
+    def newest(self) -> dict[int, NeighbourPrediction]:
+        """The newest prediction held of each neighbour, by id."""
+        return {vid: held[-1] for vid, held in self._held.items() if held}
+
     def fresh(self, t_s: float) -> list[NeighbourPrediction]:
         """Predictions not older than the timeout at ``t_s`` and not in its future, by (vehicle id, stamp).
 

@@ -132,6 +132,11 @@ class FormationNmpc:
         self._last_seen: tuple[float, np.ndarray] | None = None  # (t, state) of the step before
         self._wind = np.zeros(2)
 
+    @property
+    def encounter_rules(self) -> EncounterRules:
+        """When a pair is in conflict (safe mode's hysteresis); its ``reach_m`` bounds who can come close."""
+        return self._orders.rules
+
     # ------------------------------------------------------------------ helpers
     def _scale(self, u: np.ndarray) -> np.ndarray:
         return (np.asarray(u, dtype=float) - self._u_mid) / self._u_half
@@ -373,8 +378,15 @@ class FormationNmpc:
         self._orders.forget_all_but(heard)
         safe_mode = self.settings.penalty == "safe"
         last_miss, self._last_miss = self._last_miss, {}
+        reach_speed = self.settings.limits.speed_max_m_s + float(np.hypot(*self._wind))
+        lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
         for vid, history in heard.items():
-            positions = aligned_positions(history[-1], t_s, n)
+            newest = history[-1]
+            gap = float(np.hypot(*(state[:2] - newest.positions_ne[0])))
+            if gap > self._orders.rules.reach_m(reach_speed, lag_s + t_s - newest.stamp_s):
+                self._orders.forget(vid)  # no conflict can begin or go on with it: nothing to compute
+                continue
+            positions = aligned_positions(newest, t_s, n)
             cpa = self._current_cpa(state, positions) if safe_mode else None
             if cpa is not None:
                 self._last_miss[vid] = cpa[1]

@@ -54,6 +54,7 @@ def cmd_agent(args) -> int:
     """
     from agent.client import AgentConfig, run_agent
     from agent.neighbour_link import LinkFaults, NeighbourLink
+    from agent.reach import heartbeat_steps
     from controller import FormationNmpc
 
     scenario = load_scenario(args.scenario, check_plant_spec=False).with_overrides(
@@ -63,14 +64,17 @@ def cmd_agent(args) -> int:
     if not 0 <= v < scenario.vehicles:
         raise ScenarioError(f"--vehicle must be 1..{scenario.vehicles} for {scenario.name}, got {args.vehicle}")
     key = _signing_key(args.signing_key, scenario)
-    peers = _peers(args.neighbours) if args.neighbours else [
-        ("127.0.0.1", args.exchange_port + j) for j in range(scenario.vehicles) if j != v]
+    others = [j for j in range(scenario.vehicles) if j != v]
+    peers = _peers(args.neighbours) if args.neighbours else [("127.0.0.1", args.exchange_port + j) for j in others]
+    peer_ids = None if args.neighbours else others  # given addresses: ids unknown, so every step to each
     try:
         faults = LinkFaults(loss=args.loss, duplicate=args.duplicate, reorder=args.reorder)
         link = NeighbourLink(v, listen_port=args.exchange_port + v, peers=peers, seed=scenario.seed, host=args.exchange_host,
                              max_delay_steps=scenario.delay_max_steps, timeout_s=scenario.nmpc.neighbour_timeout_s,
                              lockstep=args.speedup is None, speedup=args.speedup or 1.0, faults=faults, signing_key=key,
-                             points=scenario.nmpc.horizon_steps + 1, vehicles=scenario.vehicles)
+                             points=scenario.nmpc.horizon_steps + 1, vehicles=scenario.vehicles, peer_ids=peer_ids,
+                             heartbeat_steps=heartbeat_steps(scenario.nmpc.neighbour_timeout_s, scenario.delay_max_steps,
+                                                             scenario.nmpc.sample_time_s))
         config = AgentConfig(vehicle_id=v, mavlink_url=args.mavlink, origin=scenario.origin,
                              duration_s=args.duration or scenario.duration_s, arm=args.arm,
                              telemetry_timeout_s=args.telemetry_timeout, log_path=Path(args.log) if args.log else None,
@@ -85,7 +89,8 @@ def cmd_agent(args) -> int:
     finally:
         link.close()
         st = link.stats
-        print(f"UAV{v + 1}: neighbour link: sent {st.sent}, received {st.received}, released {st.released}; "
+        print(f"UAV{v + 1}: neighbour link: sent {st.sent} (held back {st.held_back}: out of reach), received "
+              f"{st.received}, released {st.released}; "
               f"lost {st.lost}, duplicated {st.duplicated}, reordered {st.reordered} (injected); refused "
               f"{st.refused} (signature), {st.implausible} (implausible), {st.bad} (bad data)", flush=True)
     return outcome.exit_code

@@ -413,15 +413,19 @@ class FormationNmpc:
 
     def _emergency(self, cpa: tuple[float, float] | None, miss_before_m: float | None) -> bool:
         """Safe mode's last resort: the CPA (None outside safe mode), less than ``emergency_lookahead_s``
-        away, will be closer than 0.75 d_D: its miss now, or the miss carried to the CPA's time at the
-        rate it shrank since the step before (``miss_before_m``; None when the neighbour was not heard).
+        away, will be closer than 0.75 d_D: its miss now, or, once the miss is inside the protected zone
+        (d_D), the miss carried to the CPA's time at the rate it shrank since the step before
+        (``miss_before_m``; None when the neighbour was not heard).
 
         Then the UAV with priority avoids too, whatever the order says: the yielder alone can
         no longer make it (it is squeezed between several neighbours, or the order changed late).
         The trend catches a yielder that is losing: squeezed between two UAVs crossing its path,
         its miss fell 20-45 m a step and was still 166 m 4 s before the closest approach (paper_arrow
         seed 100, 95.5 m apart in the end without it). A yielder holding its miss near d_D
-        (head-on: it loses a metre or two a step) is left to pass alone.
+        (head-on: it loses a metre or two a step) is left to pass alone, and so is one whose miss is
+        still outside the protected zone. (Counting the trend there too made UAVs in their slots leave
+        them for a UAV passing through the formation: JSBSim paper_arrow seed 1 in a 10 m/s crosswind
+        reached its formation at 163.5 s instead of 118.5 s.)
         """
         safe = self.settings.safety
         if cpa is None or safe.emergency_lookahead_s <= 0:
@@ -429,7 +433,11 @@ class FormationNmpc:
         t_cpa, miss = cpa
         if t_cpa >= safe.emergency_lookahead_s:
             return False
-        rate = 0.0 if miss_before_m is None else min(miss - miss_before_m, 0.0) / self.settings.sample_time_s
+        if miss < 0.75 * safe.protected_radius_m:
+            return True
+        if miss_before_m is None or miss >= safe.protected_radius_m:
+            return False
+        rate = min(miss - miss_before_m, 0.0) / self.settings.sample_time_s
         return miss + rate * t_cpa < 0.75 * safe.protected_radius_m
 
     def _yields_to(self, t_s: float, own_key: PriorityKey, history: list[NeighbourPrediction]) -> bool:

@@ -217,10 +217,12 @@ def test_the_uav_with_priority_avoids_too_when_a_collision_is_seconds_away():
         assert (1 in result.yielding_to) == avoids, gap_m
 
 
-@pytest.mark.parametrize("shrink_m_per_step, avoids", [(0.0, False), (2.0, False), (30.0, True)])
-def test_the_uav_with_priority_avoids_when_the_yielder_is_losing_the_miss(shrink_m_per_step, avoids):
+@pytest.mark.parametrize("miss_m, shrink_m_per_step, avoids", [(180.0, 0.0, False), (180.0, 2.0, False),
+                                                                 (180.0, 30.0, True), (230.0, 30.0, False)])
+def test_the_uav_with_priority_avoids_when_the_yielder_is_losing_the_miss(miss_m, shrink_m_per_step, avoids):
     """A CPA 180 m off (inside d_D, above 0.75 d_D) 4 s away: held or nearly held, the yielder is left to it;
-    shrinking 30 m a step (a squeezed yielder), carried to the CPA it is under 0.75 d_D, and both avoid."""
+    shrinking 30 m a step (a squeezed yielder), carried to the CPA it is under 0.75 d_D, and both avoid.
+    Outside the protected zone (230 m) a shrinking miss is the yielder's own business."""
     ref = ReferenceTrajectory(0.0, 0.0, 0.0, 150.0)
     mission = VehicleMission(0, SlotOffset(0.0, 0.0), ref)
     nmpc = FormationNmpc(NmpcSettings(max_neighbours=1), mission)
@@ -229,9 +231,9 @@ def test_the_uav_with_priority_avoids_when_the_yielder_is_losing_the_miss(shrink
     for k in range(5):
         t = 0.5 * k
         result = nmpc.step(t, x, heard)
-        # head-on at 300 m/s of closing, 4 s to the CPA at the last step; the miss ends at 180 m
+        # head-on at 300 m/s of closing, 4 s to the CPA at the last step; the miss ends at miss_m
         ahead_m = 1200.0 + 150.0 * (4 - k)
-        side_m = 180.0 + shrink_m_per_step * (4 - k)
+        side_m = miss_m + shrink_m_per_step * (4 - k)
         pts = np.array([[x[0] + ahead_m - 75.0 * s, x[1] + side_m] for s in range(6)])
         heard.append(NeighbourPrediction(1, t, 0.5, pts, 5000.0, False))
         x = result.predicted_states[1]

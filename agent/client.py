@@ -35,7 +35,7 @@ from agent.neighbour_link import NeighbourLink
 from agent.reach import far_neighbours
 from agent.traffic import TrafficTable
 from controller import FormationNmpc
-from mavlink.connection import mavutil
+from mavlink.connection import close_connection, mavutil
 from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, mavlink
 from mavlink.modes import GUIDED
 from mavlink.signing import enable_signing
@@ -156,7 +156,7 @@ def run_agent(config: AgentConfig, nmpc: FormationNmpc, link: NeighbourLink, str
         return _fly(config, nmpc, link, conn, log, stream)
     finally:
         log.close()
-        conn.close()
+        close_connection(conn)
 
 
 PAIR_TOLERANCE_MS = 100

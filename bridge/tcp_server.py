@@ -3,7 +3,10 @@
 MAVLink over TCP is a byte stream: a frame may arrive in pieces, so every client has its own
 parser (a codec of the vehicle's dialect, signed like the vehicle when it signs). What the
 vehicle sends goes to every client; a client that cannot keep up (its socket buffer full) or
-that went away is dropped, and the vehicle flies on.
+that went away is dropped, and the vehicle flies on. A client is dropped only after what it
+sent has been read: an agent writes its last command and closes at once, and the next write
+to it fails (the client reset the connection, its unread telemetry still in it). Dropping it
+then lost that last command, and the lockstep world waited out its deadline for it.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ class TcpServer:
         self.sock.listen(MAX_CLIENTS)
         self.sock.setblocking(False)
         self.clients: dict[socket.socket, "mavlink.MAVLink"] = {}
+        self._closing: set[socket.socket] = set()  # writes failed: read what is left, then drop
         self.dropped = 0
         """Clients dropped: gone away, or too slow to take what the vehicle sends."""
 
@@ -71,11 +75,16 @@ class TcpServer:
                     self._drop(conn)
                     break
                 out.append((parser, data))
+            if conn in self._closing:
+                self._drop(conn)
         return out
 
     def send(self, frame: bytes) -> None:
-        """Write ``frame`` to every client (dropping a client whose buffer is full or that is gone)."""
+        """Write ``frame`` to every client; one whose buffer is full or that is gone is written no more, and dropped
+        at the next ``poll``, once what it sent has been read."""
         for conn in list(self.clients):
+            if conn in self._closing:
+                continue
             try:
                 sent = conn.send(frame)
             except (BlockingIOError, InterruptedError):
@@ -83,10 +92,11 @@ class TcpServer:
             except OSError:
                 sent = -1
             if sent != len(frame):  # a part-written frame would corrupt the stream: the client is dropped
-                self._drop(conn)
+                self._closing.add(conn)
 
     def _drop(self, conn: socket.socket) -> None:
         self.clients.pop(conn, None)
+        self._closing.discard(conn)
         self.dropped += 1
         try:
             conn.close()
@@ -98,4 +108,5 @@ class TcpServer:
         for conn in list(self.clients):
             self.clients.pop(conn)
             conn.close()
+        self._closing.clear()
         self.sock.close()

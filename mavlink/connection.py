@@ -9,9 +9,38 @@ connection imports it from here.
 from __future__ import annotations
 
 import os
+import socket
+import time
 
 os.environ["MAVLINK20"] = "1"
 
 from pymavlink import mavutil  # noqa: E402
 
-__all__ = ["mavutil"]
+__all__ = ["mavutil", "close_connection"]
+
+
+def close_connection(conn, drain_s: float = 1.0) -> None:
+    """Close a ``mavutil`` connection so that the last frames written reach the peer.
+
+    A TCP socket closed with unread data in it is reset (RST), and the peer may then drop what
+    it had not read yet: an agent's last command, written just before it closed, was lost that
+    way about one run in three, and the bridge's lockstep world waited out its deadline for it.
+    So a TCP connection is shut down for writing first (the peer reads everything, then the
+    end), and what the peer still sends is read and dropped until it closes too or ``drain_s``
+    passes. Other connections are just closed.
+    """
+    sock = getattr(conn, "port", None)
+    if isinstance(sock, socket.socket) and sock.type == socket.SOCK_STREAM:
+        try:
+            sock.shutdown(socket.SHUT_WR)
+            sock.setblocking(False)
+            until = time.monotonic() + drain_s
+            while time.monotonic() < until:
+                try:
+                    if not sock.recv(65536):
+                        break  # the peer closed its side
+                except (BlockingIOError, InterruptedError):
+                    time.sleep(0.01)
+        except OSError:
+            pass  # already reset or closed: nothing more to save
+    conn.close()

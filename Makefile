@@ -35,7 +35,7 @@ sweep: $(STAMP)
 	$(BIN)/formation sweep paper_arrow --seeds 100 --penalty safe --penalty smooth --penalty paper --out runs/paper_arrow_sweep
 
 bench: $(STAMP)
-	$(BIN)/formation bench paper_arrow --out runs/bench.json
+	$(BIN)/formation bench paper_arrow --scale 5 10 20 50 --out runs/bench.json
 
 clean:
 	rm -rf $(VENV) runs

@@ -65,8 +65,13 @@ def _kind(filename: str, function: str) -> str:
     return "other Python"
 
 
+_ROLES = {"sitl": "bridge", "agent": "agents", "run": "run command"}
+"""What each profiled command is in a MAVLink run (``run``: the command that starts the others and reads the tlogs)."""
+
+
 def _role(path: Path) -> str:
-    return "bridge" if path.name.startswith("sitl-") else "agents" if path.name.startswith("agent-") else path.stem
+    command = path.stem.rsplit("-", 1)[0]
+    return _ROLES.get(command, command)
 
 
 def summarise_profiles(profile_dir: Path) -> dict:

@@ -39,6 +39,13 @@ def test_a_profile_is_written_when_the_command_fails(tmp_path):
     assert len(list(tmp_path.glob("sitl-*.prof"))) == 1 and "bridge" in summarise_profiles(tmp_path)
 
 
+def test_the_run_command_is_named_apart_from_the_bridge_and_the_agents(tmp_path):
+    for name in ("run", "agent", "sitl"):  # one process here: one file per command
+        profiled(lambda: 0, tmp_path, name)
+    roles = summarise_profiles(tmp_path)
+    assert {r: roles[r]["processes"] for r in roles} == {"run command": 1, "agents": 1, "bridge": 1}
+
+
 @pytest.mark.slow
 @pytest.mark.jsbsim
 def test_bench_without_mavlink_writes_its_figures_as_json_and_markdown(tmp_path, capsys):

@@ -104,9 +104,10 @@ def state_from_telemetry(origin: GeodeticOrigin, gpi, attitude, previous_psi: fl
 
     psi and v are those of the air velocity, GLOBAL_POSITION_INT's velocity minus the wind (the
     wind triangle the model flies; in still air the course and speed over ground). The
-    direction of motion, not the heading (ATTITUDE.yaw): the two differ by the sideslip (the
-    JSBSim A-4 skids about 0.8 deg outwards in a 17 deg banked turn, which put every aircraft
-    15-17 m outside its slot). Below 1 m/s, where the course means nothing, the heading. psi
+    direction of motion, not the heading (ATTITUDE.yaw): in a banked turn they differ by the
+    angle of attack seen in the bank, alpha sin(roll), and the sideslip (the JSBSim A-4's path
+    is about 0.8 deg off its heading in a 17-18 deg banked turn, its sideslip 0.07 deg; using
+    the heading put every aircraft 15-17 m outside its slot). Below 1 m/s, where the course means nothing, the heading. psi
     is made continuous with ``previous_psi`` (no 2 pi jumps).
     """
     north, east, _ = ned_from_geodetic(origin, gpi.lat * 1e-7, gpi.lon * 1e-7, gpi.alt * 1e-3)

@@ -111,7 +111,8 @@ class WindEstimator:
     What ArduPlane's estimate amounts to without its EKF: each sample gives one triangle,
     ``wind = v_ground - airspeed (cos yaw, sin yaw)``; they are averaged with time constant
     ``time_constant_s``, which keeps sensor noise out and lets the estimate lag a change
-    of wind. Sideslip and airspeed error go into the estimate, as they do on the aircraft.
+    of wind. Sideslip, the angle of attack seen in a bank and airspeed error go into the estimate, as they do on
+    the aircraft.
     """
 
     def __init__(self, time_constant_s: float = 10.0) -> None:

@@ -376,7 +376,8 @@ class _Pilot:
     def wind_ne(self, t: float, gpi, attitude) -> tuple[float, float]:
         """The wind the model flies in: the vehicle's WIND if it sends one, else the agent's own estimate."""
         if self.airspeed_m_s is not None:
-            self.own_wind.update(t, (gpi.vx * 0.01, gpi.vy * 0.01), self.airspeed_m_s, float(attitude.yaw))
+            self.own_wind.update(t, (gpi.vx * 0.01, gpi.vy * 0.01), self.airspeed_m_s, float(attitude.yaw),
+                                 float(attitude.roll), float(attitude.pitch), gpi.vz * 0.01)
         if self.autopilot_wind_ne is not None:
             return self.autopilot_wind_ne
         return to_centimetres(self.own_wind.estimate_ne)

@@ -18,8 +18,8 @@ import numpy as np
 
 from mission.setting_error import SettingError, check_choice, check_non_negative
 
-__all__ = ["TURBULENCE_SEVERITIES", "Wind", "wind_ne_from", "from_deg_of", "air_relative", "WindEstimator",
-           "to_centimetres"]
+__all__ = ["TURBULENCE_SEVERITIES", "Wind", "wind_ne_from", "from_deg_of", "air_relative", "air_velocity_ne",
+           "WindEstimator", "to_centimetres"]
 
 TURBULENCE_SEVERITIES = ("none", "light", "moderate", "severe")
 """MIL-F-8785C's severities (JSBSim's milspec/Tustin turbulence), as a scenario names them."""
@@ -105,14 +105,41 @@ def air_relative(ground_ne, wind_ne) -> tuple[float, float]:
     return math.atan2(air_e, air_n), math.hypot(air_n, air_e)
 
 
-class WindEstimator:
-    """An autopilot's wind estimate: ground velocity minus airspeed along the heading, low-passed.
+def air_velocity_ne(airspeed_m_s: float, yaw_rad: float, roll_rad: float = 0.0, pitch_rad: float = 0.0,
+                    down_m_s: float = 0.0) -> tuple[float, float]:
+    """The horizontal air velocity of an aircraft with no sideslip, in air that does not move vertically.
 
-    What ArduPlane's estimate amounts to without its EKF: each sample gives one triangle,
-    ``wind = v_ground - airspeed (cos yaw, sin yaw)``; they are averaged with time constant
-    ``time_constant_s``, which keeps sensor noise out and lets the estimate lag a change
-    of wind. Sideslip, the angle of attack seen in a bank and airspeed error go into the estimate, as they do on
-    the aircraft.
+    With no sideslip the air velocity lies in the body's x-z plane, at the angle of attack alpha
+    from the x axis; with no vertical wind its down component is the aircraft's own
+    (``down_m_s``), which fixes alpha. In a banked turn the x-z plane is tilted, so the path
+    points alpha sin(roll) off the heading: the A-4 at 150 m/s in an 18 deg bank flies 0.8 deg
+    off its heading with 0.07 deg of sideslip. Level and wings level (pitch and ``down_m_s``
+    zero) it is the airspeed along the heading, exactly.
+    """
+    c_psi, s_psi = math.cos(yaw_rad), math.sin(yaw_rad)
+    if pitch_rad == 0.0 and down_m_s == 0.0:
+        return airspeed_m_s * c_psi, airspeed_m_s * s_psi
+    c_phi, s_phi = math.cos(roll_rad), math.sin(roll_rad)
+    c_th, s_th = math.cos(pitch_rad), math.sin(pitch_rad)
+    x_b = (c_th * c_psi, c_th * s_psi, -s_th)
+    z_b = (c_phi * s_th * c_psi + s_phi * s_psi, c_phi * s_th * s_psi - s_phi * c_psi, c_phi * c_th)
+    # -s_th cos(alpha) + c_phi c_th sin(alpha) = down / airspeed: R sin(alpha + gamma) with tan(gamma) = -s_th / (c_phi c_th)
+    r = math.hypot(x_b[2], z_b[2])
+    ratio = 0.0 if airspeed_m_s <= 0 or r == 0 else max(-1.0, min(1.0, down_m_s / airspeed_m_s / r))
+    alpha = math.asin(ratio) - math.atan2(x_b[2], z_b[2])
+    c_a, s_a = math.cos(alpha), math.sin(alpha)
+    return airspeed_m_s * (c_a * x_b[0] + s_a * z_b[0]), airspeed_m_s * (c_a * x_b[1] + s_a * z_b[1])
+
+
+class WindEstimator:
+    """An autopilot's wind estimate: ground velocity minus the air velocity with no sideslip, low-passed.
+
+    What ArduPlane's EKF converges to when it fuses airspeed and zero sideslip, without its
+    filter: each sample gives one triangle, ``wind = v_ground - air_velocity_ne(...)``; they
+    are averaged with time constant ``time_constant_s``, which keeps sensor noise out and lets
+    the estimate lag a change of wind. Sideslip and airspeed error go into the estimate, as
+    they do on the aircraft; the angle of attack does not (taking the airspeed along the
+    heading read the A-4's alpha sin(roll) in a turn as 1.9 m/s of wind).
     """
 
     def __init__(self, time_constant_s: float = 10.0) -> None:
@@ -135,12 +162,17 @@ class WindEstimator:
         """
         if fix is None or fix.time_s == self._last_t_s:
             return self.estimate_ne
-        return self.update(fix.time_s, (fix.velocity_north_m_s, fix.velocity_east_m_s), fix.airspeed_m_s, fix.yaw_rad)
+        return self.update(fix.time_s, (fix.velocity_north_m_s, fix.velocity_east_m_s), fix.airspeed_m_s, fix.yaw_rad,
+                           fix.roll_rad, fix.pitch_rad, fix.velocity_down_m_s)
 
-    def update(self, t_s: float, ground_ne, airspeed_m_s: float, yaw_rad: float) -> np.ndarray:
-        """Take in one sample at ``t_s``; returns the estimate after it. Non-finite samples are ignored."""
-        sample = np.array([float(ground_ne[0]) - airspeed_m_s * math.cos(yaw_rad),
-                           float(ground_ne[1]) - airspeed_m_s * math.sin(yaw_rad)])
+    def update(self, t_s: float, ground_ne, airspeed_m_s: float, yaw_rad: float, roll_rad: float = 0.0,
+               pitch_rad: float = 0.0, down_m_s: float = 0.0) -> np.ndarray:
+        """Take in one sample at ``t_s`` (attitude and the vertical speed as ``air_velocity_ne`` takes them);
+        returns the estimate after it. Non-finite samples are ignored."""
+        if not all(math.isfinite(x) for x in (airspeed_m_s, yaw_rad, roll_rad, pitch_rad, down_m_s)):
+            return self.estimate_ne
+        air_n, air_e = air_velocity_ne(airspeed_m_s, yaw_rad, roll_rad, pitch_rad, down_m_s)
+        sample = np.array([float(ground_ne[0]) - air_n, float(ground_ne[1]) - air_e])
         if not np.all(np.isfinite(sample)):
             return self.estimate_ne
         if self._estimate is None or self._last_t_s is None:

@@ -45,6 +45,10 @@ class GpsFix:
     """The autopilot's airspeed at the fix's instant (kept with the fix: not measured by the receiver)."""
     yaw_rad: float
     """The autopilot's heading at the fix's instant (likewise)."""
+    roll_rad: float = 0.0
+    """The autopilot's roll at the fix's instant (likewise; with the pitch, the wind estimate's body axes)."""
+    pitch_rad: float = 0.0
+    """The autopilot's pitch at the fix's instant (likewise)."""
 
 
 @dataclass(frozen=True)
@@ -80,7 +84,9 @@ class SensorModel:
         airspeed = max(0.0, truth.airspeed_m_s + noise(0.0, p.airspeed_noise_m_s)) if p.airspeed_noise_m_s \
             else truth.airspeed_m_s
         yaw = (truth.yaw_rad + (noise(0.0, att) if att else 0.0)) % (2.0 * math.pi)
-        self._air = [a for a in self._air if a[0] >= t_s - 3.0] + [(t_s, airspeed, yaw)]
+        roll = truth.roll_rad + (noise(0.0, att) if att else 0.0)
+        pitch = truth.pitch_rad + (noise(0.0, att) if att else 0.0)
+        self._air = [a for a in self._air if a[0] >= t_s - 3.0] + [(t_s, airspeed, yaw, roll, pitch)]
         if p.gps_rate_hz == 0:
             self._take_fix(t_s, truth)
         else:
@@ -103,18 +109,17 @@ class SensorModel:
         sensed = replace(
             truth, north_m=north, east_m=east, altitude_m=alt,
             velocity_north_m_s=v_n, velocity_east_m_s=v_e, velocity_down_m_s=v_d, airspeed_m_s=airspeed,
-            roll_rad=truth.roll_rad + (noise(0.0, att) if att else 0.0),
-            pitch_rad=truth.pitch_rad + (noise(0.0, att) if att else 0.0), yaw_rad=yaw,
+            roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
         )
         return Sensed(sensed, fix)
 
-    def _air_at(self, time_s: float) -> tuple[float, float]:
-        """(airspeed, heading) the autopilot sensed last at or before ``time_s`` (the oldest kept, if none)."""
+    def _air_at(self, time_s: float) -> tuple[float, float, float, float]:
+        """(airspeed, heading, roll, pitch) the autopilot sensed last at or before ``time_s`` (the oldest kept, if none)."""
         best = self._air[0]
         for sample in self._air:
             if sample[0] <= time_s + 1e-9:
                 best = sample
-        return best[1], best[2]
+        return best[1:]
 
     def _take_fix(self, time_s: float, truth: AircraftSnapshot, extrapolate_from_s: float | None = None) -> None:
         """Measure a fix of ``truth`` at ``time_s`` (moved back along its velocity from ``extrapolate_from_s``)."""
@@ -122,7 +127,7 @@ class SensorModel:
         back = 0.0 if extrapolate_from_s is None else extrapolate_from_s - time_s
         noise = self._rng.normal
         pos, vel = p.gps_noise_m, p.gps_velocity_noise_m_s
-        airspeed, yaw = self._air_at(time_s)
+        airspeed, yaw, roll, pitch = self._air_at(time_s)
         fix = GpsFix(
             time_s=time_s,
             north_m=truth.north_m - truth.velocity_north_m_s * back + (noise(0.0, pos) if pos else 0.0),
@@ -131,7 +136,7 @@ class SensorModel:
             velocity_north_m_s=truth.velocity_north_m_s + (noise(0.0, vel) if vel else 0.0),
             velocity_east_m_s=truth.velocity_east_m_s + (noise(0.0, vel) if vel else 0.0),
             velocity_down_m_s=truth.velocity_down_m_s + (noise(0.0, vel) if vel else 0.0),
-            airspeed_m_s=airspeed, yaw_rad=yaw,
+            airspeed_m_s=airspeed, yaw_rad=yaw, roll_rad=roll, pitch_rad=pitch,
         )
         self._pending.append((time_s + p.gps_lag_s, fix))
 
@@ -151,4 +156,5 @@ def _carried_forward(fix: GpsFix, t_s: float, airspeed_m_s: float, yaw_rad: floa
 def fix_of(t_s: float, truth: AircraftSnapshot) -> GpsFix:
     """The ideal receiver's fix: the truth, now."""
     return GpsFix(t_s, truth.north_m, truth.east_m, truth.altitude_m, truth.velocity_north_m_s,
-                  truth.velocity_east_m_s, truth.velocity_down_m_s, truth.airspeed_m_s, truth.yaw_rad)
+                  truth.velocity_east_m_s, truth.velocity_down_m_s, truth.airspeed_m_s, truth.yaw_rad,
+                  truth.roll_rad, truth.pitch_rad)

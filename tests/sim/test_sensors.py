@@ -9,7 +9,7 @@ import pytest
 from mission.sensors import SensorParams
 from mission.wind import Wind, WindEstimator
 from sim.kinematic_plant import KinematicAircraft, KinematicPlantParams
-from sim.sensors import SensorModel
+from sim.sensors import SensorModel, fix_of
 from sim.snapshot import AircraftSnapshot
 
 
@@ -153,3 +153,36 @@ def test_the_estimate_fuses_each_fix_once_and_the_wind_message_says_where_it_blo
     plane.telemetry(0.0, drifting)
     wind = plane.wind_message()
     assert wind.direction == pytest.approx(0.0, abs=0.01) and wind.speed == pytest.approx(10.0, abs=0.01)
+
+
+def test_the_air_velocity_with_no_sideslip_lies_in_the_tilted_body_plane():
+    """Level and wings level: the airspeed along the heading, bit for bit. In an 18 deg bank at 2.74 deg of pitch
+    (the JSBSim A-4 in the paper's turn, level flight) the path points alpha sin(bank) = 0.88 deg off the heading,
+    alpha = atan(tan(pitch) / cos(bank)), and the speed is the airspeed."""
+    from mission.wind import air_velocity_ne
+
+    assert air_velocity_ne(150.0, 0.7) == (150.0 * math.cos(0.7), 150.0 * math.sin(0.7))
+    bank, pitch, heading = math.radians(18.0), math.radians(2.74), math.radians(90.0)
+    n, e = air_velocity_ne(150.0, heading, bank, pitch, 0.0)
+    alpha = math.atan(math.tan(pitch) / math.cos(bank))
+    assert math.hypot(n, e) == pytest.approx(150.0, rel=1e-12)  # level flight: all of it horizontal
+    off = math.degrees(math.atan2(e, n) - heading)
+    assert off == pytest.approx(-math.degrees(alpha * math.sin(bank)), abs=0.01)  # to the left of a right bank's nose
+    assert abs(off) == pytest.approx(0.88, abs=0.02)
+
+
+@pytest.mark.jsbsim
+@pytest.mark.slow
+def test_in_a_jsbsim_turn_in_still_air_the_estimate_stays_near_zero():
+    """The A-4 in an 18 deg banked turn, still air: before, the airspeed along the heading read 1.9 m/s of wind."""
+    from mission.geodetic import GeodeticOrigin
+    from sim.airframes import DEFAULT_AIRFRAME, get_airframe
+    from sim.jsbsim_plant import JsbsimAircraft, JsbsimPlantParams
+
+    plane = JsbsimAircraft(np.array([0.0, 0.0, math.pi / 2, 150.0, 0.0]), JsbsimPlantParams(
+        get_airframe(DEFAULT_AIRFRAME), GeodeticOrigin(-35.363261, 149.165230, 584.0), 3000.0))
+    estimator = WindEstimator()
+    for k in range(120):
+        plane.advance(np.array([150.0, math.radians(18.0)]), 0.5)
+        estimator.fuse_fix(fix_of(0.5 * (k + 1), plane.snapshot()))
+    assert np.hypot(*estimator.estimate_ne) < 0.3

@@ -11,8 +11,8 @@ The controller gets what an agent would: the state as the vehicle's sensors show
 (``sim.sensors``, seeded as the endpoints seed theirs) and the autopilot's wind estimate
 (``mission.wind.WindEstimator``, to 1 cm/s, as the endpoint's WIND message carries it). With
 ideal sensors and a zero estimate (still air on the kinematic plant) that is the plant's own
-state; on JSBSim the estimate reads the flight path's offset from the heading (the angle of attack seen in
-a bank), and the state is built from it. The record and the truth keep the
+state; on JSBSim the estimate is what an autopilot assuming no sideslip gets (near zero in still air), and the
+state is built from it. The record and the truth keep the
 true states. With ideal sensors the sensors sample once a control step; with real ones every
 50 ms, as the bridge's world does.
 """

@@ -37,10 +37,14 @@ def _xdot(x, u, w, alpha_v_s: float, alpha_roll_s: float, m=None):
     )
 
 
-def model_function(alpha_v_s: float, alpha_roll_s: float) -> ca.Function:
-    """Continuous dynamics ``uav_model(x, u, w) -> xdot`` of eq. (2.1) in the wind ``w``."""
+def _check_time_constants(alpha_v_s: float, alpha_roll_s: float) -> None:
     if not (alpha_v_s > 0 and alpha_roll_s > 0):
         raise ValueError(f"time constants must be > 0, got alpha_v_s={alpha_v_s}, alpha_roll_s={alpha_roll_s}")
+
+
+def model_function(alpha_v_s: float, alpha_roll_s: float) -> ca.Function:
+    """Continuous dynamics ``uav_model(x, u, w) -> xdot`` of eq. (2.1) in the wind ``w``."""
+    _check_time_constants(alpha_v_s, alpha_roll_s)
     x = ca.SX.sym("x", 5)
     u = ca.SX.sym("u", 2)
     w = ca.SX.sym("w", 2)
@@ -59,7 +63,7 @@ def discrete_model_function(
     """
     if not sample_time_s > 0 or substeps < 1:
         raise ValueError(f"need sample_time_s > 0 and substeps >= 1, got {sample_time_s}, {substeps}")
-    model_function(alpha_v_s, alpha_roll_s)  # checks the time constants
+    _check_time_constants(alpha_v_s, alpha_roll_s)
     x = ca.SX.sym("x", 5)
     u = ca.SX.sym("u", 2)
     w = ca.SX.sym("w", 2)

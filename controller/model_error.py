@@ -76,7 +76,6 @@ class ModelErrorEstimator:
         self._turn_r = 0.0  # sum of weighted regressor * measurement
         self._speed_s = np.zeros((2, 2))
         self._speed_r = np.zeros(2)
-        self.samples = 0
         self.correction = ModelCorrection.nominal(alpha_v_s)
 
     def update(self, before, command, after) -> ModelCorrection:
@@ -94,7 +93,6 @@ class ModelErrorEstimator:
         if self.settings.fit_speed:
             self._speed_s = lam * self._speed_s + np.outer(phi, phi)
             self._speed_r = lam * self._speed_r + phi * dv
-        self.samples += 1
         self.correction = self._solve()
         return self.correction
 

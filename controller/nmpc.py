@@ -26,12 +26,13 @@ from typing import Sequence
 import numpy as np
 
 from controller.air_track import air_relative_track
-from controller.encounters import EncounterRules, PairOrders, closest_approach, prediction_key
+from controller.avoidance import NeighbourAvoidance
+from controller.encounters import EncounterRules
 from controller.model_error import ModelCorrection, ModelErrorEstimator
-from controller.neighbours import NeighbourPrediction, aligned_positions
+from controller.neighbours import NeighbourPrediction
 from controller.penalties import course_closest_approach
-from controller.priority import PriorityKey, has_priority_over, priority_key
-from controller.problem import NEIGHBOUR_EXTRA, build_problem
+from controller.priority import PriorityKey, priority_key
+from controller.problem import build_problem
 from controller.settings import NmpcSettings
 from controller.solvers import ITERATE_STATUSES
 from controller.state import StateLike, state_vector
@@ -122,20 +123,17 @@ class FormationNmpc:
         self.solves = 0
         self.failures = 0
         self._failures_in_row = 0
-        safe = settings.safety
-        self._orders = PairOrders(mission.vehicle_id, EncounterRules(
-            safe.encounter_radius_m, 2 * safe.protected_radius_m, safe.collision_lookahead_s))
-        self._own_history: list[NeighbourPrediction] = []
-        self._last_miss: dict[int, float] = {}  # neighbour id -> the current CPA's miss at the step before
+        self._avoidance = NeighbourAvoidance(settings, mission.vehicle_id)
         self._model_error = (ModelErrorEstimator(settings.model_error, settings.alpha_v_s, settings.sample_time_s)
                              if settings.model_error.enabled else None)
         self._last_seen: tuple[float, np.ndarray] | None = None  # (t, state) of the step before
+        self._nominal_model = ModelCorrection.nominal(settings.alpha_v_s).as_parameters()
         self._wind = np.zeros(2)
 
     @property
     def encounter_rules(self) -> EncounterRules:
         """When a pair is in conflict (safe mode's hysteresis); its ``reach_m`` bounds who can come close."""
-        return self._orders.rules
+        return self._avoidance.rules
 
     # ------------------------------------------------------------------ helpers
     def _scale(self, u: np.ndarray) -> np.ndarray:
@@ -230,7 +228,7 @@ class FormationNmpc:
             yielding_to=tuple(yielding),
             model_correction=correction,
         )
-        self._remember(self.prediction_message(t_s, result))
+        self._avoidance.remember(self.prediction_message(t_s, result))
         self._last_seen = (t_s, state)
         return result
 
@@ -243,11 +241,6 @@ class FormationNmpc:
             if abs(t_s - t_before - self.settings.sample_time_s) < 1e-6:
                 self._model_error.update(before, self.last_command, state)
         return self._model_error.correction
-
-    def _remember(self, own: NeighbourPrediction) -> None:
-        """Keep the own predictions the neighbours may still compare against (the timeout plus the lag)."""
-        keep_s = self.settings.neighbour_timeout_s + self.settings.priority_lag_steps * self.settings.sample_time_s
-        self._own_history = [p for p in self._own_history if own.stamp_s - p.stamp_s <= keep_s + 1e-9] + [own]
 
     @staticmethod
     def _checked_wind(wind_ne: Sequence[float] | None) -> np.ndarray:
@@ -289,9 +282,8 @@ class FormationNmpc:
         p = np.zeros(self._n_param)
         self._put(p, "x0", state)
         self._put(p, "wind", self._wind)
-        model = (self._model_error.correction if self._model_error is not None
-                 else ModelCorrection.nominal(self.settings.alpha_v_s))
-        self._put(p, "model", model.as_parameters())
+        self._put(p, "model", self._model_error.correction.as_parameters() if self._model_error is not None
+                  else self._nominal_model)
         self._put(p, "u_prev", u_prev)
         self._put(p, "track", track.T)
         switches = self._obstacle_switches(state)
@@ -307,7 +299,7 @@ class FormationNmpc:
     def _align_neighbours(self, t_s: float, state: np.ndarray, guess_states: np.ndarray, p: np.ndarray,
                           own_key: PriorityKey, neighbours: Sequence[NeighbourPrediction]) -> list[int]:
         """Fill p's neighbour block from the aligned predictions (``guess_states``: the warm start's); the ids yielded to."""
-        yielding, nb_block = self._neighbour_block(t_s, state, guess_states, own_key, neighbours)
+        yielding, nb_block = self._avoidance.block(t_s, state, guess_states, own_key, neighbours, self._wind)
         if self._n_nb:
             self._put(p, "neighbours", nb_block)
         return yielding
@@ -369,96 +361,6 @@ class FormationNmpc:
             plan.append(self._scale(u))
         return np.concatenate(plan)
 
-    def _neighbour_block(self, t_s, state, guess_states, own_key, neighbours):
-        """Aligned positions, velocities and switches of the nearest neighbours this UAV must avoid."""
-        n = self._n
-        block = np.zeros((2 * n + NEIGHBOUR_EXTRA, self._n_nb))
-        candidates = []
-        heard = _by_vehicle(neighbours, self.mission.vehicle_id, self.settings.sample_time_s, t_s)
-        self._orders.forget_all_but(heard)
-        safe_mode = self.settings.penalty == "safe"
-        last_miss, self._last_miss = self._last_miss, {}
-        reach_speed = self.settings.limits.speed_max_m_s + float(np.hypot(*self._wind))
-        lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
-        for vid, history in heard.items():
-            newest = history[-1]
-            gap = float(np.hypot(*(state[:2] - newest.positions_ne[0])))
-            if gap > self._orders.rules.reach_m(reach_speed, lag_s + t_s - newest.stamp_s):
-                self._orders.forget(vid)  # no conflict can begin or go on with it: nothing to compute
-                continue
-            positions = aligned_positions(newest, t_s, n)
-            cpa = self._current_cpa(state, positions) if safe_mode else None
-            if cpa is not None:
-                self._last_miss[vid] = cpa[1]
-            if not self._yields_to(t_s, own_key, history) and not self._emergency(cpa, last_miss.get(vid)):
-                continue
-            d_now = float(np.hypot(*(state[:2] - positions[0])))
-            switches = self._pair_switches(d_now, guess_states, positions, cpa)
-            if any(switches):
-                candidates.append((d_now, vid, positions, switches))
-        candidates.sort(key=lambda c: (c[0], c[1]))
-        yielding = []
-        ts = self.settings.sample_time_s
-        for slot, (_, vid, positions, (near, ahead)) in enumerate(candidates[: self._n_nb]):
-            block[: 2 * n, slot] = positions[1:].ravel()
-            block[2 * n:, slot] = (float(near), float(ahead), *((positions[1] - positions[0]) / ts))
-            yielding.append(vid)
-        return yielding, block
-
-    def _current_cpa(self, state: np.ndarray, positions: np.ndarray) -> tuple[float, float]:
-        """(time, miss) of the closest approach now, both flying on: this UAV at its state, the neighbour as predicted."""
-        own_vel = state[3] * np.array([math.cos(state[2]), math.sin(state[2])]) + self._wind
-        their_vel = (positions[1] - positions[0]) / self.settings.sample_time_s
-        return closest_approach(positions[0] - state[:2], their_vel - own_vel, self.settings.safety.collision_lookahead_s)
-
-    def _emergency(self, cpa: tuple[float, float] | None, miss_before_m: float | None) -> bool:
-        """Safe mode's last resort: the CPA (None outside safe mode), less than ``emergency_lookahead_s``
-        away, will be closer than 0.75 d_D: its miss now, or, once the miss is inside the protected zone
-        (d_D), the miss carried to the CPA's time at the rate it shrank since the step before
-        (``miss_before_m``; None when the neighbour was not heard).
-
-        Then the UAV with priority avoids too, whatever the order says: the yielder alone can
-        no longer make it (it is squeezed between several neighbours, or the order changed late).
-        The trend catches a yielder that is losing: squeezed between two UAVs crossing its path,
-        its miss fell 20-45 m a step and was still 166 m 4 s before the closest approach (paper_arrow
-        seed 100, 95.5 m apart in the end without it). A yielder holding its miss near d_D
-        (head-on: it loses a metre or two a step) is left to pass alone, and so is one whose miss is
-        still outside the protected zone. (Counting the trend there too made UAVs in their slots leave
-        them for a UAV passing through the formation: JSBSim paper_arrow seed 1 in a 10 m/s crosswind
-        reached its formation at 163.5 s instead of 118.5 s.)
-        """
-        safe = self.settings.safety
-        if cpa is None or safe.emergency_lookahead_s <= 0:
-            return False
-        t_cpa, miss = cpa
-        if t_cpa >= safe.emergency_lookahead_s:
-            return False
-        if miss < 0.75 * safe.protected_radius_m:
-            return True
-        if miss_before_m is None or miss >= safe.protected_radius_m:
-            return False
-        rate = min(miss - miss_before_m, 0.0) / self.settings.sample_time_s
-        return miss + rate * t_cpa < 0.75 * safe.protected_radius_m
-
-    def _yields_to(self, t_s: float, own_key: PriorityKey, history: list[NeighbourPrediction]) -> bool:
-        """Whether this UAV yields to the neighbour of ``history`` (its predictions, oldest first)."""
-        if self.settings.penalty != "safe":  # the paper's rule: own error now against the neighbour's newest
-            return not has_priority_over(own_key, prediction_key(history[-1]))
-        lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
-        decided = self._orders.yields_at(t_s - lag_s, self._own_history, history)
-        return True if decided is None else decided  # undecided (the first lag steps): both sides yield
-
-    def _pair_switches(self, d_now: float, guess_states: np.ndarray, positions: np.ndarray,
-                       cpa: tuple[float, float] | None) -> tuple[bool, bool]:
-        """(near, look-ahead): whether the protected-zone penalty and the pair look-ahead (safe mode: ``cpa``
-        given) are on at time k, the neighbour ``d_now`` away."""
-        two_d_d = 2 * self.settings.safety.protected_radius_m
-        if self.settings.penalty == "paper":
-            return d_now < two_d_d, False
-        gaps = np.hypot(*(guess_states[:2, :] - positions.T))
-        near = bool(d_now < two_d_d or gaps.min() < two_d_d)
-        return near, cpa is not None and cpa[1] < two_d_d
-
     def prediction_message(self, t_s: float, result: NmpcStep) -> NeighbourPrediction:
         """What this UAV tells its neighbours after the step at ``t_s``."""
         return NeighbourPrediction(
@@ -469,20 +371,3 @@ class FormationNmpc:
             distance_error_m=result.distance_error_m,
             avoiding_obstacle=result.avoiding_obstacle,
         )
-
-
-def _by_vehicle(predictions: Sequence[NeighbourPrediction], own_id: int, sample_time_s: float,
-                t_s: float) -> dict[int, list[NeighbourPrediction]]:
-    """The predictions of each other vehicle, oldest first (one stamp once).
-
-    Predictions of another sample time or stamped after ``t_s`` are left out: no neighbour
-    flying this scenario sends them (the exchange refuses them first; this is the controller's
-    own guard, since aligning one with a tiny sample time would take (t - stamp) / Ts steps).
-    """
-    grouped: dict[int, dict[float, NeighbourPrediction]] = {}
-    for p in predictions:
-        if abs(p.sample_time_s - sample_time_s) > 1e-9 * sample_time_s or p.stamp_s > t_s + 1e-9:
-            continue
-        if p.vehicle_id != own_id:
-            grouped.setdefault(p.vehicle_id, {})[p.stamp_s] = p
-    return {vid: [by_stamp[s] for s in sorted(by_stamp)] for vid, by_stamp in sorted(grouped.items())}

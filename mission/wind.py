@@ -113,12 +113,11 @@ def air_velocity_ne(airspeed_m_s: float, yaw_rad: float, roll_rad: float = 0.0, 
     from the x axis; with no vertical wind its down component is the aircraft's own
     (``down_m_s``), which fixes alpha. In a banked turn the x-z plane is tilted, so the path
     points alpha sin(roll) off the heading: the A-4 at 150 m/s in an 18 deg bank flies 0.8 deg
-    off its heading with 0.07 deg of sideslip. Level and wings level (pitch and ``down_m_s``
-    zero) it is the airspeed along the heading, exactly.
+    off its heading with 0.07 deg of sideslip. In level flight at zero pitch (the kinematic
+    plant, at any bank short of 90 deg) alpha is 0 and this is the airspeed along the heading,
+    bit for bit.
     """
     c_psi, s_psi = math.cos(yaw_rad), math.sin(yaw_rad)
-    if pitch_rad == 0.0 and down_m_s == 0.0:
-        return airspeed_m_s * c_psi, airspeed_m_s * s_psi
     c_phi, s_phi = math.cos(roll_rad), math.sin(roll_rad)
     c_th, s_th = math.cos(pitch_rad), math.sin(pitch_rad)
     x_b = (c_th * c_psi, c_th * s_psi, -s_th)

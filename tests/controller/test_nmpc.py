@@ -199,21 +199,27 @@ def test_failures_in_a_row_reinitialise_instead_of_freezing_the_command(monkeypa
         assert abs(b.command[1] - a.command[1]) <= math.radians(10.0) + TOL
 
 
+def _with_priority_against(points_at, steps=5):
+    """The UAV with priority (its neighbour's error is far larger) flies ``steps`` steps on its slot, hearing after
+    each the neighbour's prediction ``points_at(k, x)``; (the last result, the NMPC, the state, what it heard)."""
+    mission = VehicleMission(0, SlotOffset(0.0, 0.0), ReferenceTrajectory(0.0, 0.0, 0.0, 150.0))
+    nmpc = FormationNmpc(NmpcSettings(max_neighbours=1), mission)
+    x = np.array([0.0, 0.0, 0.0, 150.0, 0.0])
+    heard = []
+    for k in range(steps):
+        t = 0.5 * k
+        result = nmpc.step(t, x, heard)
+        heard.append(NeighbourPrediction(1, t, 0.5, points_at(k, x), 5000.0, False))
+        x = result.predicted_states[1]
+    return result, nmpc, x, heard
+
+
 def test_the_uav_with_priority_avoids_too_when_a_collision_is_seconds_away():
     """Safe mode's last resort: a CPA closer than 0.75 d_D within 6 s makes both avoid, whatever the order."""
-    ref = ReferenceTrajectory(0.0, 0.0, 0.0, 150.0)
-    mission = VehicleMission(0, SlotOffset(0.0, 0.0), ref)
     for gap_m, avoids in ((1500.0, True), (5000.0, False)):  # 5 s or 16.7 s to a head-on CPA at 300 m/s
-        nmpc = FormationNmpc(NmpcSettings(max_neighbours=1), mission)
-        x = np.array([0.0, 0.0, 0.0, 150.0, 0.0])
-        heard = []
-        for k in range(5):
-            t = 0.5 * k
-            result = nmpc.step(t, x, heard)
-            # the neighbour flies head-on at us 20 m to the side, with a far larger error: we have priority
-            pts = np.array([[x[0] + gap_m - 150.0 * k * 0.5 - 75.0 * s, 20.0] for s in range(6)])
-            heard.append(NeighbourPrediction(1, t, 0.5, pts, 5000.0, False))
-            x = result.predicted_states[1]
+        # the neighbour flies head-on at us 20 m to the side
+        result, *_ = _with_priority_against(
+            lambda k, x: np.array([[x[0] + gap_m - 150.0 * k * 0.5 - 75.0 * s, 20.0] for s in range(6)]))
         assert (1 in result.yielding_to) == avoids, gap_m
 
 
@@ -223,20 +229,9 @@ def test_the_uav_with_priority_avoids_when_the_yielder_is_losing_the_miss(miss_m
     """A CPA 180 m off (inside d_D, above 0.75 d_D) 4 s away: held or nearly held, the yielder is left to it;
     shrinking 30 m a step (a squeezed yielder), carried to the CPA it is under 0.75 d_D, and both avoid.
     Outside the protected zone (230 m) a shrinking miss is the yielder's own business."""
-    ref = ReferenceTrajectory(0.0, 0.0, 0.0, 150.0)
-    mission = VehicleMission(0, SlotOffset(0.0, 0.0), ref)
-    nmpc = FormationNmpc(NmpcSettings(max_neighbours=1), mission)
-    x = np.array([0.0, 0.0, 0.0, 150.0, 0.0])
-    heard = []
-    for k in range(5):
-        t = 0.5 * k
-        result = nmpc.step(t, x, heard)
-        # head-on at 300 m/s of closing, 4 s to the CPA at the last step; the miss ends at miss_m
-        ahead_m = 1200.0 + 150.0 * (4 - k)
-        side_m = miss_m + shrink_m_per_step * (4 - k)
-        pts = np.array([[x[0] + ahead_m - 75.0 * s, x[1] + side_m] for s in range(6)])
-        heard.append(NeighbourPrediction(1, t, 0.5, pts, 5000.0, False))
-        x = result.predicted_states[1]
+    # head-on at 300 m/s of closing, 4 s to the CPA at the last step; the miss ends at miss_m
+    _, nmpc, x, heard = _with_priority_against(lambda k, x: np.array(
+        [[x[0] + 1200.0 + 150.0 * (4 - k) - 75.0 * s, x[1] + miss_m + shrink_m_per_step * (4 - k)] for s in range(6)]))
     result = nmpc.step(2.5, x, heard)
     assert (1 in result.yielding_to) == avoids
 

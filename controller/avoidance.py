@@ -1,0 +1,158 @@
+"""Which neighbours one UAV avoids at a step, and what the NLP's collision terms get of each.
+
+For every neighbour heard (its predictions, oldest first): out of reach, it is skipped
+(``EncounterRules.reach_m``: no conflict can begin); else the priority decides whether this UAV
+yields (``safe`` mode: the order both sides compute alike, ``controller.encounters``; the other
+modes: the paper's rule), the last resort may make it avoid anyway, and the switches say which
+penalties are on. The nearest ``max_neighbours`` of those avoided fill the NLP's neighbour block
+(``controller.problem``). The state kept between steps: the pair orders, the own predictions
+the common stamp looks up, and each neighbour's last closest-approach miss.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from controller.encounters import EncounterRules, PairOrders, closest_approach, prediction_key
+from controller.neighbours import NeighbourPrediction, aligned_positions
+from controller.priority import PriorityKey, has_priority_over
+from controller.problem import NEIGHBOUR_EXTRA
+from controller.settings import NmpcSettings
+
+__all__ = ["NeighbourAvoidance"]
+
+
+class NeighbourAvoidance:
+    """One UAV's choice of the neighbours it avoids, step by step (see the module's doc)."""
+
+    def __init__(self, settings: NmpcSettings, own_id: int) -> None:
+        self.settings = settings
+        self.own_id = own_id
+        safe = settings.safety
+        self._orders = PairOrders(own_id, EncounterRules(
+            safe.encounter_radius_m, 2 * safe.protected_radius_m, safe.collision_lookahead_s))
+        self._own_history: list[NeighbourPrediction] = []
+        self._last_miss: dict[int, float] = {}  # neighbour id -> the current CPA's miss at the step before
+
+    @property
+    def rules(self) -> EncounterRules:
+        """When a pair is in conflict (safe mode's hysteresis); its ``reach_m`` bounds who can come close."""
+        return self._orders.rules
+
+    def remember(self, own: NeighbourPrediction) -> None:
+        """Keep the own predictions the neighbours may still compare against (the timeout plus the lag)."""
+        keep_s = self.settings.neighbour_timeout_s + self.settings.priority_lag_steps * self.settings.sample_time_s
+        self._own_history = [p for p in self._own_history if own.stamp_s - p.stamp_s <= keep_s + 1e-9] + [own]
+
+    def block(self, t_s: float, state: np.ndarray, guess_states: np.ndarray, own_key: PriorityKey,
+              neighbours: Sequence[NeighbourPrediction], wind: np.ndarray) -> tuple[list[int], np.ndarray]:
+        """(ids yielded to, the NLP's neighbour block): aligned positions, velocities and switches of the nearest
+        neighbours this UAV must avoid at ``t_s`` (``guess_states``: the warm start's; ``wind``: flown in)."""
+        n = self.settings.horizon_steps
+        block = np.zeros((2 * n + NEIGHBOUR_EXTRA, self.settings.max_neighbours))
+        candidates = []
+        heard = _by_vehicle(neighbours, self.own_id, self.settings.sample_time_s, t_s)
+        self._orders.forget_all_but(heard)
+        safe_mode = self.settings.penalty == "safe"
+        last_miss, self._last_miss = self._last_miss, {}
+        reach_speed = self.settings.limits.speed_max_m_s + float(np.hypot(*wind))
+        lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
+        for vid, history in heard.items():
+            newest = history[-1]
+            gap = float(np.hypot(*(state[:2] - newest.positions_ne[0])))
+            if gap > self._orders.rules.reach_m(reach_speed, lag_s + t_s - newest.stamp_s):
+                self._orders.forget(vid)  # no conflict can begin or go on with it: nothing to compute
+                continue
+            positions = aligned_positions(newest, t_s, n)
+            cpa = self._current_cpa(state, positions, wind) if safe_mode else None
+            if cpa is not None:
+                self._last_miss[vid] = cpa[1]
+            if not self._yields_to(t_s, own_key, history) and not self._emergency(cpa, last_miss.get(vid)):
+                continue
+            d_now = float(np.hypot(*(state[:2] - positions[0])))
+            switches = self._pair_switches(d_now, guess_states, positions, cpa)
+            if any(switches):
+                candidates.append((d_now, vid, positions, switches))
+        candidates.sort(key=lambda c: (c[0], c[1]))
+        yielding = []
+        ts = self.settings.sample_time_s
+        for slot, (_, vid, positions, (near, ahead)) in enumerate(candidates[: self.settings.max_neighbours]):
+            block[: 2 * n, slot] = positions[1:].ravel()
+            block[2 * n:, slot] = (float(near), float(ahead), *((positions[1] - positions[0]) / ts))
+            yielding.append(vid)
+        return yielding, block
+
+    def _current_cpa(self, state: np.ndarray, positions: np.ndarray, wind: np.ndarray) -> tuple[float, float]:
+        """(time, miss) of the closest approach now, both flying on: this UAV at its state, the neighbour as predicted."""
+        own_vel = state[3] * np.array([math.cos(state[2]), math.sin(state[2])]) + wind
+        their_vel = (positions[1] - positions[0]) / self.settings.sample_time_s
+        return closest_approach(positions[0] - state[:2], their_vel - own_vel, self.settings.safety.collision_lookahead_s)
+
+    def _emergency(self, cpa: tuple[float, float] | None, miss_before_m: float | None) -> bool:
+        """Safe mode's last resort: the CPA (None outside safe mode), less than ``emergency_lookahead_s``
+        away, will be closer than 0.75 d_D: its miss now, or, once the miss is inside the protected zone
+        (d_D), the miss carried to the CPA's time at the rate it shrank since the step before
+        (``miss_before_m``; None when the neighbour was not heard).
+
+        Then the UAV with priority avoids too, whatever the order says: the yielder alone can
+        no longer make it (it is squeezed between several neighbours, or the order changed late).
+        The trend catches a yielder that is losing: squeezed between two UAVs crossing its path,
+        its miss fell 20-45 m a step and was still 166 m 4 s before the closest approach (paper_arrow
+        seed 100, 95.5 m apart in the end without it). A yielder holding its miss near d_D
+        (head-on: it loses a metre or two a step) is left to pass alone, and so is one whose miss is
+        still outside the protected zone. (Counting the trend there too made UAVs in their slots leave
+        them for a UAV passing through the formation: JSBSim paper_arrow seed 1 in a 10 m/s crosswind
+        reached its formation at 163.5 s instead of 118.5 s.)
+        """
+        safe = self.settings.safety
+        if cpa is None or safe.emergency_lookahead_s <= 0:
+            return False
+        t_cpa, miss = cpa
+        if t_cpa >= safe.emergency_lookahead_s:
+            return False
+        if miss < 0.75 * safe.protected_radius_m:
+            return True
+        if miss_before_m is None or miss >= safe.protected_radius_m:
+            return False
+        rate = min(miss - miss_before_m, 0.0) / self.settings.sample_time_s
+        return miss + rate * t_cpa < 0.75 * safe.protected_radius_m
+
+    def _yields_to(self, t_s: float, own_key: PriorityKey, history: list[NeighbourPrediction]) -> bool:
+        """Whether this UAV yields to the neighbour of ``history`` (its predictions, oldest first)."""
+        if self.settings.penalty != "safe":  # the paper's rule: own error now against the neighbour's newest
+            return not has_priority_over(own_key, prediction_key(history[-1]))
+        lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
+        decided = self._orders.yields_at(t_s - lag_s, self._own_history, history)
+        return True if decided is None else decided  # undecided (the first lag steps): both sides yield
+
+    def _pair_switches(self, d_now: float, guess_states: np.ndarray, positions: np.ndarray,
+                       cpa: tuple[float, float] | None) -> tuple[bool, bool]:
+        """(near, look-ahead): whether the protected-zone penalty and the pair look-ahead (safe mode: ``cpa``
+        given) are on at time k, the neighbour ``d_now`` away."""
+        two_d_d = 2 * self.settings.safety.protected_radius_m
+        if self.settings.penalty == "paper":
+            return d_now < two_d_d, False
+        gaps = np.hypot(*(guess_states[:2, :] - positions.T))
+        near = bool(d_now < two_d_d or gaps.min() < two_d_d)
+        return near, cpa is not None and cpa[1] < two_d_d
+
+
+
+def _by_vehicle(predictions: Sequence[NeighbourPrediction], own_id: int, sample_time_s: float,
+                t_s: float) -> dict[int, list[NeighbourPrediction]]:
+    """The predictions of each other vehicle, oldest first (one stamp once).
+
+    Predictions of another sample time or stamped after ``t_s`` are left out: no neighbour
+    flying this scenario sends them (the exchange refuses them first; this is the controller's
+    own guard, since aligning one with a tiny sample time would take (t - stamp) / Ts steps).
+    """
+    grouped: dict[int, dict[float, NeighbourPrediction]] = {}
+    for p in predictions:
+        if abs(p.sample_time_s - sample_time_s) > 1e-9 * sample_time_s or p.stamp_s > t_s + 1e-9:
+            continue
+        if p.vehicle_id != own_id:
+            grouped.setdefault(p.vehicle_id, {})[p.stamp_s] = p
+    return {vid: [by_stamp[s] for s in sorted(by_stamp)] for vid, by_stamp in sorted(grouped.items())}

@@ -12,6 +12,7 @@ One step::
 
 from controller.neighbours import NeighbourPrediction
 from controller.nmpc import FormationNmpc, NmpcStep
+from controller.problem import ProblemCache
 from controller.settings import CommandLimits, CostWeights, NmpcSettings, SafetySettings
 from controller.state import VehicleState
 from controller.vehicle_mission import VehicleMission
@@ -19,6 +20,7 @@ from controller.vehicle_mission import VehicleMission
 __all__ = [
     "FormationNmpc",
     "NmpcStep",
+    "ProblemCache",
     "NmpcSettings",
     "CommandLimits",
     "CostWeights",

@@ -21,20 +21,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
 from controller.air_track import air_relative_track
 from controller.avoidance import NeighbourAvoidance
+from controller.bound_function import BoundFunction
 from controller.encounters import EncounterRules
 from controller.model_error import ModelCorrection, ModelErrorEstimator
 from controller.neighbours import NeighbourPrediction
 from controller.penalties import course_closest_approach
 from controller.priority import PriorityKey, priority_key
-from controller.problem import build_problem
+from controller.problem import ProblemCache
 from controller.settings import NmpcSettings
-from controller.solvers import ITERATE_STATUSES
+from controller.slot_track_memo import SlotTrackMemo
+from controller.solvers import ITERATE_STATUSES, without_qpoases_banner
 from controller.state import StateLike, state_vector
 from controller.vehicle_mission import VehicleMission
 
@@ -62,7 +64,7 @@ class NmpcStep:
     reinitialised: bool
     """Whether this step's fallback was the fresh ramp plan after too many failures in a row."""
     solve_time_s: float
-    """Wall time of the solve, as the solver reports it."""
+    """Wall time of the solver's call, by the controller's ``clock`` (NaN without one)."""
     iterations: int
     """Solver iterations (-1 if the solver does not say)."""
     desired_ne: np.ndarray
@@ -94,7 +96,11 @@ class NmpcStep:
 class FormationNmpc:
     """The distributed NMPC of one vehicle: build once, then ``step`` every Ts."""
 
-    def __init__(self, settings: NmpcSettings, mission: VehicleMission) -> None:
+    def __init__(self, settings: NmpcSettings, mission: VehicleMission, problems: ProblemCache | None = None,
+                 clock: Callable[[], float] | None = None) -> None:
+        """``problems``: where to take the NLP from (shared with other controllers, compiled if it has a compiler;
+        None: built here, interpreted); ``clock`` (seconds, e.g. ``time.perf_counter``) times the solves
+        (``NmpcStep.solve_time_s``; the controller reads no clock of its own)."""
         self.settings = settings
         self.mission = mission
         n = settings.horizon_steps
@@ -108,10 +114,13 @@ class FormationNmpc:
         self._obstacle_rows = np.array(
             [[o.north_m, o.east_m, o.radius_m] for o in mission.obstacles], dtype=float
         ).reshape(-1, 3)
-        problem = build_problem(settings, self._n_obs, self._u_mid, self._u_half, self._step_max)
-        self._solver = problem.solver
-        self._rollout = problem.rollout
-        self._guess = problem.guess
+        problem = (problems or ProblemCache()).problem(settings, self._n_obs, self._u_mid, self._u_half,
+                                                       self._step_max)
+        with without_qpoases_banner():  # the bound call's own solver memory makes a qpOASES object, which prints
+            self._solver = BoundFunction(problem.solver, clock)
+        self._rollout = BoundFunction(problem.rollout)
+        self._guess = BoundFunction(problem.guess)
+        self.library = problem.library
         self._param_offsets = problem.param_offsets
         self._n_param = problem.n_param
         self._lbg = problem.lbg
@@ -129,6 +138,7 @@ class FormationNmpc:
         self._last_seen: tuple[float, np.ndarray] | None = None  # (t, state) of the step before
         self._nominal_model = ModelCorrection.nominal(settings.alpha_v_s).as_parameters()
         self._wind = np.zeros(2)
+        self._slot_track = SlotTrackMemo(mission, settings.sample_time_s, n)
 
     @property
     def encounter_rules(self) -> EncounterRules:
@@ -208,7 +218,7 @@ class FormationNmpc:
         outcome, status, stats = self._solve(z_guess, p, u_prev)
         ok = outcome != "failed"
         command, plan, reinitialised = self._accept_or_fall_back(ok, z_guess, u_prev, track)
-        predicted = np.asarray(self._rollout(self._plan_z, p)).T
+        predicted = self._rollout(self._plan_z, p)[0].reshape(self._n + 1, 5).copy()  # X (5, N + 1) column-major: X.T
         result = NmpcStep(
             command=command,
             predicted_states=predicted,
@@ -218,7 +228,7 @@ class FormationNmpc:
             outcome=outcome,
             failures_in_row=self._failures_in_row,
             reinitialised=reinitialised,
-            solve_time_s=float(stats.get("t_wall_total", float("nan"))),
+            solve_time_s=self._solver.wall_s,
             iterations=int(stats.get("iter_count", -1)),
             desired_ne=desired_now.copy(),
             distance_error_m=error_now,
@@ -261,8 +271,7 @@ class FormationNmpc:
 
     def _sample_reference(self, t_s: float, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """The slot's track over the horizon, its position now, and the distance to it now."""
-        times = t_s + self.settings.sample_time_s * np.arange(self._n + 1)
-        track = air_relative_track(self.mission.slot_track(times), self._wind)
+        track = air_relative_track(self._slot_track.track(t_s), self._wind)
         if self._model_error is not None:  # the roll that turns the slot's rate at the estimated efficiency
             track = track.copy()
             track[:, 5] = np.arctan(np.tan(track[:, 5]) / self._model_error.correction.turn_efficiency)
@@ -291,10 +300,10 @@ class FormationNmpc:
             self._put(p, "obstacles", np.column_stack([self._obstacle_rows, switches]).T)
         guess_states, raw = self._guess(z_guess, p)
         if self.settings.penalty != "paper" and self._n_obs:
-            avoiding_obstacle = bool(np.any((switches > 0) & (np.asarray(raw).ravel() > 1e-9)))
+            avoiding_obstacle = bool(np.any((switches > 0) & (raw > 1e-9)))
         else:
             avoiding_obstacle = bool(np.any(switches > 0))
-        return p, avoiding_obstacle, np.asarray(guess_states)
+        return p, avoiding_obstacle, guess_states.reshape(self._n + 1, 5).T  # a view: read before the next step
 
     def _align_neighbours(self, t_s: float, state: np.ndarray, guess_states: np.ndarray, p: np.ndarray,
                           own_key: PriorityKey, neighbours: Sequence[NeighbourPrediction]) -> list[int]:
@@ -306,24 +315,22 @@ class FormationNmpc:
 
     def _solve(self, z_guess: np.ndarray, p: np.ndarray, u_prev: np.ndarray) -> tuple[str, str, dict]:
         """Run the solver from ``z_guess`` (and the previous multipliers); (outcome, status, stats)."""
-        args = dict(x0=z_guess, p=p, lbx=-1.0, ubx=1.0, lbg=self._lbg, ubg=self._ubg)
-        if self._lam_x is not None and self._plan_z is not None:
-            args.update(lam_x0=self._lam_x, lam_g0=self._lam_g)
-        result = self._solver(**args)
+        warm = self._lam_x is not None and self._plan_z is not None
+        z_opt, f, _, lam_x, lam_g, _ = self._solver(z_guess, p, -1.0, 1.0, self._lbg, self._ubg,
+                                                     self._lam_x if warm else 0.0, self._lam_g if warm else 0.0)
         stats = self._solver.stats()
         self.solves += 1
         status = str(stats.get("return_status", "unknown"))
-        z_opt = np.asarray(result["x"]).ravel()
-        usable = np.all(np.isfinite(z_opt)) and math.isfinite(float(result["f"]))
+        usable = np.all(np.isfinite(z_opt)) and math.isfinite(float(f[0]))
         if usable and bool(stats.get("success", False)):
             outcome = "solved"
         elif usable and status in ITERATE_STATUSES and self._feasible(z_opt, u_prev):
             outcome = "iterate"
         else:
             return "failed", status, stats
-        self._plan_z = z_opt
-        self._lam_x = np.asarray(result["lam_x"]).ravel()
-        self._lam_g = np.asarray(result["lam_g"]).ravel()
+        self._plan_z = z_opt.copy()
+        self._lam_x = lam_x.copy()
+        self._lam_g = lam_g.copy()
         return outcome, status, stats
 
     def _feasible(self, z: np.ndarray, u_prev: np.ndarray, tol: float = 1e-6) -> bool:

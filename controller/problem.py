@@ -17,11 +17,13 @@ import casadi as ca
 import numpy as np
 
 from controller.model import discrete_model_function
+from controller.native import CCompiler, c_sources, fingerprint
 from controller.penalties import ahead_weight, clearance, course_closest_approach, within_reach
 from controller.settings import NmpcSettings
-from controller.solvers import make_solver
+from controller.solvers import COMPILABLE, make_solver
 
-__all__ = ["TRACK_COLUMNS", "OBSTACLE_COLUMNS", "NEIGHBOUR_EXTRA", "NmpcProblem", "parameter_layout", "build_problem"]
+__all__ = ["TRACK_COLUMNS", "OBSTACLE_COLUMNS", "NEIGHBOUR_EXTRA", "NmpcProblem", "ProblemCache", "parameter_layout",
+           "build_problem"]
 
 TRACK_COLUMNS = 6  # north, east, cos psi_d, sin psi_d, v_d, roll_d
 OBSTACLE_COLUMNS = 4  # north, east, radius, switch
@@ -48,6 +50,26 @@ class NmpcProblem:
     """Lower bounds of the scaled rate constraints."""
     ubg: np.ndarray = field(repr=False)
     """Upper bounds of the scaled rate constraints."""
+    library: str | None = None
+    """The compiled library the Functions above come from (``controller.native``); None: interpreted."""
+
+
+class ProblemCache:
+    """The NLPs built so far, by settings and obstacle count: the controllers of one process that fly the same
+    problem share its Functions (each calls them on its own memory), built once; ``compile_c`` as in
+    :func:`build_problem`."""
+
+    def __init__(self, compile_c: CCompiler | None = None) -> None:
+        self.compile_c = compile_c
+        self._built: dict[tuple[NmpcSettings, int], NmpcProblem] = {}
+
+    def problem(self, settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u_half: np.ndarray,
+                step_max: np.ndarray) -> NmpcProblem:
+        """:func:`build_problem`'s NLP (``u_mid``, ``u_half``, ``step_max``: those ``settings`` give), built on first use."""
+        key = (settings, n_obstacles)
+        if key not in self._built:
+            self._built[key] = build_problem(settings, n_obstacles, u_mid, u_half, step_max, self.compile_c)
+        return self._built[key]
 
 
 def parameter_layout(horizon_steps: int, n_obstacles: int, n_neighbours: int) -> list[tuple[str, int]]:
@@ -80,11 +102,13 @@ class _CostTerms:
 
 
 def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u_half: np.ndarray,
-                  step_max: np.ndarray) -> NmpcProblem:
+                  step_max: np.ndarray, compile_c: CCompiler | None = None) -> NmpcProblem:
     """Build the NLP for ``n_obstacles`` obstacles and ``settings.max_neighbours`` neighbours.
 
     ``u_mid`` and ``u_half`` scale the commands (u = u_mid + u_half z, |z| <= 1 is Table 1's
-    bounds); ``step_max`` bounds |u(k) - u(k-1)| per sample.
+    bounds); ``step_max`` bounds |u(k) - u(k-1)| per sample. With ``compile_c`` (and
+    ``settings.compiled``, and a solver that can load compiled code) the Functions come from the
+    C library it returns (``controller.native``): the same numbers, faster.
     """
     s = settings
     n = s.horizon_steps
@@ -116,16 +140,31 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     u_prev_scaled = (parts["u_prev"] - u_mid_dm) / u_half_dm
     g = ca.vec(ca.horzcat(z[:, 0] - u_prev_scaled, z[:, 1:] - z[:, :-1]))
     zv = ca.vec(z)
-    solver = make_solver(s.solver, {"x": zv, "p": p, "f": f, "g": g}, _gauss_newton_hessian(r, zv, p, g, n))
+    hessian = _gauss_newton_hessian(r, zv, p, g, n)
+    solver = make_solver(s.solver, {"x": zv, "p": p, "f": f, "g": g}, hessian)
+    rollout = ca.Function("rollout", [zv, p], [ca.densify(X)])
+    guess = ca.Function("guess", [zv, p], [ca.densify(X), ca.densify(ca.vertcat(*obstacle_raw)) if obstacle_raw
+                                           else ca.DM.zeros(0)])
+    library = None
+    if compile_c is not None and s.compiled and s.solver in COMPILABLE:
+        oracle = ca.Function("nlp", [zv, p], [f, g], ["x", "p"], ["f", "g"])
+        # sqpmethod's nlp_hess_l is ``hessian``; ipopt's its exact Hessian
+        functions = [oracle, *(solver.get_function(name) for name in solver.get_function()), rollout, guess]
+        library = compile_c("formation_nlp", fingerprint(functions), lambda: c_sources("formation_nlp", functions))
+        if library is not None:
+            solver = make_solver(s.solver, library, ca.external("nlp_hess_l", library))
+            rollout = ca.external("rollout", library)
+            guess = ca.external("guess", library)
     step_scaled = step_max / u_half
     return NmpcProblem(
         solver=solver,
-        rollout=ca.Function("rollout", [ca.vec(z), p], [X]),
-        guess=ca.Function("guess", [ca.vec(z), p], [X, ca.vertcat(*obstacle_raw) if obstacle_raw else ca.DM.zeros(0)]),
+        rollout=rollout,
+        guess=guess,
         param_offsets=param_offsets,
         n_param=offset,
         lbg=-np.tile(step_scaled, n),
         ubg=np.tile(step_scaled, n),
+        library=library,
     )
 
 

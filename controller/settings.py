@@ -202,6 +202,10 @@ class NmpcSettings:
     delivery delay in steps, d_max + 1; an integer >= 1)."""
     reinit_after_failures: int = 3
     """After this many failed solves in a row the fallback is a fresh plan, not the frozen shifted one (>= 1)."""
+    compiled: bool = True
+    """Load the NLP's Functions as compiled C when the controller is given a compiler (``controller.native``;
+    the agent and the runs give one when a C compiler is found): the same numbers, a solve about three times
+    faster. False: casadi's interpreter."""
 
     def __post_init__(self) -> None:
         check_integer(self, "horizon_steps", 1, symbol="N")
@@ -223,6 +227,8 @@ class NmpcSettings:
                                    "is unstable for a faster loop (raise the substeps)", ("sample_time_s", "model_substeps"))
         check_integer(self, "reinit_after_failures", 1)
         check_integer(self, "priority_lag_steps", 1)
+        if not isinstance(self.compiled, bool):
+            raise SettingError("NmpcSettings", "compiled", self.compiled, "must be true or false")
 
     @property
     def speed_step_max_m_s(self) -> float:

@@ -17,10 +17,14 @@ from typing import Iterator
 
 import casadi as ca
 
-__all__ = ["SOLVERS", "ITERATE_STATUSES", "make_solver"]
+__all__ = ["SOLVERS", "COMPILABLE", "ITERATE_STATUSES", "make_solver", "without_qpoases_banner"]
 
 SOLVERS = ("sqpmethod", "sqp-rti", "ipopt", "uno")
 """``sqp-rti`` is the real-time iteration: one Gauss-Newton SQP step per control step, warm-started."""
+
+COMPILABLE = frozenset({"sqpmethod", "sqp-rti", "ipopt"})
+"""The solvers that load an NLP from a compiled library (``controller.native``); uno asks the library for a
+derivative casadi cannot build from it (``nlp_grad_l``), so uno stays interpreted."""
 
 ITERATE_STATUSES = frozenset({
     "Maximum_Iterations_Exceeded",  # sqpmethod, ipopt: stopped on the limit (every sqp-rti step ends so)
@@ -72,8 +76,9 @@ def _options(name: str) -> tuple[str, dict]:
     raise ValueError(f"unknown solver {name!r}; choose one of {', '.join(SOLVERS)}")
 
 
-def make_solver(name: str, nlp: dict, gauss_newton_hessian: ca.Function | None = None) -> ca.Function:
-    """``nlpsol`` for ``nlp`` with the project's options for solver ``name``.
+def make_solver(name: str, nlp: dict | str, gauss_newton_hessian: ca.Function | None = None) -> ca.Function:
+    """``nlpsol`` for ``nlp`` (its expressions, or the path of a compiled library of its Functions,
+    ``controller.native``) with the project's options for solver ``name``.
 
     ``gauss_newton_hessian`` (signature of casadi's ``nlp_hess_l``) replaces the exact
     Hessian of the Lagrangian in the SQP solvers, where a positive semi-definite model
@@ -82,12 +87,12 @@ def make_solver(name: str, nlp: dict, gauss_newton_hessian: ca.Function | None =
     plugin, options = _options(name)
     if gauss_newton_hessian is not None and plugin == "sqpmethod":
         options = {**options, "hess_lag": gauss_newton_hessian}
-    with _without_qpoases_banner():
+    with without_qpoases_banner():
         return ca.nlpsol(f"nmpc_{name.replace('-', '_')}", plugin, nlp, options)
 
 
 @contextlib.contextmanager
-def _without_qpoases_banner() -> Iterator[None]:
+def without_qpoases_banner() -> Iterator[None]:
     """Capture stdout meanwhile; afterwards write out what was printed, minus qpOASES' licence.
 
     ``sys.stdout`` is process-wide: text another thread prints meanwhile is delayed to the end

@@ -13,7 +13,8 @@ import time
 
 import numpy as np
 
-from controller import FormationNmpc
+from agent.c_compiler import CachedCCompiler
+from controller import FormationNmpc, ProblemCache
 from controller.neighbours import NeighbourPrediction
 from formation.scenario import Scenario
 from sim.kinematic_plant import KinematicAircraft
@@ -30,7 +31,8 @@ def bench_step(scenario: Scenario, solver: str, steps: int = 600) -> dict:
     """
     settings = scenario.with_overrides(solver=solver).nmpc
     mission = scenario.mission(0)
-    nmpc = FormationNmpc(settings, mission)
+    problems = ProblemCache(CachedCCompiler())
+    nmpc = FormationNmpc(settings, mission, problems, time.perf_counter)
     obstacle = max(scenario.obstacles, key=lambda o: o.radius_m)
     ts = settings.sample_time_s
     # start 1.5 km short of the obstacle's boundary, flying straight at its centre
@@ -43,7 +45,7 @@ def bench_step(scenario: Scenario, solver: str, steps: int = 600) -> dict:
     for k in range(steps):
         if k % int(10 / ts) == 0:
             aircraft = KinematicAircraft(start, scenario.plant)
-            nmpc = FormationNmpc(settings, mission) if k == 0 else nmpc
+            nmpc = FormationNmpc(settings, mission, problems, time.perf_counter) if k == 0 else nmpc
         t = t0 + k * ts
         x = aircraft.state
         heard = []

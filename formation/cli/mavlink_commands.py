@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 
 from controller.settings import PENALTY_MODES
@@ -52,10 +53,11 @@ def cmd_agent(args) -> int:
 
     Imports controller/, agent/, mission/ and mavlink/ only: never sim/ or bridge/.
     """
+    from agent.c_compiler import CachedCCompiler
     from agent.client import AgentConfig, run_agent
     from agent.neighbour_link import LinkFaults, NeighbourLink
     from agent.reach import heartbeat_steps
-    from controller import FormationNmpc
+    from controller import FormationNmpc, ProblemCache
 
     scenario = load_scenario(args.scenario, check_plant_spec=False).with_overrides(
         seed=args.seed, penalty=args.penalty, solver=args.solver, delay_max_steps=args.delay_max)
@@ -81,7 +83,7 @@ def cmd_agent(args) -> int:
                              signing_key=key)
     except (ValueError, OSError) as exc:
         raise ScenarioError(str(exc)) from None
-    nmpc = FormationNmpc(scenario.nmpc, scenario.mission(v))
+    nmpc = FormationNmpc(scenario.nmpc, scenario.mission(v), ProblemCache(CachedCCompiler()), time.perf_counter)
     try:
         outcome = run_agent(config, nmpc, link)
     except OSError as exc:  # a MAVLink URL that cannot be opened (port in use, no such device)

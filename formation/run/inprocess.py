@@ -24,7 +24,8 @@ from typing import Callable
 
 import numpy as np
 
-from controller import FormationNmpc
+from agent.c_compiler import CachedCCompiler
+from controller import FormationNmpc, ProblemCache
 from controller.neighbours import NeighbourTable
 from formation.results.metrics import compute_metrics, weather_of
 from formation.results.record import RunRecord, priority_ranks
@@ -53,7 +54,8 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
     ids = tuple(range(scenario.vehicles))
     x0 = initial_states(scenario, scenario.seed)
     aircraft = build_aircraft(scenario, x0)
-    controllers = [FormationNmpc(scenario.nmpc, scenario.mission(v)) for v in ids]
+    problems = ProblemCache(CachedCCompiler())  # one NLP for all, compiled when a C compiler is found
+    controllers = [FormationNmpc(scenario.nmpc, scenario.mission(v), problems, time.perf_counter) for v in ids]
     tables = [NeighbourTable(v, scenario.nmpc.neighbour_timeout_s) for v in ids]
     exchange = DelayedExchange(ids, scenario.delay_max_steps, scenario.seed)
     truth = TruthMonitor(len(ids), scenario.obstacles, 2 * scenario.nmpc.safety.collision_radius_m)

@@ -231,6 +231,7 @@ NMPC = Fields(NmpcSettings, {
     "model_substeps": Key("controller.model_substeps", INTEGER),
     "priority_lag_steps": Key("controller.priority_lag_steps", INTEGER),
     "reinit_after_failures": Key("controller.reinit_after_failures", INTEGER),
+    "compiled": Key("controller.compiled", BOOLEAN),
 })
 TURN = Fields(TurnSegment, {name: Key(name, required=True) for name in ("start_s", "end_s", "rate_rad_s")})
 REFERENCE = Fields(ReferenceTrajectory, {

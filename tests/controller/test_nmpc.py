@@ -74,8 +74,10 @@ def test_failed_solve_is_reported_and_falls_back_to_shifted_plan(monkeypatch):
     real_solver = nmpc._solver
 
     class Failing:
-        def __call__(self, **kwargs):
-            return real_solver(**{**kwargs})
+        wall_s = 1e-4
+
+        def __call__(self, *args):
+            return real_solver(*args)
 
         def stats(self):
             return {"success": False, "return_status": "Injected_Failure", "iter_count": 0, "t_wall_total": 1e-4}
@@ -149,10 +151,12 @@ class _StatusSolver:
     def __init__(self, real, status, success=False, x=None):
         self.real, self.status, self.success, self.x = real, status, success, x
 
-    def __call__(self, **kwargs):
-        out = dict(self.real(**kwargs))
+    wall_s = 1e-4
+
+    def __call__(self, *args):  # BoundFunction's: outputs x, f, g, lam_x, lam_g, lam_p
+        out = list(self.real(*args))
         if self.x is not None:
-            out["x"] = self.x(out["x"])
+            out[0] = np.asarray(self.x(out[0]), dtype=float)
         return out
 
     def stats(self):

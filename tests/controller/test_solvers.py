@@ -41,8 +41,8 @@ def test_stepping_after_a_silent_build_prints_nothing():
 
 def test_other_text_printed_during_a_build_is_passed_on():
     code = (
-        "from controller.solvers import _without_qpoases_banner\n"
-        "with _without_qpoases_banner():\n"
+        "from controller.solvers import without_qpoases_banner\n"
+        "with without_qpoases_banner():\n"
         "    print('kept')\n"
         "print('then')\n"
     )

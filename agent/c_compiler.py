@@ -1,0 +1,128 @@
+"""A C compiler for the controller's NLP (``controller.native.CCompiler``), with an on-disk cache.
+
+The compiler is ``$CC``, else ``cc`` on the PATH, else the ``ziglang`` package from PyPI
+(``pip install 'formation[compiled]'``), else none (the controller stays interpreted). Every C
+file is compiled at once with the others (the machine's cores share them) with ``-O1`` and
+``-ffp-contract=off`` (no fused multiply-add: the bits of casadi's interpreter), then linked.
+Libraries are kept in ``$FORMATION_CACHE_DIR``, else ``$XDG_CACHE_HOME/formation``, else
+``~/.cache/formation``, named by the controller's key and the compiler's command; a file lock
+makes the first of several agents that start together compile while the others wait, and
+the library appears by an atomic rename, whole or not at all.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import hashlib
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+from typing import Callable, Iterator, Sequence, TextIO
+
+__all__ = ["FLAGS", "CompileError", "find_c_compiler", "default_cache_dir", "CachedCCompiler"]
+
+FLAGS = ("-O1", "-ffp-contract=off", "-fPIC")
+
+
+class CompileError(RuntimeError):
+    """The C compiler was found but failed on the generated code."""
+
+
+def find_c_compiler() -> list[str] | None:
+    """The command that compiles C here: ``$CC``, ``cc``, or ``python -m ziglang cc``; None if there is none."""
+    chosen = os.environ.get("CC")
+    if chosen:
+        return chosen.split()
+    if shutil.which("cc"):
+        return ["cc"]
+    if importlib.util.find_spec("ziglang") is None:  # the package ships the compiler's binary
+        return None
+    return [sys.executable, "-m", "ziglang", "cc"]
+
+
+def default_cache_dir() -> Path:
+    """``$FORMATION_CACHE_DIR``, else ``$XDG_CACHE_HOME/formation``, else ``~/.cache/formation``."""
+    if os.environ.get("FORMATION_CACHE_DIR"):
+        return Path(os.environ["FORMATION_CACHE_DIR"])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "formation"
+
+
+class CachedCCompiler:
+    """``controller.native.CCompiler``: compile once per key and compiler, then load from the cache.
+
+    A compiler that fails is reported (a warning with its output) and answers None: the
+    controller flies interpreted, with the same numbers.
+    """
+
+    def __init__(self, command: Sequence[str] | None = None, folder: Path | None = None,
+                 say: TextIO | None = sys.stderr) -> None:
+        self.command = list(command) if command is not None else find_c_compiler()
+        self.folder = Path(folder) if folder is not None else default_cache_dir()
+        self._say = say
+
+    def __call__(self, name: str, key: str, sources: Callable[[], dict[str, str]]) -> str | None:
+        """The library of ``key`` (built from ``sources()`` unless kept), or None without a working compiler."""
+        if not self.command:
+            return None
+        tag = hashlib.sha256("\0".join([key, *self.command, *FLAGS]).encode()).hexdigest()[:24]
+        library = self.folder / f"{name}-{tag}.so"
+        if library.exists():
+            return str(library)
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            with _locked(self.folder / f"{name}-{tag}.lock"):
+                if not library.exists():  # else another process built it while this one waited
+                    self._build(sources(), library)
+        except (CompileError, OSError) as error:
+            warnings.warn(f"{error}; the NLP stays interpreted (the same numbers, slower)", stacklevel=2)
+            return None
+        return str(library)
+
+    def _build(self, sources: dict[str, str], library: Path) -> None:
+        start = time.perf_counter()
+        if self._say is not None:
+            print(f"compiling the NLP to C with {' '.join(self.command)} (once; kept in {self.folder}) ...",
+                  file=self._say, flush=True)
+        with tempfile.TemporaryDirectory(dir=self.folder) as work:
+            objects = self._compile_all(sources, Path(work))
+            built = Path(work) / library.name
+            self._check(subprocess.run([*self.command, "-shared", *map(str, objects), "-o", str(built), "-lm"],
+                                       capture_output=True, text=True), "linking")
+            os.replace(built, library)  # atomic: a reader sees no library or a whole one
+        if self._say is not None:
+            print(f"compiled the NLP in {time.perf_counter() - start:.1f} s", file=self._say, flush=True)
+
+    def _compile_all(self, sources: dict[str, str], work: Path) -> list[Path]:
+        running = []
+        for stem, source in sources.items():
+            c_file = work / f"{stem}.c"
+            c_file.write_text(source)
+            obj = work / f"{stem}.o"
+            running.append((obj, subprocess.Popen([*self.command, *FLAGS, "-c", str(c_file), "-o", str(obj)],
+                                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)))
+        for obj, process in running:
+            output, _ = process.communicate()
+            self._check(subprocess.CompletedProcess(process.args, process.returncode, output, ""), obj.stem)
+        return [obj for obj, _ in running]
+
+    def _check(self, done: subprocess.CompletedProcess, what: str) -> None:
+        if done.returncode != 0:
+            raise CompileError(f"{' '.join(self.command)} failed on the generated NLP code ({what}, exit "
+                               f"{done.returncode}): {(done.stderr or done.stdout or '').strip()[-2000:]}")
+
+
+@contextlib.contextmanager
+def _locked(path: Path) -> Iterator[None]:
+    with open(path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)

@@ -1,0 +1,58 @@
+"""A casadi Function called on numpy arrays bound to it once, without converting anything per call.
+
+Calling a casadi Function from Python converts every numpy argument to a DM and every result
+back (26 us for one 170-vector, a trivial Function, on the 2-core bench machine); the NMPC's
+three calls a step spent more time so than its solver did. casadi's ``Function.buffer()`` binds
+contiguous buffers instead: the arrays here are the Function's inputs and outputs, read and
+written in place (0.2 us a call for the same Function). The numbers are the same: it is the same
+evaluation.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["BoundFunction"]
+
+
+class BoundFunction:
+    """``function`` with its inputs and outputs as numpy arrays of their nonzeros (column-major)."""
+
+    def __init__(self, function: ca.Function, clock: Callable[[], float] | None = None) -> None:
+        """``clock`` (seconds, e.g. ``time.perf_counter``) times each call into ``wall_s``; without one it is NaN."""
+        for i in range(function.n_out()):
+            if not function.sparsity_out(i).is_dense():
+                raise ValueError(f"{function.name()}: output {function.name_out(i)} is sparse; densify it to bind it")
+        self.name = function.name()
+        self.wall_s = float("nan")
+        """Wall time of the last evaluation, by the clock given (a bound call records no ``t_wall_total``)."""
+        self._clock = clock
+        self._buffer, self._evaluate = function.buffer()
+        self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        for i, array in enumerate(self.inputs):
+            self._buffer.set_arg(i, memoryview(array))
+        for i, array in enumerate(self.outputs):
+            self._buffer.set_res(i, memoryview(array))
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        """Evaluate at ``args`` (arrays or scalars, one per input, broadcast into its nonzeros).
+
+        Returns the output arrays themselves: the next call overwrites them (copy what is kept).
+        """
+        for array, value in zip(self.inputs, args, strict=True):
+            array[:] = value
+        if self._clock is None:
+            self._evaluate()
+        else:
+            start = self._clock()
+            self._evaluate()
+            self.wall_s = self._clock() - start
+        return self.outputs
+
+    def stats(self) -> dict:
+        """The Function's statistics of the last call (a solver's return status, iterations, timings but the total)."""
+        return self._buffer.stats()

@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test test-fast lint sweep bench clean
 
-PACKAGES := mission mavlink controller agent sim bridge formation
+PACKAGES := mission mavlink native controller agent sim bridge formation
 SOURCES := pyproject.toml $(shell find $(PACKAGES) -name '*.py' -o -name '*.toml' -o -name '*.xml')
 
 # A regular (not editable) install, as users get it; it is redone when a packaged file changes.

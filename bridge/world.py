@@ -37,6 +37,7 @@ import numpy as np
 from bridge.endpoint import UdpEndpoint
 from mavlink.dialect import mavlink
 from sim.fleet import advance_positions_together
+from sim.native_kinematics import NativeKinematics
 from sim.plant import Plant
 from sim.truth import TruthMonitor
 
@@ -97,7 +98,9 @@ class World:
     """
 
     def __init__(self, aircraft: Sequence[Plant], endpoints: Sequence[UdpEndpoint], settings: WorldSettings,
-                 clock: Callable[[], float] = time.monotonic, truth: TruthMonitor | None = None) -> None:
+                 clock: Callable[[], float] = time.monotonic, truth: TruthMonitor | None = None,
+                 native: NativeKinematics | None = None) -> None:
+        """``native``: the kinematic plant's compiled integrator (``sim.native_kinematics``; the same numbers)."""
         if len(aircraft) != len(endpoints) or not aircraft:
             raise ValueError("need one endpoint per aircraft, and at least one aircraft")
         self.aircraft = aircraft
@@ -105,6 +108,7 @@ class World:
         self.settings = settings
         self.clock = clock
         self.truth = truth
+        self.native = native
         self._step_paths: list[np.ndarray] = []
         self.frame_index = 0
         self.stats = WorldStats(missed_deadlines=[0] * len(aircraft))
@@ -159,7 +163,7 @@ class World:
         self.stats.bridge_s += plant_start - busy
         for a, (_, _, altitude) in zip(self.aircraft, commands):
             a.set_altitude(altitude)
-        frame = advance_positions_together(self.aircraft, np.array([c[:2] for c in commands]), s.frame_s)
+        frame = advance_positions_together(self.aircraft, np.array([c[:2] for c in commands]), s.frame_s, self.native)
         self.stats.plant_s += time.perf_counter() - plant_start
         if self.truth is not None:
             self._step_paths.append(frame if not self._step_paths else frame[1:])

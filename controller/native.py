@@ -7,7 +7,7 @@ generated as C (``casadi.CodeGenerator``) and compiled with ``-O1`` solve about 
 faster and give the same bits: the generated code does the virtual machine's operations in its
 order, and the compiler is asked for no floating-point contraction (no fused multiply-add).
 
-The controller opens no process, so it does not compile: a ``CCompiler`` (``agent.c_compiler``
+The controller opens no process, so it does not compile: a ``CCompiler`` (``native.c_compiler``
 is one) turns the sources into a shared library and returns its path, or None, and the
 controller then keeps casadi's interpreter (the same numbers, slower). The key names the
 Functions exactly (their serialised graphs and casadi's version), so a compiler can keep what

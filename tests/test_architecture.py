@@ -2,10 +2,11 @@
 
 - mission/: the plan every part agrees on; numpy only.
 - mavlink/: the one MAVLink layer; pymavlink, and no other package of the project.
+- native/: C compiled once per machine and kept; the standard library only.
 - controller/: the pure algorithm; numpy, casadi and mission. No sockets, no clocks, no pymavlink.
-- agent/: the controller flying over MAVLink; controller, mission, mavlink (pymavlink only through mavlink/).
-- sim/: the plants; numpy, jsbsim, mission.
-- bridge/: the simulated autopilots; sim, mission, mavlink (never controller, nor the agent).
+- agent/: the controller flying over MAVLink; controller, mission, mavlink (pymavlink only through mavlink/), native.
+- sim/: the plants; numpy, jsbsim, mission, native.
+- bridge/: the simulated autopilots; sim, mission, mavlink, native (never controller, nor the agent).
 - formation/: the bench; everything of the project, pymavlink only through mavlink/, JSBSim only through sim/,
   pyulog (PX4 ULog files, read by formation/logs/), and dask/distributed (optional: sweeps on Dask,
   formation/run/executors.py).
@@ -21,16 +22,17 @@ import pytest
 from tests.paths import ROOT
 
 STDLIB = set(sys.stdlib_module_names)
-PROJECT = {"mission", "mavlink", "controller", "agent", "sim", "bridge", "formation"}
+PROJECT = {"mission", "mavlink", "native", "controller", "agent", "sim", "bridge", "formation"}
 ALLOWED = {
     "mission": {"numpy"},
     "mavlink": {"pymavlink"},
+    "native": set(),
     "controller": {"numpy", "casadi", "mission"},
-    "agent": {"numpy", "controller", "mission", "mavlink"},
-    "sim": {"numpy", "jsbsim", "mission"},
-    "bridge": {"numpy", "sim", "mission", "mavlink"},
-    "formation": {"numpy", "matplotlib", "pyulog", "dask", "distributed", "mission", "mavlink", "controller", "agent",
-                  "sim", "bridge"},
+    "agent": {"numpy", "controller", "mission", "mavlink", "native"},
+    "sim": {"numpy", "jsbsim", "mission", "native"},
+    "bridge": {"numpy", "sim", "mission", "mavlink", "native"},
+    "formation": {"numpy", "matplotlib", "pyulog", "dask", "distributed", "mission", "mavlink", "native", "controller",
+                  "agent", "sim", "bridge"},
 }
 FORBIDDEN_STDLIB = {
     # the pure controller reads no clock, opens no socket or process, starts no thread: its step is a function

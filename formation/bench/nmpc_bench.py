@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
-from agent.c_compiler import CachedCCompiler
 from controller import FormationNmpc, ProblemCache
 from controller.neighbours import NeighbourPrediction
 from formation.scenario import Scenario
+from native.c_compiler import CachedCCompiler
 from sim.kinematic_plant import KinematicAircraft
 
 __all__ = ["bench_step"]

@@ -53,11 +53,11 @@ def cmd_agent(args) -> int:
 
     Imports controller/, agent/, mission/ and mavlink/ only: never sim/ or bridge/.
     """
-    from agent.c_compiler import CachedCCompiler
     from agent.client import AgentConfig, run_agent
     from agent.neighbour_link import LinkFaults, NeighbourLink
     from agent.reach import heartbeat_steps
     from controller import FormationNmpc, ProblemCache
+    from native.c_compiler import CachedCCompiler
 
     scenario = load_scenario(args.scenario, check_plant_spec=False).with_overrides(
         seed=args.seed, penalty=args.penalty, solver=args.solver, delay_max_steps=args.delay_max)

@@ -24,7 +24,6 @@ from typing import Callable
 
 import numpy as np
 
-from agent.c_compiler import CachedCCompiler
 from controller import FormationNmpc, ProblemCache
 from controller.neighbours import NeighbourTable
 from formation.results.metrics import compute_metrics, weather_of
@@ -36,7 +35,10 @@ from formation.run.result import RunResult
 from formation.scenario import Scenario, initial_states
 from mission.physics import nearest_angle
 from mission.wind import WindEstimator, air_relative, to_centimetres
+from native.c_compiler import CachedCCompiler
 from sim.fleet import advance_positions_together
+from sim.kinematic_plant import KinematicAircraft
+from sim.native_kinematics import NativeKinematics
 from sim.sensors import SensorModel
 from sim.truth import TruthMonitor
 
@@ -54,13 +56,15 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
     ids = tuple(range(scenario.vehicles))
     x0 = initial_states(scenario, scenario.seed)
     aircraft = build_aircraft(scenario, x0)
-    problems = ProblemCache(CachedCCompiler())  # one NLP for all, compiled when a C compiler is found
+    compiler = CachedCCompiler()  # C compiled once per machine, when a compiler is found: the same numbers, faster
+    problems = ProblemCache(compiler)  # one NLP for all
     controllers = [FormationNmpc(scenario.nmpc, scenario.mission(v), problems, time.perf_counter) for v in ids]
     tables = [NeighbourTable(v, scenario.nmpc.neighbour_timeout_s) for v in ids]
     exchange = DelayedExchange(ids, scenario.delay_max_steps, scenario.seed)
     truth = TruthMonitor(len(ids), scenario.obstacles, 2 * scenario.nmpc.safety.collision_radius_m)
     views = [_VehicleView(SensorModel(scenario.sensors, sensor_seed(scenario, v))) for v in ids]
 
+    native = NativeKinematics.load(compiler) if any(isinstance(a, KinematicAircraft) for a in aircraft) else None
     steps = scenario.steps
     rec = RunRecord.blank(ts, len(ids), steps, 0.0, initial_command=np.array(
         [c.initial_command(a.state) for c, a in zip(controllers, aircraft)]))
@@ -87,7 +91,7 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
         rec.priority[k] = priority_ranks([r.priority for r in results])
         for v in ids:
             exchange.publish(k, v, controllers[v].prediction_message(t, results[v]))
-        paths = _fly_step(aircraft, np.array([r.command for r in results]), t, ts, views)
+        paths = _fly_step(aircraft, np.array([r.command for r in results]), t, ts, views, native)
         truth.observe_step(paths)
         if progress is not None:
             errors = np.linalg.norm(rec.state[k, :, :2] - rec.desired_ne[k], axis=1)
@@ -107,16 +111,17 @@ SENSING_FRAME_S = 0.05
 world does)."""
 
 
-def _fly_step(aircraft: list, commands: np.ndarray, t_s: float, ts: float, views: list["_VehicleView"]) -> np.ndarray:
+def _fly_step(aircraft: list, commands: np.ndarray, t_s: float, ts: float, views: list["_VehicleView"],
+              native: NativeKinematics | None) -> np.ndarray:
     """Fly one control step, all aircraft together; with real sensors frame by frame, sensing between frames.
 
     The fine positions, shape (steps + 1, n, 2)."""
     if all(view.sensors.params.ideal for view in views):
-        return advance_positions_together(aircraft, commands, ts)
+        return advance_positions_together(aircraft, commands, ts, native)
     frames = max(1, int(round(ts / SENSING_FRAME_S)))
     pieces = []
     for f in range(frames):
-        path = advance_positions_together(aircraft, commands, ts / frames)
+        path = advance_positions_together(aircraft, commands, ts / frames, native)
         pieces.append(path if f == 0 else path[1:])
         if f < frames - 1:
             for a, view in zip(aircraft, views):

@@ -26,6 +26,8 @@ from formation.scenario import KINEMATIC, Scenario, initial_states
 from mavlink.dialect import AUTOPILOT_COMPONENT, new_codec
 from mavlink.signing import enable_signing
 from mission.geodetic import ALTITUDE_RANGE_M
+from sim.kinematic_plant import KinematicAircraft
+from sim.native_kinematics import NativeKinematics
 from sim.sensors import SensorModel
 from sim.truth import TruthMonitor
 
@@ -108,7 +110,8 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
             e.close()
         raise
     truth = TruthMonitor(len(aircraft), scenario.obstacles, 2 * scenario.nmpc.safety.collision_radius_m)
-    return World(aircraft, endpoints, settings, truth=truth)
+    native = NativeKinematics.load() if any(isinstance(a, KinematicAircraft) for a in aircraft) else None
+    return World(aircraft, endpoints, settings, truth=truth, native=native)
 
 
 def truth_summary(world: World) -> dict:

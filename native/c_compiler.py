@@ -1,4 +1,4 @@
-"""A C compiler for the controller's NLP (``controller.native.CCompiler``), with an on-disk cache.
+"""A C compiler with an on-disk cache: for the NLP (a ``controller.native.CCompiler``) and the kinematic plant.
 
 The compiler is ``$CC``, else ``cc`` on the PATH, else the ``ziglang`` package from PyPI
 (``pip install 'formation[compiled]'``), else none (the controller stays interpreted). Every C
@@ -79,17 +79,17 @@ class CachedCCompiler:
             self.folder.mkdir(parents=True, exist_ok=True)
             with _locked(self.folder / f"{name}-{tag}.lock"):
                 if not library.exists():  # else another process built it while this one waited
-                    self._build(sources(), library)
+                    self._build(name, sources(), library)
         except (CompileError, OSError) as error:
             warnings.warn(f"{error}; the NLP stays interpreted (the same numbers, slower)", stacklevel=2)
             return None
         return str(library)
 
-    def _build(self, sources: dict[str, str], library: Path) -> None:
+    def _build(self, name: str, sources: dict[str, str], library: Path) -> None:
         start = time.perf_counter()
         if self._say is not None:
-            print(f"compiling the NLP to C with {' '.join(self.command)} (once; kept in {self.folder}) ...",
-                  file=self._say, flush=True)
+            print(f"compiling {name} ({len(sources)} C files) with {' '.join(self.command)}, once: kept in "
+                  f"{self.folder} ...", file=self._say, flush=True)
         with tempfile.TemporaryDirectory(dir=self.folder) as work:
             objects = self._compile_all(sources, Path(work))
             built = Path(work) / library.name
@@ -97,7 +97,7 @@ class CachedCCompiler:
                                        capture_output=True, text=True), "linking")
             os.replace(built, library)  # atomic: a reader sees no library or a whole one
         if self._say is not None:
-            print(f"compiled the NLP in {time.perf_counter() - start:.1f} s", file=self._say, flush=True)
+            print(f"compiled {name} in {time.perf_counter() - start:.1f} s", file=self._say, flush=True)
 
     def _compile_all(self, sources: dict[str, str], work: Path) -> list[Path]:
         running = []
@@ -109,12 +109,12 @@ class CachedCCompiler:
                                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)))
         for obj, process in running:
             output, _ = process.communicate()
-            self._check(subprocess.CompletedProcess(process.args, process.returncode, output, ""), obj.stem)
+            self._check(subprocess.CompletedProcess(process.args, process.returncode, output, ""), f"{obj.stem}.c")
         return [obj for obj, _ in running]
 
     def _check(self, done: subprocess.CompletedProcess, what: str) -> None:
         if done.returncode != 0:
-            raise CompileError(f"{' '.join(self.command)} failed on the generated NLP code ({what}, exit "
+            raise CompileError(f"{' '.join(self.command)} failed on the generated code ({what}, exit "
                                f"{done.returncode}): {(done.stderr or done.stdout or '').strip()[-2000:]}")
 
 

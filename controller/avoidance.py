@@ -60,6 +60,7 @@ class NeighbourAvoidance:
         last_miss, self._last_miss = self._last_miss, {}
         reach_speed = self.settings.limits.speed_max_m_s + float(np.hypot(*wind))
         lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
+        own_vel = state[3] * np.array([math.cos(state[2]), math.sin(state[2])]) + wind
         for vid, history in heard.items():
             newest = history[-1]
             gap = float(np.hypot(*(state[:2] - newest.positions_ne[0])))
@@ -67,7 +68,7 @@ class NeighbourAvoidance:
                 self._orders.forget(vid)  # no conflict can begin or go on with it: nothing to compute
                 continue
             positions = aligned_positions(newest, t_s, n)
-            cpa = self._current_cpa(state, positions, wind) if safe_mode else None
+            cpa = self._current_cpa(state, own_vel, positions) if safe_mode else None
             if cpa is not None:
                 self._last_miss[vid] = cpa[1]
             if not self._yields_to(t_s, own_key, history) and not self._emergency(cpa, last_miss.get(vid)):
@@ -85,9 +86,9 @@ class NeighbourAvoidance:
             yielding.append(vid)
         return yielding, block
 
-    def _current_cpa(self, state: np.ndarray, positions: np.ndarray, wind: np.ndarray) -> tuple[float, float]:
-        """(time, miss) of the closest approach now, both flying on: this UAV at its state, the neighbour as predicted."""
-        own_vel = state[3] * np.array([math.cos(state[2]), math.sin(state[2])]) + wind
+    def _current_cpa(self, state: np.ndarray, own_vel: np.ndarray, positions: np.ndarray) -> tuple[float, float]:
+        """(time, miss) of the closest approach now, both flying on: this UAV at its state with its ground velocity
+        ``own_vel``, the neighbour as predicted."""
         their_vel = (positions[1] - positions[0]) / self.settings.sample_time_s
         return closest_approach(positions[0] - state[:2], their_vel - own_vel, self.settings.safety.collision_lookahead_s)
 

@@ -71,8 +71,7 @@ def closest_approach(rel_ne: np.ndarray, rel_vel_ne: np.ndarray, horizon_s: floa
 
 def _position_velocity(p: NeighbourPrediction) -> tuple[np.ndarray, np.ndarray]:
     """The position at the stamp and the velocity over the first predicted step, rounded as the wire rounds."""
-    pts = np.asarray(p.positions_ne[:2], dtype=np.float32).astype(float)
-    return pts[0], (pts[1] - pts[0]) / p.sample_time_s
+    return p.wire_start
 
 
 def in_conflict(a: NeighbourPrediction, b: NeighbourPrediction, rules: EncounterRules, *, ongoing: bool = False) -> bool:

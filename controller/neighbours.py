@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -26,6 +27,9 @@ class NeighbourPrediction:
     positions_ne: np.ndarray = field(repr=False)
     distance_error_m: float
     avoiding_obstacle: bool
+    _aligned: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    """(age, N) -> ``aligned_positions``' read-only array: every receiver of one message (in one process) and every
+    pair check reads the same numbers, computed once."""
 
     def __post_init__(self) -> None:
         pos = np.asarray(self.positions_ne, dtype=float)
@@ -40,25 +44,40 @@ class NeighbourPrediction:
         pos.setflags(write=False)
         object.__setattr__(self, "positions_ne", pos)
 
+    @cached_property
+    def wire_start(self) -> tuple[np.ndarray, np.ndarray]:
+        """The position at the stamp and the velocity over the first predicted step, from the positions rounded to
+        float32 as the wire carries them (what the agreed priority compares, ``controller.encounters``)."""
+        pts = np.asarray(self.positions_ne[:2], dtype=np.float32).astype(float)
+        return pts[0], (pts[1] - pts[0]) / self.sample_time_s
+
     def age_steps(self, t_s: float) -> int:
         """d_k: how many samples old this prediction is at time ``t_s``."""
         return int(round((t_s - self.stamp_s) / self.sample_time_s))
 
 
 def aligned_positions(prediction: NeighbourPrediction, t_s: float, horizon_steps: int) -> np.ndarray:
-    """j's positions at t_s + s Ts for s = 0..N, shape (N + 1, 2), extended by (3.8)."""
+    """j's positions at t_s + s Ts for s = 0..N, shape (N + 1, 2), extended by (3.8); read-only (kept for the
+    next caller of the same age)."""
     age = prediction.age_steps(t_s)
     if age < 0:
         raise ValueError(f"prediction of vehicle {prediction.vehicle_id} is stamped in the future ({age} steps)")
+    kept = prediction._aligned.get((age, horizon_steps))
+    if kept is not None:
+        return kept
     known = prediction.positions_ne
     needed_last = age + horizon_steps
     if needed_last < len(known):
-        return known[age : needed_last + 1].copy()
-    extended = np.empty((needed_last + 1, 2))
-    extended[: len(known)] = known
-    for n in range(len(known), needed_last + 1):
-        extended[n] = 2.0 * extended[n - 1] - extended[n - 2]
-    return extended[age:]
+        out = known[age : needed_last + 1].copy()
+    else:
+        extended = np.empty((needed_last + 1, 2))
+        extended[: len(known)] = known
+        for n in range(len(known), needed_last + 1):
+            extended[n] = 2.0 * extended[n - 1] - extended[n - 2]
+        out = extended[age:]
+    out.setflags(write=False)
+    prediction._aligned[(age, horizon_steps)] = out
+    return out
 
 
 class NeighbourTable:

@@ -13,6 +13,10 @@ the functions that did it (their own time, ``tottime``, so nothing is counted tw
 - **waiting**: select, poll, sleep and socket reads (the process had nothing to do);
 - **other Python**: the rest (the loops, the step's bookkeeping, numpy calls).
 
+With ``PROFILE_CLOCK_ENV`` set to ``cpu`` the profiles count CPU time instead of wall time:
+under contention (tens of agents on two cores) wall time charges each function with the other
+processes' turns on the cores, and CPU time does not (waiting then shows as almost nothing).
+
 cProfile slows Python code down (each call is timed), so the shares are a map of where the
 time goes, not a benchmark: the wall times of the same run without it are in the bench's
 other figures.
@@ -23,19 +27,21 @@ from __future__ import annotations
 import cProfile
 import os
 import pstats
+import time
 from pathlib import Path
 from typing import Callable
 
-__all__ = ["PROFILE_DIR_ENV", "KINDS", "profiled", "summarise_profiles", "profile_table"]
+__all__ = ["PROFILE_DIR_ENV", "PROFILE_CLOCK_ENV", "KINDS", "profiled", "summarise_profiles", "profile_table"]
 
 PROFILE_DIR_ENV = "FORMATION_PROFILE_DIR"
+PROFILE_CLOCK_ENV = "FORMATION_PROFILE_CLOCK"
 KINDS = ("solves", "casadi set-up", "MAVLink encode/decode", "world step", "waiting", "other Python")
 _WAITING = ("select", "poll", "sleep", "recvfrom", "recv", "accept", "epoll", "wait", "acquire")
 
 
 def profiled(fn: Callable[[], int], out_dir: Path, name: str) -> int:
     """Call ``fn`` under cProfile and write its statistics to ``out_dir/<name>-<pid>.prof``, also when it raises."""
-    profile = cProfile.Profile()
+    profile = cProfile.Profile(time.process_time) if os.environ.get(PROFILE_CLOCK_ENV) == "cpu" else cProfile.Profile()
     profile.enable()
     try:
         return fn()

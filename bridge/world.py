@@ -16,7 +16,7 @@ keeps its last command; the world goes on.
 In both modes the world holds t = 0 until ``start_when_guided`` vehicles are in GUIDED,
 sending heartbeats meanwhile, at 5 Hz rather than ArduPilot's 1 Hz: an agent listening
 (``udpin:``) finds its vehicle by its heartbeat, and at 1 Hz five agents took 2.0 s to be
-flying after the bridge was ready, at 5 Hz 1.0-1.2 s.
+flying after the bridge was ready, at 5 Hz 1.0-1.2 s. The state at t = 0 goes with each heartbeat.
 
 **Free run** (``speedup`` X): simulated time follows the wall clock times X. At each control
 boundary, a GUIDED vehicle that never answered the previous boundary counts a missed
@@ -204,7 +204,13 @@ class World:
             self._run_free(should_stop, until_s)
 
     def _wait_for_start(self, should_stop) -> bool:
-        """Hold simulated time at 0, with 5 Hz heartbeats, until ``start_when_guided`` vehicles are in GUIDED."""
+        """Hold simulated time at 0, with 5 Hz heartbeats and the state at t = 0, until ``start_when_guided`` vehicles
+        are in GUIDED.
+
+        The state goes out with every heartbeat, as a vehicle standing still streams it: an agent that is
+        ready early has its state to answer, and its 3 s telemetry timeout does not run out while the
+        last agents start (100 agents on 2 cores took 35 s to start, and the first ones gave up).
+        """
         self.publish(boundary=True)
         last_beat = self.clock()
         while not self.started:
@@ -213,6 +219,7 @@ class World:
             self.poll(0.05)
             if self.clock() - last_beat >= _WAITING_HEARTBEAT_S:
                 self.heartbeats()
+                self.publish(boundary=True)
                 last_beat = self.clock()
             if len(self.guided()) >= self.settings.start_when_guided:
                 self.started = True

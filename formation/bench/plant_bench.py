@@ -3,7 +3,8 @@
 Each aircraft flies a slow roll weave (+-20 deg every 10 s) at the scenario's reference speed,
 in chunks of one control period, as a run does (positions read out at every step, for the
 truth monitor; the full state at the end of each period), all together as the runners step
-them (``sim.fleet``: kinematic aircraft as one array) and, for comparison, one by one. Prints the
+them (``sim.fleet``: kinematic aircraft as one array, in C when a compiler is found) and, for comparison, one
+by one. Prints the
 real-time factor (simulated seconds per wall second for all aircraft together) and the cost of
 one aircraft-step; for JSBSim also the factor of FGFDMExec.run alone, 200 s more of flight.
 """
@@ -19,11 +20,13 @@ import numpy as np
 from formation.run.plants import build_aircraft
 from formation.scenario import Scenario, initial_states
 from sim.fleet import advance_positions_together
+from sim.native_kinematics import NativeKinematics
 
 __all__ = ["bench_plant"]
 
 
-def _weave(aircraft: list, ts: float, v: float, chunks: int, together: bool) -> tuple[float, int]:
+def _weave(aircraft: list, ts: float, v: float, chunks: int, together: bool,
+           native: NativeKinematics | None = None) -> tuple[float, int]:
     """(wall s, aircraft-steps) of ``chunks`` control periods of the roll weave."""
     fine_steps = 0
     wall = time.perf_counter()
@@ -31,7 +34,7 @@ def _weave(aircraft: list, ts: float, v: float, chunks: int, together: bool) -> 
         roll = math.radians(20.0) * (1 if (k * ts) % 20.0 < 10.0 else -1)
         if together:
             commands = np.tile([v, roll], (len(aircraft), 1))
-            fine_steps += (len(advance_positions_together(aircraft, commands, ts)) - 1) * len(aircraft)
+            fine_steps += (len(advance_positions_together(aircraft, commands, ts, native)) - 1) * len(aircraft)
         else:
             for a in aircraft:
                 fine_steps += len(a.advance_positions(np.array([v, roll]), ts)) - 1
@@ -46,7 +49,8 @@ def bench_plant(scenario: Scenario, simulated_s: float = 200.0) -> dict:
     ts = scenario.nmpc.sample_time_s
     v = scenario.reference.speed_m_s
     chunks = int(round(simulated_s / ts))
-    wall, fine_steps = _weave(aircraft, ts, v, chunks, together=True)
+    native = NativeKinematics.load() if all(a.kind == "kinematic" for a in aircraft) else None  # as the runs step them
+    wall, fine_steps = _weave(aircraft, ts, v, chunks, together=True, native=native)
     if all(a.kind == "kinematic" for a in aircraft):  # JSBSim aircraft advance one by one either way
         alone_wall, alone_steps = _weave(build_aircraft(scenario, initial_states(scenario, scenario.seed)), ts, v,
                                          chunks, together=False)
@@ -62,14 +66,15 @@ def bench_plant(scenario: Scenario, simulated_s: float = 200.0) -> dict:
         "plant": scenario.plant_spec, "aircraft": len(aircraft), "simulated_s": simulated_s,
         "rate_hz": fine_steps / len(aircraft) / simulated_s, "wall_s": wall, "build_s": build_s,
         "real_time_factor": simulated_s / wall, "us_per_aircraft_step": wall / fine_steps * 1e6,
-        "one_by_one_us_per_aircraft_step": alone_wall / alone_steps * 1e6,
+        "one_by_one_us_per_aircraft_step": alone_wall / alone_steps * 1e6, "compiled": native is not None,
     }
 
 
 def print_plant_bench(figures: dict, stream: TextIO) -> None:
     """Print ``bench_plant``'s figures on one or two lines."""
     f = figures
-    print(f"  {f['plant']:14s} {f['aircraft']} aircraft at {f['rate_hz']:.0f} Hz: {f['simulated_s']:.0f} s simulated in "
+    how = " (compiled C; one by one in numpy)" if f.get("compiled") else ""
+    print(f"  {f['plant']:14s} {f['aircraft']} aircraft at {f['rate_hz']:.0f} Hz{how}: {f['simulated_s']:.0f} s simulated in "
           f"{f['wall_s']:.2f} s wall = {f['real_time_factor']:.0f}x real time for all together, "
           f"{f['us_per_aircraft_step']:.1f} us per aircraft-step (one by one: "
           f"{f['one_by_one_us_per_aircraft_step']:.1f} us; load and trim: {f['build_s']:.2f} s)", file=stream, flush=True)

@@ -2,15 +2,17 @@
 
 A message published at step k reaches each other vehicle at step k + 1 + d, with d from
 ``mission.delays.delay_steps`` (seeded, keyed by sender, receiver and step: the UDP exchange
-of the agents draws the same d). Messages are immutable values (what a network could
-carry); nothing else is shared.
+of the agents draws the same d), drawn for a whole step at once (``delay_steps_many``).
+Messages are immutable values (what a network could carry); nothing else is shared.
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
 
-from mission.delays import delay_steps
+import numpy as np
+
+from mission.delays import delay_steps, delay_steps_many
 
 __all__ = ["DelayedExchange"]
 
@@ -31,16 +33,28 @@ class DelayedExchange:
         self._pending: dict[tuple[int, int], list] = defaultdict(list)  # (step, receiver) -> messages
         self.sent = 0
         self.delays: list[int] = []
+        self._step_delays: tuple[int, np.ndarray] | None = None  # (step, d of every sender -> receiver that step)
 
     def publish(self, step: int, sender: int, message) -> None:
         """Send ``message`` from ``sender`` at ``step`` to every other vehicle, each due at step + 1 + d."""
-        for receiver in self.vehicle_ids:
+        table = self._delays_at(step)
+        row = self.vehicle_ids.index(sender) if sender in self.vehicle_ids else None
+        for j, receiver in enumerate(self.vehicle_ids):
             if receiver == sender:
                 continue
-            d = delay_steps(self.seed, sender, receiver, step, self.max_delay_steps)
+            d = int(table[row, j]) if row is not None else delay_steps(self.seed, sender, receiver, step,
+                                                                        self.max_delay_steps)
             self.delays.append(d)
             self._pending[(step + 1 + d, receiver)].append(message)
             self.sent += 1
+
+    def _delays_at(self, step: int) -> np.ndarray:
+        """d of every (sender, receiver) of ``vehicle_ids`` at ``step``, drawn for the whole step at once."""
+        if self._step_delays is None or self._step_delays[0] != step:
+            ids = np.asarray(self.vehicle_ids, dtype=np.int64)
+            self._step_delays = (step, delay_steps_many(self.seed, ids[:, None], ids[None, :], step,
+                                                         self.max_delay_steps))
+        return self._step_delays[1]
 
     def deliver(self, step: int, receiver: int) -> list:
         """Messages arriving at ``receiver`` at ``step`` (each is delivered once)."""

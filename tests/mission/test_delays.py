@@ -1,0 +1,33 @@
+"""The seeded delays (mission.delays): numpy's generator per message, and the same numbers for many at once."""
+
+import random
+
+import numpy as np
+import pytest
+
+from mission.delays import delay_steps, delay_steps_many
+
+
+def test_many_keys_at_once_give_numpys_delay_for_each():
+    rng = random.Random(9)
+    for _ in range(300):
+        seed = rng.choice([0, 1, 7, 42, rng.randrange(2**32), rng.randrange(2**40), rng.randrange(2**64)])
+        d_max = rng.choice([1, 2, 3, 5, 10, rng.randrange(1, 2**31), 2**32 - 2])  # large ones: Lemire rejects often
+        senders, receivers = [rng.randrange(300) for _ in range(100)], [rng.randrange(300) for _ in range(100)]
+        steps = [rng.choice([0, rng.randrange(5000), rng.randrange(2**32), rng.randrange(2**34)]) for _ in range(100)]
+        expected = [int(np.random.default_rng([seed, 1, s, r, k]).integers(0, d_max + 1))
+                    for s, r, k in zip(senders, receivers, steps)]
+        assert delay_steps_many(seed, senders, receivers, steps, d_max).tolist() == expected
+        assert [delay_steps(seed, s, r, k, d_max) for s, r, k in zip(senders, receivers, steps)] == expected
+
+
+def test_arrays_broadcast_and_bad_keys_are_refused():
+    table = delay_steps_many(3, np.arange(4)[:, None], np.arange(4)[None, :], 17, 2)
+    assert table.shape == (4, 4)
+    assert all(table[s, r] == delay_steps(3, s, r, 17, 2) for s in range(4) for r in range(4))
+    assert delay_steps_many(3, [], [], [], 2).shape == (0,)
+    assert not delay_steps_many(3, [1, 2], [0, 0], 5, 0).any()
+    with pytest.raises(ValueError):
+        delay_steps_many(3, [1], [-1], 5, 2)
+    with pytest.raises(ValueError):
+        delay_steps_many(3, [1], [0], 5, -1)

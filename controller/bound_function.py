@@ -27,6 +27,8 @@ class BoundFunction:
             if not function.sparsity_out(i).is_dense():
                 raise ValueError(f"{function.name()}: output {function.name_out(i)} is sparse; densify it to bind it")
         self.name = function.name()
+        self.names_in = tuple(function.name_in())
+        self.names_out = tuple(function.name_out())
         self.wall_s = float("nan")
         """Wall time of the last evaluation, by the clock given (a bound call records no ``t_wall_total``)."""
         self._clock = clock

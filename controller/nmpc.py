@@ -42,6 +42,9 @@ from controller.vehicle_mission import VehicleMission
 
 __all__ = ["NmpcStep", "FormationNmpc"]
 
+_SOLVER_IN = ("x0", "p", "lbx", "ubx", "lbg", "ubg", "lam_x0", "lam_g0")
+_SOLVER_OUT = ("x", "f", "g", "lam_x", "lam_g", "lam_p")
+
 
 @dataclass(frozen=True)
 class NmpcStep:
@@ -118,6 +121,8 @@ class FormationNmpc:
                                                        self._step_max)
         with without_qpoases_banner():  # the bound call's own solver memory makes a qpOASES object, which prints
             self._solver = BoundFunction(problem.solver, clock)
+        if (self._solver.names_in, self._solver.names_out) != (_SOLVER_IN, _SOLVER_OUT):  # _solve's positions
+            raise RuntimeError(f"unexpected nlpsol signature {self._solver.names_in} -> {self._solver.names_out}")
         self._rollout = BoundFunction(problem.rollout)
         self._guess = BoundFunction(problem.guess)
         self.library = problem.library

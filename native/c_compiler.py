@@ -24,7 +24,7 @@ import tempfile
 import time
 import warnings
 from pathlib import Path
-from typing import Callable, Iterator, Sequence, TextIO
+from typing import Callable, Iterator, Sequence
 
 __all__ = ["FLAGS", "CompileError", "find_c_compiler", "default_cache_dir", "CachedCCompiler"]
 
@@ -61,11 +61,12 @@ class CachedCCompiler:
     controller flies interpreted, with the same numbers.
     """
 
-    def __init__(self, command: Sequence[str] | None = None, folder: Path | None = None,
-                 say: TextIO | None = sys.stderr) -> None:
+    def __init__(self, command: Sequence[str] | None = None, folder: Path | None = None, quiet: bool = False) -> None:
+        """``command``: the compiler (default ``find_c_compiler()``); ``folder``: the cache (default
+        ``default_cache_dir()``); ``quiet``: say nothing on stderr when compiling."""
         self.command = list(command) if command is not None else find_c_compiler()
         self.folder = Path(folder) if folder is not None else default_cache_dir()
-        self._say = say
+        self.quiet = quiet
 
     def __call__(self, name: str, key: str, sources: Callable[[], dict[str, str]]) -> str | None:
         """The library of ``key`` (built from ``sources()`` unless kept), or None without a working compiler."""
@@ -81,23 +82,23 @@ class CachedCCompiler:
                 if not library.exists():  # else another process built it while this one waited
                     self._build(name, sources(), library)
         except (CompileError, OSError) as error:
-            warnings.warn(f"{error}; the NLP stays interpreted (the same numbers, slower)", stacklevel=2)
+            warnings.warn(f"{error}; {name} is not compiled (the same numbers, slower)", stacklevel=2)
             return None
         return str(library)
 
     def _build(self, name: str, sources: dict[str, str], library: Path) -> None:
         start = time.perf_counter()
-        if self._say is not None:
+        if not self.quiet:
             print(f"compiling {name} ({len(sources)} C files) with {' '.join(self.command)}, once: kept in "
-                  f"{self.folder} ...", file=self._say, flush=True)
+                  f"{self.folder} ...", file=sys.stderr, flush=True)
         with tempfile.TemporaryDirectory(dir=self.folder) as work:
             objects = self._compile_all(sources, Path(work))
             built = Path(work) / library.name
             self._check(subprocess.run([*self.command, "-shared", *map(str, objects), "-o", str(built), "-lm"],
                                        capture_output=True, text=True), "linking")
             os.replace(built, library)  # atomic: a reader sees no library or a whole one
-        if self._say is not None:
-            print(f"compiled {name} in {time.perf_counter() - start:.1f} s", file=self._say, flush=True)
+        if not self.quiet:
+            print(f"compiled {name} in {time.perf_counter() - start:.1f} s", file=sys.stderr, flush=True)
 
     def _compile_all(self, sources: dict[str, str], work: Path) -> list[Path]:
         running = []

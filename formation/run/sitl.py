@@ -87,6 +87,7 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
                              lockstep=options.lockstep, speedup=options.speedup, deadline_s=options.deadline_s,
                              start_when_guided=options.start_when_guided)  # refused before any socket or file
     aircraft = build_aircraft(scenario, initial_states(scenario, scenario.seed))
+    native = NativeKinematics.load() if any(isinstance(a, KinematicAircraft) for a in aircraft) else None  # no socket yet
     hard = vehicle_limits(scenario)
     limits = scenario.nmpc.limits
     endpoints = []
@@ -110,7 +111,6 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
             e.close()
         raise
     truth = TruthMonitor(len(aircraft), scenario.obstacles, 2 * scenario.nmpc.safety.collision_radius_m)
-    native = NativeKinematics.load() if any(isinstance(a, KinematicAircraft) for a in aircraft) else None
     return World(aircraft, endpoints, settings, truth=truth, native=native)
 
 

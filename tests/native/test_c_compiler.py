@@ -51,7 +51,7 @@ def _flight(settings: NmpcSettings, problems: ProblemCache | None, steps: int = 
 def test_the_compiled_nlp_flies_the_same_bits(tmp_path, solver):
     settings = NmpcSettings(solver=solver, max_neighbours=2)
     interpreted, plain = _flight(settings, None)
-    compiled, fast = _flight(settings, ProblemCache(CachedCCompiler(folder=tmp_path, say=None)))
+    compiled, fast = _flight(settings, ProblemCache(CachedCCompiler(folder=tmp_path, quiet=True)))
     assert plain.library is None and fast.library is not None and fast.library.startswith(str(tmp_path))
     assert any(r.yielding_to for r in interpreted) and any(r.avoiding_obstacle for r in interpreted)
     for a, b in zip(interpreted, compiled):
@@ -65,7 +65,7 @@ def test_the_compiled_nlp_flies_the_same_bits(tmp_path, solver):
 def test_a_library_is_built_once_and_found_again(tmp_path):
     settings = NmpcSettings(max_neighbours=1)
     built = []
-    compiler = CachedCCompiler(folder=tmp_path, say=None)
+    compiler = CachedCCompiler(folder=tmp_path, quiet=True)
 
     def counting(name, key, sources):
         return compiler(name, key, lambda: built.append(key) or sources())
@@ -84,12 +84,12 @@ def test_a_library_is_built_once_and_found_again(tmp_path):
 
 
 def test_a_compiler_that_fails_leaves_the_nlp_interpreted(tmp_path):
-    failing = CachedCCompiler(command=["false"], folder=tmp_path, say=None)
+    failing = CachedCCompiler(command=["false"], folder=tmp_path, quiet=True)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         nmpc = FormationNmpc(NmpcSettings(max_neighbours=0), _mission(), ProblemCache(failing))
     assert nmpc.library is None
-    assert any("stays interpreted" in str(w.message) for w in caught)
+    assert any("is not compiled" in str(w.message) for w in caught)
     assert nmpc.step(0.0, np.array([-1500.0, 400.0, 0.3, 150.0, 0.0])).ok
     assert not list(tmp_path.glob("*.so"))
 

@@ -14,7 +14,7 @@ needs_cc = pytest.mark.skipif(find_c_compiler() is None, reason="no C compiler h
 
 @pytest.fixture(scope="module")
 def native(tmp_path_factory):
-    loaded = NativeKinematics.load(CachedCCompiler(folder=tmp_path_factory.mktemp("cc"), say=None))
+    loaded = NativeKinematics.load(CachedCCompiler(folder=tmp_path_factory.mktemp("cc"), quiet=True))
     assert loaded is not None
     return loaded
 

@@ -129,6 +129,8 @@ class SimulatedPlane:
         self.wind_estimator = WindEstimator()
         self.sensed = Sensed(initial, None)
         """What the autopilot knows now: the telemetry's content."""
+        self.sensed_at_s: float | None = None
+        """When ``sensed`` was sampled (None: not yet, by ``telemetry``)."""
         self.traffic: list[tuple[int, AircraftSnapshot]] = []
         """The other aircraft as an ADS-B receiver would hear them: (system id, their state), set by the world."""
         self.target_airspeed_m_s = self._clamp_airspeed(initial.airspeed_m_s)
@@ -436,12 +438,20 @@ class SimulatedPlane:
         whose true state is ``snapshot``, as its sensors show it."""
         self.last_snapshot = snapshot
         self.sensed = sensed = self.sensors.observe(now_s, snapshot)
+        self.sensed_at_s = now_s
         self.wind_estimator.fuse_fix(sensed.fix)
         out = []
         for mid in self.streams.due(now_s, force):
             out += encode_traffic(self.codec, self.traffic, self.origin) if mid == mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE \
                 else [self.message(mid, now_s)]
         return out + self.take_outbox()
+
+    def sensed_again(self, msg_ids: tuple[int, ...]) -> list:
+        """The streamed ones of ``msg_ids`` from the last telemetry's sensed state, encoded again: nothing sampled,
+        nothing estimated (empty before the first ``telemetry``)."""
+        if self.sensed_at_s is None:
+            return []
+        return [self.message(mid, self.sensed_at_s) for mid in msg_ids if self.streams.interval_s(mid) is not None]
 
     def heartbeat(self):
         """HEARTBEAT as ArduPlane sends it: fixed wing, ArduPilot, mode number, mode flags, armed state."""

@@ -147,6 +147,13 @@ class World:
             e.send(e.plane.telemetry(t, snapshots[i], force=_BOUNDARY_STATE if boundary else ()), t)
         self.stats.bridge_s += time.perf_counter() - busy
 
+    def _repeat_held_state(self) -> None:
+        """Send every vehicle's state at t = 0 again, as it was sensed: no new sensor sample, no new estimate (the
+        hold lasts as long as the agents take to start, and a run must not depend on how long that was)."""
+        t = self.time_s
+        for e in self.endpoints:
+            e.send(e.plane.sensed_again(_BOUNDARY_STATE), t)
+
     def heartbeats(self) -> None:
         """Send every vehicle's HEARTBEAT, with whatever it has queued."""
         t = self.time_s
@@ -209,7 +216,9 @@ class World:
 
         The state goes out with every heartbeat, as a vehicle standing still streams it: an agent that is
         ready early has its state to answer, and its 3 s telemetry timeout does not run out while the
-        last agents start (100 agents on 2 cores took 35 s to start, and the first ones gave up).
+        last agents start (100 agents on 2 cores took 35 s to start, and the first ones gave up). It is
+        the state sensed when the hold began, sent again: sampling the sensors again would make a run
+        with noisy sensors depend on how long its agents took to start.
         """
         self.publish(boundary=True)
         last_beat = self.clock()
@@ -219,7 +228,7 @@ class World:
             self.poll(0.05)
             if self.clock() - last_beat >= _WAITING_HEARTBEAT_S:
                 self.heartbeats()
-                self.publish(boundary=True)
+                self._repeat_held_state()
                 last_beat = self.clock()
             if len(self.guided()) >= self.settings.start_when_guided:
                 self.started = True

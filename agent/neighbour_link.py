@@ -144,7 +144,7 @@ class NeighbourLink:
         """Read what arrived (judged plausible against ``now_s``) into the delay queue; returns ``stats.received``.
 
         The seeded delays of everything read are drawn at once (``mission.delays.delay_steps_many``: the
-        same d as one by one, in a 29th of the time for a step's worth of messages).
+        same d as one by one; for 99 neighbours' messages a sixth of the time).
         """
         arrived = []
         while True:

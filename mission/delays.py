@@ -6,13 +6,14 @@ receiver, k). Keying by the message, not by a shared sequence, gives the in-proc
 and the UDP exchange of separate agent processes the same delays for the same seed.
 
 The generator is numpy's: ``default_rng([seed, 1, sender, receiver, k]).integers(0, d_max + 1)``
-(a SeedSequence, PCG64, Lemire's bounded integers). Made for each message it costs 15 us, and a
-step of N aircraft sends N (N - 1) messages: a sixth of a 20-aircraft run in one process.
+(a SeedSequence, PCG64, Lemire's bounded integers). Made for each message it costs 14 us, and
+a step of N aircraft sends N (N - 1) messages: a sixth of a 20-aircraft run in one process.
 :func:`delay_steps_many` computes the same algorithm for many keys at once with numpy's
-integer arrays (0.55 us a key for 380 keys); a key it cannot do so (a step beyond 32 bits, or
-the rare first draw that Lemire's method rejects, a chance of (2**32 - 1 - d_max) mod (d_max + 1)
-in 2**32) goes to numpy's own generator, so every d is the same as :func:`delay_steps`'s
-(``tests/mission/test_delays.py`` compares them on 30,000 keys).
+integer arrays (250 us for 380 keys, 200 us for 19; fewer than 16 keys are drawn one by one).
+A key it cannot do so (a step beyond 32 bits, or the rare first draw that Lemire's method
+rejects, a chance of (2**32 - 1 - d_max) mod (d_max + 1) in 2**32) goes to numpy's own
+generator, so every d is the same as :func:`delay_steps`'s (``tests/mission/test_delays.py``
+compares them on 30,000 keys).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ _LOW32 = _U64(0xFFFFFFFF)
 _INIT_A, _MULT_A, _INIT_B, _MULT_B = 0x43B0D7E5, 0x931E8875, 0x8B51F9DD, 0x58F38DED
 _MIX_L, _MIX_R = _U32(0xCA01F9DD), _U32(0x4973F715)
 _PCG_HI, _PCG_LO = _U64(2549297995355413924), _U64(4865540595714422341)
+_BATCH_FROM = 16  # keys; fewer are drawn one by one (the arrays' ~190 us of fixed cost is 14 of numpy's 14 us draws)
 
 
 def _check(max_delay_steps: int, *ids: int) -> None:
@@ -55,6 +57,10 @@ def delay_steps_many(seed: int, senders, receivers, steps, max_delay_steps: int)
     _check(max_delay_steps, seed, int(s.min()), int(r.min()), int(k.min()))
     if max_delay_steps == 0:
         return np.zeros(shape, dtype=np.int64)
+    if s.size < _BATCH_FROM:
+        return np.array([delay_steps(seed, a, b, c, max_delay_steps) for a, b, c in zip(s.tolist(), r.tolist(),
+                                                                                         k.tolist())],
+                        dtype=np.int64).reshape(shape)
     words = [np.full(s.size, w, dtype=_U32) for w in _uint32_words(seed)]
     entropy = [*words, np.ones(s.size, dtype=_U32), s.astype(_U32), r.astype(_U32), k.astype(_U32)]
     first = _first_draw(_seed_state(entropy))

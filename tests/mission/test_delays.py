@@ -22,9 +22,10 @@ def test_many_keys_at_once_give_numpys_delay_for_each():
 
 
 def test_arrays_broadcast_and_bad_keys_are_refused():
-    table = delay_steps_many(3, np.arange(4)[:, None], np.arange(4)[None, :], 17, 2)
-    assert table.shape == (4, 4)
-    assert all(table[s, r] == delay_steps(3, s, r, 17, 2) for s in range(4) for r in range(4))
+    for n in (4, 20):  # drawn one by one below 16 keys, as arrays from 16 on
+        table = delay_steps_many(3, np.arange(n)[:, None], np.arange(n)[None, :], 17, 2)
+        assert table.shape == (n, n)
+        assert all(table[s, r] == delay_steps(3, s, r, 17, 2) for s in range(n) for r in range(n))
     assert delay_steps_many(3, [], [], [], 2).shape == (0,)
     assert not delay_steps_many(3, [1, 2], [0, 0], 5, 0).any()
     with pytest.raises(ValueError):

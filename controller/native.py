@@ -11,7 +11,10 @@ The controller opens no process, so it does not compile: a ``CCompiler`` (``nati
 is one) turns the sources into a shared library and returns its path, or None, and the
 controller then keeps casadi's interpreter (the same numbers, slower). The key names the
 Functions exactly (their serialised graphs and casadi's version), so a compiler can keep what
-it built and find it again without the sources being generated.
+it built and find it again without the sources being generated. Build controllers from one
+thread per process (as the runners and the agents do): two threads building the same problem at
+once got different serialised graphs, so two keys and two compiles (each library right for its
+own Functions, but the cache missed).
 """
 
 from __future__ import annotations

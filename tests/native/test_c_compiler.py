@@ -1,6 +1,7 @@
 """The NLP compiled to C (native.c_compiler, controller.native): the same flight bit for bit, built once, never fatal."""
 
-import threading
+import subprocess
+import sys
 import warnings
 
 import numpy as np
@@ -15,6 +16,7 @@ from mission.obstacles import Obstacle
 from mission.reference import ReferenceTrajectory, TurnSegment
 from native.c_compiler import CachedCCompiler, find_c_compiler
 from sim.kinematic_plant import KinematicAircraft, KinematicPlantParams
+from tests.paths import ROOT
 
 needs_cc = pytest.mark.skipif(find_c_compiler() is None, reason="no C compiler here ($CC, cc or the ziglang package)")
 
@@ -60,27 +62,39 @@ def test_the_compiled_nlp_flies_the_same_bits(tmp_path, solver):
         assert (a.status, a.iterations, a.yielding_to) == (b.status, b.iterations, b.yielding_to)
 
 
+_BUILD = (
+    "import sys\n"
+    "from native.c_compiler import CachedCCompiler\n"
+    "from controller import FormationNmpc, ProblemCache\n"
+    "from tests.native.test_c_compiler import _mission\n"
+    "from controller.settings import NmpcSettings\n"
+    "nmpc = FormationNmpc(NmpcSettings(max_neighbours=int(sys.argv[2])), _mission(),\n"
+    "                     ProblemCache(CachedCCompiler(folder=sys.argv[1])))\n"
+    "print(nmpc.library)\n"
+)
+
+
+def _build_in_processes(folder, max_neighbours: int, count: int) -> list[tuple[str, str]]:
+    """(library path, stderr) of ``count`` agents-like processes building one problem at once into ``folder``."""
+    procs = [subprocess.Popen([sys.executable, "-c", _BUILD, str(folder), str(max_neighbours)], cwd=ROOT,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(count)]
+    out = [p.communicate(timeout=300) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [e for _, e in out]
+    return [(o.strip().splitlines()[-1], e) for o, e in out]
+
+
 @needs_cc
 @pytest.mark.slow
 def test_a_library_is_built_once_and_found_again(tmp_path):
-    settings = NmpcSettings(max_neighbours=1)
-    built = []
-    compiler = CachedCCompiler(folder=tmp_path, quiet=True)
-
-    def counting(name, key, sources):
-        return compiler(name, key, lambda: built.append(key) or sources())
-
-    threads = [threading.Thread(target=lambda: FormationNmpc(settings, _mission(), ProblemCache(counting)))
-               for _ in range(2)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    again = FormationNmpc(settings, _mission(), ProblemCache(counting))
-    assert len(built) == 1  # two at once: one compiled, the other waited for it; then from the cache
-    assert again.library is not None and len(list(tmp_path.glob("*.so"))) == 1
-    other = FormationNmpc(NmpcSettings(max_neighbours=2), _mission(), ProblemCache(counting))
-    assert len(built) == 2 and other.library != again.library  # another problem, another library
+    """Two processes starting together (as agents do): one compiles, the other waits on the lock and loads it."""
+    first = _build_in_processes(tmp_path, 1, 2)
+    assert first[0][0] == first[1][0] and first[0][0].startswith(str(tmp_path))
+    assert sum(e.count("compiling formation_nlp") for _, e in first) == 1
+    again = _build_in_processes(tmp_path, 1, 1)
+    assert again[0][0] == first[0][0] and "compiling" not in again[0][1]  # from the cache
+    other = _build_in_processes(tmp_path, 2, 1)
+    assert other[0][0] != first[0][0] and "compiling formation_nlp" in other[0][1]  # another problem, another one
+    assert len(list(tmp_path.glob("*.so"))) == 2
 
 
 def test_a_compiler_that_fails_leaves_the_nlp_interpreted(tmp_path):

@@ -26,7 +26,6 @@ class BoundFunction:
         for i in range(function.n_out()):
             if not function.sparsity_out(i).is_dense():
                 raise ValueError(f"{function.name()}: output {function.name_out(i)} is sparse; densify it to bind it")
-        self.name = function.name()
         self.names_in = tuple(function.name_in())
         self.names_out = tuple(function.name_out())
         self.wall_s = float("nan")

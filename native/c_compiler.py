@@ -94,8 +94,9 @@ class CachedCCompiler:
         with tempfile.TemporaryDirectory(dir=self.folder) as work:
             objects = self._compile_all(sources, Path(work))
             built = Path(work) / library.name
-            self._check(subprocess.run([*self.command, "-shared", *map(str, objects), "-o", str(built), "-lm"],
-                                       capture_output=True, text=True), "linking")
+            done = subprocess.run([*self.command, "-shared", *map(str, objects), "-o", str(built), "-lm"],
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            self._check(done.returncode, done.stdout, "linking")
             os.replace(built, library)  # atomic: a reader sees no library or a whole one
         if not self.quiet:
             print(f"compiled {name} in {time.perf_counter() - start:.1f} s", file=sys.stderr, flush=True)
@@ -110,13 +111,13 @@ class CachedCCompiler:
                                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)))
         for obj, process in running:
             output, _ = process.communicate()
-            self._check(subprocess.CompletedProcess(process.args, process.returncode, output, ""), f"{obj.stem}.c")
+            self._check(process.returncode, output, f"{obj.stem}.c")
         return [obj for obj, _ in running]
 
-    def _check(self, done: subprocess.CompletedProcess, what: str) -> None:
-        if done.returncode != 0:
-            raise CompileError(f"{' '.join(self.command)} failed on the generated code ({what}, exit "
-                               f"{done.returncode}): {(done.stderr or done.stdout or '').strip()[-2000:]}")
+    def _check(self, returncode: int, output: str, what: str) -> None:
+        if returncode != 0:
+            raise CompileError(f"{' '.join(self.command)} failed on the generated code ({what}, exit {returncode}): "
+                               f"{(output or '').strip()[-2000:]}")
 
 
 @contextlib.contextmanager

@@ -12,7 +12,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from mission.delays import delay_steps, delay_steps_many
+from mission.delays import delay_steps_many
 
 __all__ = ["DelayedExchange"]
 
@@ -37,13 +37,14 @@ class DelayedExchange:
 
     def publish(self, step: int, sender: int, message) -> None:
         """Send ``message`` from ``sender`` at ``step`` to every other vehicle, each due at step + 1 + d."""
-        table = self._delays_at(step)
-        row = self.vehicle_ids.index(sender) if sender in self.vehicle_ids else None
-        for j, receiver in enumerate(self.vehicle_ids):
+        if sender in self.vehicle_ids:
+            row = self._delays_at(step)[self.vehicle_ids.index(sender)]
+        else:  # a sender outside the table: its own row
+            row = delay_steps_many(self.seed, sender, np.asarray(self.vehicle_ids, dtype=np.int64), step,
+                                   self.max_delay_steps)
+        for receiver, d in zip(self.vehicle_ids, row.tolist()):
             if receiver == sender:
                 continue
-            d = int(table[row, j]) if row is not None else delay_steps(self.seed, sender, receiver, step,
-                                                                        self.max_delay_steps)
             self.delays.append(d)
             self._pending[(step + 1 + d, receiver)].append(message)
             self.sent += 1

@@ -16,7 +16,7 @@ from typing import Sequence
 
 import numpy as np
 
-from controller.encounters import EncounterRules, PairOrders, closest_approach, prediction_key
+from controller.encounters import EncounterRules, PairOrders, closest_approach_ne, prediction_key
 from controller.neighbours import NeighbourPrediction, aligned_positions
 from controller.priority import PriorityKey, has_priority_over
 from controller.problem import NEIGHBOUR_EXTRA
@@ -60,37 +60,46 @@ class NeighbourAvoidance:
         last_miss, self._last_miss = self._last_miss, {}
         reach_speed = self.settings.limits.speed_max_m_s + float(np.hypot(*wind))
         lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
-        own_vel = state[3] * np.array([math.cos(state[2]), math.sin(state[2])]) + wind
+        own_n, own_e, psi, speed = state[:4].tolist()
+        wind_n, wind_e = wind.tolist()
+        own_vel = (speed * math.cos(psi) + wind_n, speed * math.sin(psi) + wind_e)
+        guess_ne = guess_states[0], guess_states[1]
+        ts = self.settings.sample_time_s
         for vid, history in heard.items():
             newest = history[-1]
-            gap = float(np.hypot(*(state[:2] - newest.positions_ne[0])))
+            start_n, start_e = newest.start_ne
+            gap = float(np.hypot(own_n - start_n, own_e - start_e))
             if gap > self._orders.rules.reach_m(reach_speed, lag_s + t_s - newest.stamp_s):
                 self._orders.forget(vid)  # no conflict can begin or go on with it: nothing to compute
                 continue
             positions = aligned_positions(newest, t_s, n)
-            cpa = self._current_cpa(state, own_vel, positions) if safe_mode else None
+            now_n, now_e, next_n, next_e = positions[:2].ravel().tolist()
+            cpa = self._current_cpa(now_n - own_n, now_e - own_e, own_vel, next_n - now_n, next_e - now_e) \
+                if safe_mode else None
             if cpa is not None:
                 self._last_miss[vid] = cpa[1]
             if not self._yields_to(t_s, own_key, history) and not self._emergency(cpa, last_miss.get(vid)):
                 continue
-            d_now = float(np.hypot(*(state[:2] - positions[0])))
-            switches = self._pair_switches(d_now, guess_states, positions, cpa)
+            d_now = float(np.hypot(own_n - now_n, own_e - now_e))
+            switches = self._pair_switches(d_now, guess_ne, positions, cpa)
             if any(switches):
-                candidates.append((d_now, vid, positions, switches))
+                candidates.append((d_now, vid, positions, switches, ((next_n - now_n) / ts, (next_e - now_e) / ts)))
         candidates.sort(key=lambda c: (c[0], c[1]))
         yielding = []
-        ts = self.settings.sample_time_s
-        for slot, (_, vid, positions, (near, ahead)) in enumerate(candidates[: self.settings.max_neighbours]):
+        for slot, (_, vid, positions, (near, ahead), velocity) in enumerate(candidates[: self.settings.max_neighbours]):
             block[: 2 * n, slot] = positions[1:].ravel()
-            block[2 * n:, slot] = (float(near), float(ahead), *((positions[1] - positions[0]) / ts))
+            block[2 * n:, slot] = (float(near), float(ahead), *velocity)
             yielding.append(vid)
         return yielding, block
 
-    def _current_cpa(self, state: np.ndarray, own_vel: np.ndarray, positions: np.ndarray) -> tuple[float, float]:
-        """(time, miss) of the closest approach now, both flying on: this UAV at its state with its ground velocity
-        ``own_vel``, the neighbour as predicted."""
-        their_vel = (positions[1] - positions[0]) / self.settings.sample_time_s
-        return closest_approach(positions[0] - state[:2], their_vel - own_vel, self.settings.safety.collision_lookahead_s)
+    def _current_cpa(self, rel_n: float, rel_e: float, own_vel: tuple[float, float], step_n: float,
+                     step_e: float) -> tuple[float, float]:
+        """(time, miss) of the closest approach now, both flying on: the neighbour (``rel_n``, ``rel_e``) from this
+        UAV, which flies at its ground velocity ``own_vel``; the neighbour as predicted, (``step_n``, ``step_e``)
+        in its first step."""
+        ts = self.settings.sample_time_s
+        return closest_approach_ne(rel_n, rel_e, step_n / ts - own_vel[0], step_e / ts - own_vel[1],
+                                   self.settings.safety.collision_lookahead_s)
 
     def _emergency(self, cpa: tuple[float, float] | None, miss_before_m: float | None) -> bool:
         """Safe mode's last resort: the CPA (None outside safe mode), less than ``emergency_lookahead_s``
@@ -129,17 +138,15 @@ class NeighbourAvoidance:
         decided = self._orders.yields_at(t_s - lag_s, self._own_history, history)
         return True if decided is None else decided  # undecided (the first lag steps): both sides yield
 
-    def _pair_switches(self, d_now: float, guess_states: np.ndarray, positions: np.ndarray,
+    def _pair_switches(self, d_now: float, guess_ne: tuple[np.ndarray, np.ndarray], positions: np.ndarray,
                        cpa: tuple[float, float] | None) -> tuple[bool, bool]:
         """(near, look-ahead): whether the protected-zone penalty and the pair look-ahead (safe mode: ``cpa``
-        given) are on at time k, the neighbour ``d_now`` away."""
+        given) are on at time k, the neighbour ``d_now`` away (``guess_ne``: the warm start's north and east rows)."""
         two_d_d = 2 * self.settings.safety.protected_radius_m
         if self.settings.penalty == "paper":
             return d_now < two_d_d, False
-        gaps = np.hypot(*(guess_states[:2, :] - positions.T))
-        near = bool(d_now < two_d_d or gaps.min() < two_d_d)
+        near = d_now < two_d_d or float(np.hypot(guess_ne[0] - positions[:, 0], guess_ne[1] - positions[:, 1]).min()) < two_d_d
         return near, cpa is not None and cpa[1] < two_d_d
-
 
 
 def _by_vehicle(predictions: Sequence[NeighbourPrediction], own_id: int, sample_time_s: float,
@@ -151,9 +158,14 @@ def _by_vehicle(predictions: Sequence[NeighbourPrediction], own_id: int, sample_
     own guard, since aligning one with a tiny sample time would take (t - stamp) / Ts steps).
     """
     grouped: dict[int, dict[float, NeighbourPrediction]] = {}
+    latest = t_s + 1e-9
     for p in predictions:
-        if abs(p.sample_time_s - sample_time_s) > 1e-9 * sample_time_s or p.stamp_s > t_s + 1e-9:
+        if p.vehicle_id == own_id or p.stamp_s > latest or abs(p.sample_time_s - sample_time_s) > 1e-9 * sample_time_s:
             continue
-        if p.vehicle_id != own_id:
-            grouped.setdefault(p.vehicle_id, {})[p.stamp_s] = p
-    return {vid: [by_stamp[s] for s in sorted(by_stamp)] for vid, by_stamp in sorted(grouped.items())}
+        by_stamp = grouped.get(p.vehicle_id)
+        if by_stamp is None:
+            grouped[p.vehicle_id] = {p.stamp_s: p}
+        else:
+            by_stamp[p.stamp_s] = p
+    return {vid: [by_stamp[s] for s in sorted(by_stamp)] if len(by_stamp) > 1 else list(by_stamp.values())
+            for vid, by_stamp in sorted(grouped.items())}

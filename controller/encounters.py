@@ -31,12 +31,10 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
-import numpy as np
-
 from controller.neighbours import NeighbourPrediction
 from controller.priority import PriorityKey, priority_key
 
-__all__ = ["EncounterRules", "closest_approach", "in_conflict", "prediction_key", "PairOrders", "at_stamp"]
+__all__ = ["EncounterRules", "closest_approach", "closest_approach_ne", "in_conflict", "prediction_key", "PairOrders", "at_stamp"]
 
 
 @dataclass(frozen=True)
@@ -57,20 +55,34 @@ class EncounterRules:
         return max(self.encounter_radius_m, self.conflict_miss_m) + 2.0 * speed_m_s * (self.lookahead_s + uncertain_s)
 
 
-def closest_approach(rel_ne: np.ndarray, rel_vel_ne: np.ndarray, horizon_s: float) -> tuple[float, float]:
+def closest_approach(rel_ne, rel_vel_ne, horizon_s: float) -> tuple[float, float]:
     """(time, miss distance) of the closest approach of two points in constant relative motion.
 
-    ``rel_ne`` and ``rel_vel_ne`` are the other's position and velocity relative to one's own;
-    the time is clipped to [0, ``horizon_s``].
+    ``rel_ne`` and ``rel_vel_ne`` are the other's position and velocity relative to one's own
+    (2 numbers each); the time is clipped to [0, ``horizon_s``]. See ``closest_approach_ne``.
     """
-    w2 = float(rel_vel_ne @ rel_vel_ne)
-    t = 0.0 if w2 <= 1e-12 else min(max(-float(rel_ne @ rel_vel_ne) / w2, 0.0), horizon_s)
-    miss = rel_ne + t * rel_vel_ne
-    return t, math.hypot(float(miss[0]), float(miss[1]))
+    return closest_approach_ne(float(rel_ne[0]), float(rel_ne[1]), float(rel_vel_ne[0]), float(rel_vel_ne[1]),
+                               horizon_s)
 
 
-def _position_velocity(p: NeighbourPrediction) -> tuple[np.ndarray, np.ndarray]:
-    """The position at the stamp and the velocity over the first predicted step, rounded as the wire rounds."""
+def closest_approach_ne(rel_n: float, rel_e: float, rel_vn: float, rel_ve: float,
+                        horizon_s: float) -> tuple[float, float]:
+    """``closest_approach`` of the relative position (``rel_n``, ``rel_e``) and velocity (``rel_vn``, ``rel_ve``).
+
+    Every product and sum is rounded on its own, in this order, so that every machine gets the
+    same bits (both sides of a pair must: their priority depends on it). numpy's ``a @ b``
+    would not do: it calls the BLAS kernel picked for the CPU, which on this project's
+    machines fuses the multiply-add (a different last bit for a quarter of random pairs) and on
+    a CPU without FMA does not.
+    """
+    w2 = rel_vn * rel_vn + rel_ve * rel_ve
+    t = 0.0 if w2 <= 1e-12 else min(max(-(rel_n * rel_vn + rel_e * rel_ve) / w2, 0.0), horizon_s)
+    return t, math.hypot(rel_n + t * rel_vn, rel_e + t * rel_ve)
+
+
+def _position_velocity(p: NeighbourPrediction) -> tuple[float, float, float, float]:
+    """(north, east, v north, v east): the position at the stamp and the velocity over the first predicted step,
+    rounded as the wire rounds."""
     return p.wire_start
 
 
@@ -84,12 +96,12 @@ def in_conflict(a: NeighbourPrediction, b: NeighbourPrediction, rules: Encounter
     """
     if a.vehicle_id > b.vehicle_id:
         a, b = b, a
-    pa, va = _position_velocity(a)
-    pb, vb = _position_velocity(b)
-    rel = pb - pa
-    if math.hypot(float(rel[0]), float(rel[1])) < rules.encounter_radius_m:
+    an, ae, avn, ave = _position_velocity(a)
+    bn, be, bvn, bve = _position_velocity(b)
+    rel_n, rel_e = bn - an, be - ae
+    if math.hypot(rel_n, rel_e) < rules.encounter_radius_m:
         return True
-    t_cpa, miss = closest_approach(rel, vb - va, rules.lookahead_s)
+    t_cpa, miss = closest_approach_ne(rel_n, rel_e, bvn - avn, bve - ave, rules.lookahead_s)
     if ongoing:
         return t_cpa > 0 and miss < rules.encounter_radius_m
     return miss < rules.conflict_miss_m

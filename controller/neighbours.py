@@ -27,6 +27,8 @@ class NeighbourPrediction:
     positions_ne: np.ndarray = field(repr=False)
     distance_error_m: float
     avoiding_obstacle: bool
+    start_ne: tuple[float, float] = field(init=False, repr=False, compare=False)
+    """The position at the stamp, (north, east)."""
     _aligned: dict = field(default_factory=dict, init=False, repr=False, compare=False)
     """(age, N) -> ``aligned_positions``' read-only array: every receiver of one message (in one process) and every
     pair check reads the same numbers, computed once."""
@@ -43,13 +45,15 @@ class NeighbourPrediction:
             raise ValueError(f"distance_error_m must be finite and >= 0, got {self.distance_error_m}")
         pos.setflags(write=False)
         object.__setattr__(self, "positions_ne", pos)
+        object.__setattr__(self, "start_ne", tuple(pos[0].tolist()))
 
     @cached_property
-    def wire_start(self) -> tuple[np.ndarray, np.ndarray]:
-        """The position at the stamp and the velocity over the first predicted step, from the positions rounded to
-        float32 as the wire carries them (what the agreed priority compares, ``controller.encounters``)."""
-        pts = np.asarray(self.positions_ne[:2], dtype=np.float32).astype(float)
-        return pts[0], (pts[1] - pts[0]) / self.sample_time_s
+    def wire_start(self) -> tuple[float, float, float, float]:
+        """(north, east, v north, v east): the position at the stamp and the velocity over the first predicted step,
+        from the positions rounded to float32 as the wire carries them (what the agreed priority compares,
+        ``controller.encounters``)."""
+        n0, e0, n1, e1 = np.asarray(self.positions_ne[:2], dtype=np.float32).astype(float).ravel().tolist()
+        return n0, e0, (n1 - n0) / self.sample_time_s, (e1 - e0) / self.sample_time_s
 
     def age_steps(self, t_s: float) -> int:
         """d_k: how many samples old this prediction is at time ``t_s``."""
@@ -68,13 +72,18 @@ def aligned_positions(prediction: NeighbourPrediction, t_s: float, horizon_steps
     known = prediction.positions_ne
     needed_last = age + horizon_steps
     if needed_last < len(known):
-        out = known[age : needed_last + 1].copy()
+        out = known[age : needed_last + 1]  # a view of the read-only positions
     else:
-        extended = np.empty((needed_last + 1, 2))
-        extended[: len(known)] = known
+        out = np.empty((horizon_steps + 1, 2))
+        kept_rows = max(len(known) - age, 0)
+        out[:kept_rows] = known[age:]
+        (n2, e2), (n1, e1) = known[-2:].tolist()
+        rows = []
         for n in range(len(known), needed_last + 1):
-            extended[n] = 2.0 * extended[n - 1] - extended[n - 2]
-        out = extended[age:]
+            n2, e2, n1, e1 = n1, e1, 2.0 * n1 - n2, 2.0 * e1 - e2
+            if n >= age:
+                rows.append((n1, e1))
+        out[kept_rows:] = rows
     out.setflags(write=False)
     prediction._aligned[(age, horizon_steps)] = out
     return out

@@ -117,6 +117,9 @@ class FormationNmpc:
         self._obstacle_rows = np.array(
             [[o.north_m, o.east_m, o.radius_m] for o in mission.obstacles], dtype=float
         ).reshape(-1, 3)
+        self._obstacle_list = [tuple(row) for row in self._obstacle_rows.tolist()]
+        self._obstacle_block = np.column_stack([self._obstacle_rows, np.zeros(self._n_obs)])
+        """The NLP's obstacle parameters, one row per obstacle: north, east, radius and its switch (set each step)."""
         problem = (problems or ProblemCache()).problem(settings, self._n_obs, self._u_mid, self._u_half,
                                                        self._step_max)
         with without_qpoases_banner():  # the bound call's own solver memory makes a qpOASES object, which prints
@@ -181,15 +184,17 @@ class FormationNmpc:
         """
         safe = self.settings.safety
         switches = np.zeros(self._n_obs)
-        c, s_ = math.cos(state[2]), math.sin(state[2])
-        ground_speed = state[3]
+        north, east, psi, speed = state[:4].tolist()
+        c, s_ = math.cos(psi), math.sin(psi)
+        ground_speed = speed
         if self._wind.any():  # the course line is the ground track
-            g_n, g_e = state[3] * c + self._wind[0], state[3] * s_ + self._wind[1]
+            wind_n, wind_e = self._wind.tolist()
+            g_n, g_e = speed * c + wind_n, speed * s_ + wind_e
             ground_speed = math.hypot(g_n, g_e)
             c, s_ = g_n / ground_speed, g_e / ground_speed
-        for j, (on, oe, rad) in enumerate(self._obstacle_rows):
-            l_s = math.hypot(state[0] - on, state[1] - oe) - rad
-            along, l_sp = course_closest_approach(state[0], state[1], c, s_, on, oe, rad, sqrt=math.sqrt)
+        for j, (on, oe, rad) in enumerate(self._obstacle_list):
+            l_s = math.hypot(north - on, east - oe) - rad
+            along, l_sp = course_closest_approach(north, east, c, s_, on, oe, rad, sqrt=math.sqrt)
             if self.settings.penalty == "paper":
                 on_now = l_s < safe.obstacle_check_distance_m and along > 0 and l_sp < safe.obstacle_clearance_m
             else:
@@ -270,7 +275,7 @@ class FormationNmpc:
     def _checked_state(self, state: StateLike) -> np.ndarray:
         """``state`` as the model's float64 5-vector; ValueError if it is not 5 finite numbers."""
         x = state_vector(state)
-        if x.shape != (5,) or not np.all(np.isfinite(x)):
+        if x.shape != (5,) or not np.isfinite(x).all():
             raise ValueError(f"state must be 5 finite numbers [north, east, psi, v, roll], got {x}")
         return x
 
@@ -302,7 +307,8 @@ class FormationNmpc:
         self._put(p, "track", track.T)
         switches = self._obstacle_switches(state)
         if self._n_obs:
-            self._put(p, "obstacles", np.column_stack([self._obstacle_rows, switches]).T)
+            self._obstacle_block[:, 3] = switches
+            self._put(p, "obstacles", self._obstacle_block.ravel())  # (4, n_obs) column-major: its rows in a row
         guess_states, raw = self._guess(z_guess, p)
         if self.settings.penalty != "paper" and self._n_obs:
             avoiding_obstacle = bool(np.any((switches > 0) & (raw > 1e-9)))
@@ -326,7 +332,7 @@ class FormationNmpc:
         stats = self._solver.stats()
         self.solves += 1
         status = str(stats.get("return_status", "unknown"))
-        usable = np.all(np.isfinite(z_opt)) and math.isfinite(float(f[0]))
+        usable = bool(np.isfinite(z_opt).all()) and math.isfinite(float(f[0]))
         if usable and bool(stats.get("success", False)):
             outcome = "solved"
         elif usable and status in ITERATE_STATUSES and self._feasible(z_opt, u_prev):

@@ -1,5 +1,7 @@
 """The pair order both UAVs agree on, and the closest point of approach behind the look-ahead."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -40,6 +42,17 @@ def test_closest_approach_parallel_or_separating_is_now():
 def test_closest_approach_beyond_the_look_ahead_is_clipped():
     t, miss = closest_approach(np.array([9000.0, 0.0]), np.array([-300.0, 0.0]), 20.0)
     assert t == 20.0 and miss == pytest.approx(3000.0)
+
+
+def test_closest_approach_rounds_every_product_and_sum_on_its_own():
+    """The same bits on every machine: no fused multiply-add, whichever BLAS kernel numpy picked for the CPU (both
+    sides of a pair compare these numbers). On an FMA machine ``a @ b`` differs in about a quarter of these."""
+    rng = np.random.default_rng(5)
+    for rel, vel in zip(rng.normal(size=(2000, 2)) * 3000.0, rng.normal(size=(2000, 2)) * 300.0):
+        (rn, re), (vn, ve) = rel.tolist(), vel.tolist()
+        w2 = vn * vn + ve * ve
+        t = min(max(-(rn * vn + re * ve) / w2, 0.0), 20.0)
+        assert closest_approach(rel, vel, 20.0) == (t, math.hypot(rn + t * vn, re + t * ve))
 
 
 def test_conflict_begins_on_the_look_ahead_and_lasts_until_the_pair_has_passed():

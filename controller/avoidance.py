@@ -35,6 +35,7 @@ class NeighbourAvoidance:
         self._orders = PairOrders(own_id, EncounterRules(
             safe.encounter_radius_m, 2 * safe.protected_radius_m, safe.collision_lookahead_s))
         self._own_history: list[NeighbourPrediction] = []
+        self._own_by_stamp: dict[float, NeighbourPrediction] = {}
         self._last_miss: dict[int, float] = {}  # neighbour id -> the current CPA's miss at the step before
 
     @property
@@ -46,6 +47,7 @@ class NeighbourAvoidance:
         """Keep the own predictions the neighbours may still compare against (the timeout plus the lag)."""
         keep_s = self.settings.neighbour_timeout_s + self.settings.priority_lag_steps * self.settings.sample_time_s
         self._own_history = [p for p in self._own_history if own.stamp_s - p.stamp_s <= keep_s + 1e-9] + [own]
+        self._own_by_stamp = {p.stamp_s: p for p in reversed(self._own_history)}  # the first of a stamp
 
     def block(self, t_s: float, state: np.ndarray, guess_states: np.ndarray, own_key: PriorityKey,
               neighbours: Sequence[NeighbourPrediction], wind: np.ndarray) -> tuple[list[int], np.ndarray]:
@@ -135,7 +137,7 @@ class NeighbourAvoidance:
         if self.settings.penalty != "safe":  # the paper's rule: own error now against the neighbour's newest
             return not has_priority_over(own_key, prediction_key(history[-1]))
         lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
-        decided = self._orders.yields_at(t_s - lag_s, self._own_history, history)
+        decided = self._orders.yields_at(t_s - lag_s, self._own_by_stamp, history)
         return True if decided is None else decided  # undecided (the first lag steps): both sides yield
 
     def _pair_switches(self, d_now: float, guess_ne: tuple[np.ndarray, np.ndarray], positions: np.ndarray,
@@ -157,15 +159,22 @@ def _by_vehicle(predictions: Sequence[NeighbourPrediction], own_id: int, sample_
     flying this scenario sends them (the exchange refuses them first; this is the controller's
     own guard, since aligning one with a tiny sample time would take (t - stamp) / Ts steps).
     """
-    grouped: dict[int, dict[float, NeighbourPrediction]] = {}
     latest = t_s + 1e-9
-    for p in predictions:
-        if p.vehicle_id == own_id or p.stamp_s > latest or abs(p.sample_time_s - sample_time_s) > 1e-9 * sample_time_s:
-            continue
-        by_stamp = grouped.get(p.vehicle_id)
-        if by_stamp is None:
-            grouped[p.vehicle_id] = {p.stamp_s: p}
+    taken = [p for p in predictions if p.vehicle_id != own_id and p.stamp_s <= latest
+             and abs(p.sample_time_s - sample_time_s) <= 1e-9 * sample_time_s]
+    ordered: dict[int, list[NeighbourPrediction]] = {}
+    last_id, last_stamp = None, 0.0
+    for p in taken:  # as ``NeighbourTable.fresh`` gives them: by id, then by stamp, each stamp once
+        if p.vehicle_id == last_id and p.stamp_s > last_stamp:
+            ordered[last_id].append(p)
+        elif last_id is None or p.vehicle_id > last_id:
+            ordered[p.vehicle_id] = [p]
         else:
-            by_stamp[p.stamp_s] = p
-    return {vid: [by_stamp[s] for s in sorted(by_stamp)] if len(by_stamp) > 1 else list(by_stamp.values())
-            for vid, by_stamp in sorted(grouped.items())}
+            break
+        last_id, last_stamp = p.vehicle_id, p.stamp_s
+    else:
+        return ordered
+    grouped: dict[int, dict[float, NeighbourPrediction]] = {}
+    for p in taken:
+        grouped.setdefault(p.vehicle_id, {})[p.stamp_s] = p
+    return {vid: [by_stamp[s] for s in sorted(by_stamp)] for vid, by_stamp in sorted(grouped.items())}

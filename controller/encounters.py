@@ -29,10 +29,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Mapping, Sequence
 
 from controller.neighbours import NeighbourPrediction
-from controller.priority import PriorityKey, priority_key
+from controller.priority import PriorityKey
 
 __all__ = ["EncounterRules", "closest_approach", "closest_approach_ne", "in_conflict", "prediction_key", "PairOrders", "at_stamp"]
 
@@ -109,7 +109,7 @@ def in_conflict(a: NeighbourPrediction, b: NeighbourPrediction, rules: Encounter
 
 def prediction_key(p: NeighbourPrediction) -> PriorityKey:
     """The priority key a prediction carries (its sender's id, error and obstacle flag)."""
-    return priority_key(p.vehicle_id, p.distance_error_m, p.avoiding_obstacle)
+    return p.priority
 
 
 def at_stamp(history: Sequence[NeighbourPrediction], stamp_s: float) -> NeighbourPrediction | None:
@@ -150,18 +150,19 @@ class PairOrders:
         locked = self._locked.get(j)
         return their_key < own_key if locked is None else locked
 
-    def yields_at(self, stamp_s: float, own_history: Sequence[NeighbourPrediction],
+    def yields_at(self, stamp_s: float, own_by_stamp: Mapping[float, NeighbourPrediction],
                   their_history: Sequence[NeighbourPrediction]) -> bool | None:
-        """Whether the own vehicle yields, decided at the common ``stamp_s`` (t - lag Ts) from both histories.
+        """Whether the own vehicle yields, decided at the common ``stamp_s`` (t - lag Ts) from both sides' predictions.
 
-        Both histories are sorted by stamp. The neighbour's prediction is the newest at or before
-        ``stamp_s``, the own one of that same stamp. None (undecided) when either is missing: in
-        the first lag steps of a flight, or when one side started later.
+        ``own_by_stamp`` holds the own predictions by stamp, ``their_history`` the neighbour's sorted
+        by stamp. The neighbour's prediction is the newest at or before ``stamp_s``, the own one of
+        that same stamp. None (undecided) when either is missing: in the first lag steps of a
+        flight, or when one side started later.
         """
         theirs = at_stamp(their_history, stamp_s)
         if theirs is None:
             return None
-        mine = next((p for p in own_history if p.stamp_s == theirs.stamp_s), None)
+        mine = own_by_stamp.get(theirs.stamp_s)
         return None if mine is None else self.yields_to(mine, theirs)
 
     def forget(self, vehicle_id: int) -> None:

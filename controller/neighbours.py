@@ -14,6 +14,8 @@ from functools import cached_property
 
 import numpy as np
 
+from controller.priority import PriorityKey, priority_key
+
 __all__ = ["NeighbourPrediction", "aligned_positions", "NeighbourTable"]
 
 
@@ -29,6 +31,8 @@ class NeighbourPrediction:
     avoiding_obstacle: bool
     start_ne: tuple[float, float] = field(init=False, repr=False, compare=False)
     """The position at the stamp, (north, east)."""
+    priority: PriorityKey = field(init=False, repr=False, compare=False)
+    """The sender's priority key (``controller.priority``), from its id, error and obstacle flag."""
     _aligned: dict = field(default_factory=dict, init=False, repr=False, compare=False)
     """(age, N) -> ``aligned_positions``' read-only array: every receiver of one message (in one process) and every
     pair check reads the same numbers, computed once."""
@@ -46,6 +50,7 @@ class NeighbourPrediction:
         pos.setflags(write=False)
         object.__setattr__(self, "positions_ne", pos)
         object.__setattr__(self, "start_ne", tuple(pos[0].tolist()))
+        object.__setattr__(self, "priority", priority_key(self.vehicle_id, self.distance_error_m, self.avoiding_obstacle))
 
     @cached_property
     def wire_start(self) -> tuple[float, float, float, float]:
@@ -108,6 +113,9 @@ class NeighbourTable:
         if prediction.vehicle_id == self.own_id:
             return False
         held = self._held.setdefault(prediction.vehicle_id, [])
+        if held and prediction.stamp_s > held[-1].stamp_s:  # the usual case: newer than all held
+            held.append(prediction)
+            return True
         if any(p.stamp_s == prediction.stamp_s for p in held):
             return False
         held.append(prediction)
@@ -125,10 +133,17 @@ class NeighbourTable:
         """
         out = []
         for vid in sorted(self._held):
-            kept = [p for p in self._held[vid] if t_s - p.stamp_s <= self.timeout_s]
-            if kept:
-                self._held[vid] = kept
-            else:
+            held = self._held[vid]  # by stamp: the ones within the timeout are a tail, those not after t_s a head
+            first = 0
+            while first < len(held) and t_s - held[first].stamp_s > self.timeout_s:
+                first += 1
+            if first == len(held):
                 del self._held[vid]
-            out.extend(p for p in kept if p.stamp_s <= t_s)
+                continue
+            if first:
+                held = self._held[vid] = held[first:]
+            end = len(held)
+            while end > 0 and held[end - 1].stamp_s > t_s:
+                end -= 1
+            out.extend(held if end == len(held) else held[:end])
         return out

@@ -26,6 +26,8 @@ class TruthMonitor:
         self.obstacles = obstacles
         self.collision_distance_m = collision_distance_m
         self.pairs = pair_indices(vehicles)
+        self._first = np.array([i for i, _ in self.pairs], dtype=int)
+        self._second = np.array([j for _, j in self.pairs], dtype=int)
         self.min_separation_m = np.inf
         self.min_obstacle_clearance_m = np.inf
         self.per_vehicle_min_clearance_m = np.full(vehicles, np.inf)
@@ -33,16 +35,20 @@ class TruthMonitor:
         self.obstacle_incursions = 0
 
     def observe_step(self, paths_ne: np.ndarray) -> None:
-        """``paths_ne``: (fine samples, vehicles, 2) positions over one control step."""
-        for i, j in self.pairs:
-            d = np.linalg.norm(paths_ne[:, i] - paths_ne[:, j], axis=1)
-            self.min_separation_m = min(self.min_separation_m, float(d.min()))
-            if d.min() < self.collision_distance_m:
-                self.collisions += 1
+        """``paths_ne``: (fine samples, vehicles, 2) positions over one control step.
+
+        Every pair at once (the distances as ``np.linalg.norm`` gives them, the same bits): for 100 aircraft
+        4,950 pairs a step, which pair by pair took the world longer than its aircraft did.
+        """
+        paths_ne = np.asarray(paths_ne, dtype=float)
+        if len(self.pairs):
+            rel = paths_ne[:, self._first] - paths_ne[:, self._second]
+            closest = np.sqrt(np.add.reduce(rel * rel, axis=2)).min(axis=0)  # per pair
+            self.min_separation_m = min(self.min_separation_m, float(closest.min()))
+            self.collisions += int(np.count_nonzero(closest < self.collision_distance_m))
         if self.obstacles:
-            for v in range(self.vehicles):
-                c = clearances(paths_ne[:, v], self.obstacles).min()
-                self.per_vehicle_min_clearance_m[v] = min(self.per_vehicle_min_clearance_m[v], float(c))
-                if c < 0:
-                    self.obstacle_incursions += 1
+            samples, vehicles = paths_ne.shape[:2]
+            nearest = clearances(paths_ne.reshape(-1, 2), self.obstacles).reshape(samples, vehicles, -1).min(axis=(0, 2))
+            self.per_vehicle_min_clearance_m = np.minimum(self.per_vehicle_min_clearance_m, nearest)
+            self.obstacle_incursions += int(np.count_nonzero(nearest < 0))
             self.min_obstacle_clearance_m = float(self.per_vehicle_min_clearance_m.min())

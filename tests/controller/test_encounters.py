@@ -88,7 +88,7 @@ def _fly_pair(rng, steps=80, max_delay=LAG - 1, rule="safe"):
         for side, v in enumerate(ids):
             other = ids[1 - side]
             heard = sorted((p for arrive, p in sent[other] if arrive <= k), key=lambda p: p.stamp_s)
-            own = [p for _, p in sent[v]]
+            own = {p.stamp_s: p for _, p in sent[v]}
             if heard:
                 if rule == "safe":
                     decisions[v] = orders[v].yields_at(k * TS - LAG * TS, own, heard)

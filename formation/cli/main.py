@@ -7,6 +7,7 @@ import math
 import os
 import shutil
 import sys
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -41,6 +42,7 @@ def cmd_run(args) -> int:
 
     Returns 1 if a MAVLink run failed (its processes' logs are kept), 0 otherwise.
     """
+    from formation.results.plots import pyplot
     from formation.results.run_dir import write_run_dir
 
     scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, penalty=args.penalty, solver=args.solver,
@@ -68,6 +70,8 @@ def cmd_run(args) -> int:
         from formation.run.over_mavlink import MavlinkRunOptions, RunFailure, fly_mavlink, new_work_dir
 
         work = new_work_dir(out.resolve().parent)
+        # the plots' matplotlib imported meanwhile: this process only waits while the others fly (0.25 s saved)
+        threading.Thread(target=pyplot, name="import-matplotlib", daemon=True).start()
         try:
             result = fly_mavlink(scenario, work, MavlinkRunOptions(speedup=args.speedup, link=args.link,
                                                                    tolerate_agent_loss=args.tolerate_agent_loss, **faults),

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agent.prediction_message import decode_prediction, encode_prediction
+from agent.prediction_message import decode_prediction, encode_prediction, plain_prediction_fields, prediction_from_fields
 from controller.neighbours import NeighbourPrediction, NeighbourTable
 from mavlink.dialect import ONBOARD_COMPONENT, mavlink, new_codec, reset_parser
 from mavlink.signing import enable_signing
@@ -189,20 +189,12 @@ class NeighbourLink:
     def _decoded(self, data: bytes, sample_time_s: float, now_s: float) -> list[NeighbourPrediction]:
         """The plausible predictions of one datagram from a neighbour (the rest counted as refused, bad or implausible)."""
         out = []
-        try:
-            messages = self.codec.parse_buffer(data) or []
-        except Exception:
-            self.stats.bad += 1
-            messages = []
-        reset_parser(self.codec)
-        for msg in messages:
-            if isinstance(msg, mavlink.MAVLink_bad_data):
-                if msg.reason == "Invalid signature":
-                    self.stats.refused += 1
-                else:
-                    self.stats.bad += 1
-                continue
-            prediction = decode_prediction(msg)
+        fields = plain_prediction_fields(data) if self.codec.signing.secret_key is None else None
+        if fields is not None:  # unsigned predictions and nothing else: the fast path, the same fields
+            candidates = [prediction_from_fields(*f) for f in fields]
+        else:
+            candidates = self._parsed(data)
+        for prediction in candidates:
             if prediction is None or prediction.vehicle_id < 0:  # system id 0 is no vehicle
                 self.stats.bad += 1
                 continue
@@ -212,6 +204,26 @@ class NeighbourLink:
                 self.stats.implausible += 1
                 continue
             out.append(prediction)
+        return out
+
+    def _parsed(self, data: bytes) -> list[NeighbourPrediction | None]:
+        """What pymavlink parses of one datagram, as predictions (None: a message that is none); bad data and refused
+        signatures counted."""
+        try:
+            messages = self.codec.parse_buffer(data) or []
+        except Exception:
+            self.stats.bad += 1
+            messages = []
+        reset_parser(self.codec)
+        out = []
+        for msg in messages:
+            if isinstance(msg, mavlink.MAVLink_bad_data):
+                if msg.reason == "Invalid signature":
+                    self.stats.refused += 1
+                else:
+                    self.stats.bad += 1
+                continue
+            out.append(decode_prediction(msg))
         return out
 
     def _hold(self, prediction: NeighbourPrediction, d: int, sample_time_s: float) -> None:

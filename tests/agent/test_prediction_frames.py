@@ -1,0 +1,69 @@
+"""The neighbour link's fast path reads exactly what pymavlink reads, and leaves everything else to pymavlink."""
+
+import numpy as np
+
+from agent.prediction_message import decode_prediction, encode_prediction, plain_prediction_fields, prediction_from_fields
+from controller.neighbours import NeighbourPrediction
+from mavlink.dialect import ONBOARD_COMPONENT, mavlink, new_codec, reset_parser
+
+
+def _frame(system_id: int, points: int, rng) -> bytes:
+    codec = new_codec(system_id, ONBOARD_COMPONENT)
+    positions = rng.normal(size=(points, 2)) * 3000.0
+    prediction = NeighbourPrediction(system_id - 1, float(rng.integers(0, 400)) * 0.5, 0.5, positions,
+                                     float(rng.uniform(0, 500)), bool(rng.random() < 0.5))
+    return encode_prediction(codec, prediction).pack(codec)
+
+
+def _pymavlink(data: bytes) -> list:
+    codec = new_codec(200, ONBOARD_COMPONENT)
+    try:
+        messages = codec.parse_buffer(data) or []
+    except Exception:
+        return ["error"]
+    reset_parser(codec)
+    return [m for m in messages if not isinstance(m, mavlink.MAVLink_bad_data)]
+
+
+def _same(a: NeighbourPrediction | None, b: NeighbourPrediction | None) -> bool:
+    if a is None or b is None:
+        return a is b
+    return (a.vehicle_id, a.stamp_s, a.sample_time_s, a.distance_error_m, a.avoiding_obstacle) == \
+        (b.vehicle_id, b.stamp_s, b.sample_time_s, b.distance_error_m, b.avoiding_obstacle) \
+        and np.array_equal(a.positions_ne, b.positions_ne)
+
+
+def test_predictions_read_the_same_as_pymavlink_reads_them():
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        data = _frame(int(rng.integers(1, 60)), int(rng.integers(2, 27)), rng)
+        fields = plain_prediction_fields(data)
+        (msg,) = _pymavlink(data)
+        assert fields is not None and _same(prediction_from_fields(*fields[0]), decode_prediction(msg))
+
+
+def test_a_truncated_payload_is_zero_filled_as_pymavlink_fills_it():
+    codec = new_codec(4, ONBOARD_COMPONENT)
+    data = codec.debug_float_array_encode(1_500_000, b"FMLPRED", 1, [0.5, 3.0, 120.0, 0.0, 10.0, 20.0]
+                                          + [0.0] * 52).pack(codec)  # MAVLink 2 drops the trailing zeros
+    assert len(data) < 12 + 252
+    ((system, time_usec, array_id, name, floats),) = plain_prediction_fields(data)
+    (msg,) = _pymavlink(data)
+    assert (system, time_usec, array_id, floats) == (4, msg.time_usec, msg.array_id, list(msg.data))
+
+
+def test_anything_but_intact_unsigned_predictions_is_left_to_pymavlink():
+    rng = np.random.default_rng(12)
+    codec = new_codec(7, ONBOARD_COMPONENT)
+    heartbeat = codec.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    other = codec.debug_float_array_encode(0, b"OTHER", 1, [1.0] * 58).pack(codec)
+    assert plain_prediction_fields(heartbeat.pack(codec)) is None and plain_prediction_fields(other) is None
+    assert plain_prediction_fields(_frame(3, 26, rng) + b"\x00") is None  # a tail that is no frame
+    for _ in range(3000):  # damaged frames: refused, or (a byte of the data changed, CRC and all) read as pymavlink reads them
+        data = bytearray(_frame(int(rng.integers(1, 60)), 26, rng))
+        for _ in range(int(rng.integers(1, 3))):
+            data[int(rng.integers(0, len(data)))] = int(rng.integers(0, 256))
+        fields = plain_prediction_fields(bytes(data))
+        if fields is not None:
+            (msg,) = _pymavlink(bytes(data))
+            assert _same(prediction_from_fields(*fields[0]), decode_prediction(msg))

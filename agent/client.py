@@ -237,6 +237,8 @@ class _Pilot:
         self.traffic = TrafficTable(config.vehicle_id, getattr(link, "vehicles", None) or 0, config.origin)
         """The other aircraft as the vehicle's ADS-B receiver reports them: stand-ins for silent neighbours."""
         self.last_vehicle_ms: int | None = None
+        self.traffic_wanted = False
+        """Whether ADSB_VEHICLE is asked for now (``_want_traffic``)."""
         self.steps = 0
         self.nacks = 0
 
@@ -260,13 +262,23 @@ class _Pilot:
         return heartbeat
 
     def request_state_streams(self) -> None:
-        """GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD (airspeed) and WIND at the control rate, and ADSB_VEHICLE (the
-        others' positions: N - 1 messages each time, the fallback for silent neighbours) at 1 Hz (SET_MESSAGE_INTERVAL)."""
+        """GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD (airspeed) and WIND at the control rate (SET_MESSAGE_INTERVAL)."""
         for msg_id in (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE,
-                       mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_WIND, mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE):
-            interval_us = 1e6 if msg_id == mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE else self.ts * 1e6
-            self.conn.mav.command_long_send(*self.target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, interval_us,
-                                            0, 0, 0, 0, 0)
+                       mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_WIND):
+            self._set_interval(msg_id, self.ts * 1e6)
+
+    def _set_interval(self, msg_id: int, interval_us: float) -> None:
+        self.conn.mav.command_long_send(*self.target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, interval_us,
+                                        0, 0, 0, 0, 0)
+
+    def _want_traffic(self, wanted: bool) -> None:
+        """ADSB_VEHICLE (the others' positions: N - 1 messages each time) at 1 Hz while the stand-ins need it (a
+        neighbour silent, or about to time out: ``TrafficTable.needed``), off otherwise. Every agent taking every
+        other aircraft's report each second was N squared messages that the world encoded and the agents parsed,
+        for nothing while all are heard (20 aircraft over MAVLink: a flight of 7.2-8.3 s took 6.7 s without them)."""
+        if wanted != self.traffic_wanted:
+            self._set_interval(mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, 1e6 if wanted else -1)
+            self.traffic_wanted = wanted
 
     def enter_guided(self, heartbeat) -> bool:
         """Ask for GUIDED once a second until a HEARTBEAT or the SET_MODE ACK confirms it; False after 10 s."""
@@ -401,6 +413,7 @@ class _Pilot:
         state = state_from_telemetry(config.origin, gpi, attitude, self.psi, wind)
         self.psi = state[2]
         heard = self.link.poll(t, self.ts)
+        self._want_traffic(self.traffic.needed(heard, t, self.ts, self.link.table.timeout_s))
         heard = heard + self.traffic.stand_ins(heard, t, self.ts, self.nmpc.settings.horizon_steps)
         result = self.nmpc.step(t, state, heard, wind)
         self.link.publish(self.nmpc.prediction_message(t, result), self._far_neighbours(t, state, wind))

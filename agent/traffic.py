@@ -8,7 +8,8 @@ of in traffic but missing from the exchange, a prediction flown on at its report
 over the horizon. It is marked as avoiding an obstacle, so that it takes priority: an
 aircraft without a controller cannot yield, the others must. Only a neighbour once heard on
 the exchange and silent since gets a stand-in: before the first predictions arrive (the
-first steps of a run) traffic changes nothing.
+first steps of a run) traffic changes nothing. ``needed`` says when the agent must ask for
+the reports (only then: N - 1 of them a second for each agent).
 """
 
 from __future__ import annotations
@@ -65,16 +66,31 @@ class TrafficTable:
                                            speed * math.sin(course))
         return True
 
+    def silent(self, heard: list[NeighbourPrediction]) -> set[int]:
+        """The neighbours heard on the exchange before and missing from ``heard`` now (those that get stand-ins)."""
+        present = {p.vehicle_id for p in heard}
+        self._ever_heard |= present
+        return self._ever_heard - present
+
+    def needed(self, heard: list[NeighbourPrediction], t_s: float, sample_time_s: float, timeout_s: float) -> bool:
+        """Whether traffic reports are needed by the next step: a neighbour is silent (``silent``), or one heard now
+        will have timed out by then unless a newer prediction comes (its report must be there when it does)."""
+        if self.silent(heard):
+            return True
+        newest: dict[int, float] = {}
+        for p in heard:
+            newest[p.vehicle_id] = max(p.stamp_s, newest.get(p.vehicle_id, p.stamp_s))
+        return any(t_s + sample_time_s - stamp > timeout_s + 1e-9 for stamp in newest.values())
+
     def stand_ins(self, heard: list[NeighbourPrediction], t_s: float, sample_time_s: float,
                   horizon_steps: int) -> list[NeighbourPrediction]:
         """A prediction stamped ``t_s`` for each aircraft in traffic (newer than ``max_age_s``) that was heard on the
         exchange before and that ``heard`` lacks now."""
-        present = {p.vehicle_id for p in heard}
-        self._ever_heard |= present
+        silent = self.silent(heard)
         out = []
         for vid, r in sorted(self._reports.items()):
             age = t_s - r.time_s
-            if vid in present or vid not in self._ever_heard or not 0 <= age <= self.max_age_s:
+            if vid not in silent or not 0 <= age <= self.max_age_s:
                 continue
             steps = np.arange(horizon_steps + 1) * sample_time_s + age  # flown on from the report to each step
             positions = np.column_stack([r.north_m + r.velocity_north_m_s * steps, r.east_m + r.velocity_east_m_s * steps])

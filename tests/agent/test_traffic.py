@@ -61,3 +61,17 @@ def test_traffic_of_ourselves_or_outside_the_formation_is_ignored():
     reports = _traffic_from_a_plane()
     assert table.take(reports[0], 0.0) is False  # ICAO 2 = vehicle 1 = ourselves
     assert table.take(reports[1], 0.0) is False  # ICAO 3: not one of the 2 vehicles
+
+
+def test_traffic_is_needed_only_for_a_silent_neighbour_or_one_about_to_time_out():
+    table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
+    ts, timeout = 0.5, 3.0
+
+    def heard(*stamps):
+        return [NeighbourPrediction(v, s, ts, np.zeros((6, 2)), 5.0, False) for v, s in stamps]
+
+    assert not table.needed([], 0.0, ts, timeout)  # nobody heard yet: no stand-in could be flown
+    assert not table.needed(heard((1, 9.0), (2, 8.5), (2, 9.5)), 10.0, ts, timeout)
+    assert not table.needed(heard((1, 7.5), (2, 9.5)), 10.0, ts, timeout)  # 1 is 2.5 s old: kept at the next step
+    assert table.needed(heard((1, 7.0), (2, 9.5)), 10.0, ts, timeout)  # 3.5 s old at the next step: dropped then
+    assert table.needed(heard((2, 10.0)), 10.5, ts, timeout)  # 1 is silent

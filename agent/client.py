@@ -160,6 +160,12 @@ def run_agent(config: AgentConfig, nmpc: FormationNmpc, link: NeighbourLink, str
         close_connection(conn)
 
 
+UNREAD_STREAMS = (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+                  mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
+"""What ArduPlane streams by default and the agent never reads: turned off on the agent's channel (10 of the 21
+messages a second that each vehicle sent the agent; the tlog readers' HEARTBEAT, SYSTEM_TIME, HOME_POSITION and
+EXTENDED_SYS_STATE stay)."""
+
 PAIR_TOLERANCE_MS = 100
 """GLOBAL_POSITION_INT and ATTITUDE closer than this in time_boot_ms are one state (the project's
 bridge stamps them alike; ArduPlane sends them a few ms apart)."""
@@ -262,10 +268,13 @@ class _Pilot:
         return heartbeat
 
     def request_state_streams(self) -> None:
-        """GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD (airspeed) and WIND at the control rate (SET_MESSAGE_INTERVAL)."""
+        """GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD (airspeed) and WIND at the control rate (SET_MESSAGE_INTERVAL);
+        ``UNREAD_STREAMS`` off, on this link only (the vehicle's other channels keep theirs)."""
         for msg_id in (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE,
                        mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_WIND):
             self._set_interval(msg_id, self.ts * 1e6)
+        for msg_id in UNREAD_STREAMS:
+            self._set_interval(msg_id, -1)
 
     def _set_interval(self, msg_id: int, interval_us: float) -> None:
         self.conn.mav.command_long_send(*self.target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, interval_us,

@@ -10,7 +10,7 @@ params 5 to 7, with its frame; COMMAND_LONG has no frame) and returns the COMMAN
   that, within the limits); other speed types (climb, descent) FAILED, as ArduPlane answers;
 - MAV_CMD_GUIDED_CHANGE_ALTITUDE: the altitude (relative to home, or AMSL in a GLOBAL frame),
   in GUIDED only, inside the vehicle's altitude limits (else FAILED);
-- MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE, MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+- MAV_CMD_SET_MESSAGE_INTERVAL (on the channel it came in on), MAV_CMD_REQUEST_MESSAGE, MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
   MAV_CMD_GET_HOME_POSITION (the requested messages go to the vehicle's outbox);
 - anything else: UNSUPPORTED. NaN or infinite parameters are DENIED and counted.
 """
@@ -107,11 +107,11 @@ def _set_message_interval(plane: SimulatedPlane, command: int, p: tuple, frame: 
     if mid not in STREAMABLE:
         return mavlink.MAV_RESULT_UNSUPPORTED
     if interval_us == -1:
-        plane.streams.set_interval(mid, None, now_s)
+        plane.command_streams.set_interval(mid, None, now_s)
     elif interval_us == 0:
-        plane.streams.set_interval(mid, 1.0 / DEFAULT_RATES_HZ[mid] if mid in DEFAULT_RATES_HZ else None, now_s)
+        plane.command_streams.set_interval(mid, 1.0 / DEFAULT_RATES_HZ[mid] if mid in DEFAULT_RATES_HZ else None, now_s)
     elif interval_us > 0:
-        plane.streams.set_interval(mid, interval_us * 1e-6, now_s)
+        plane.command_streams.set_interval(mid, interval_us * 1e-6, now_s)
     else:
         return _denied_invalid(plane)
     return mavlink.MAV_RESULT_ACCEPTED

@@ -26,6 +26,7 @@ import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bridge.streams import TCP_CHANNEL, UDP_CHANNEL
 from bridge.tcp_server import TcpServer
 from bridge.telemetry import sim_unix_us
 from bridge.vehicle import SimulatedPlane
@@ -113,27 +114,39 @@ class UdpEndpoint:
         """The socket's file descriptor, for ``select``."""
         return self.sock.fileno()
 
-    def send(self, messages: list, now_s: float) -> None:
-        """Pack and send ``messages`` (None entries skipped), logging each frame to the tlog at simulated ``now_s``."""
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """The channels that have somebody to send to: UDP always (its client port), TCP while a client is on."""
+        return (UDP_CHANNEL, TCP_CHANNEL) if self.tcp is not None and self.tcp.clients else (UDP_CHANNEL,)
+
+    def send(self, messages: list, now_s: float, channels: frozenset | None = None) -> None:
+        """Pack and send ``messages`` (None entries skipped) on ``channels`` (None: every one), logging each frame to
+        the tlog at simulated ``now_s``."""
         for msg in messages:
             if msg is None:
                 continue
             frame = msg.pack(self.codec)
-            try:
-                self.sock.sendto(frame, self.client)
-            except OSError:
-                self.counters.send_errors += 1
-                continue
-            for peer in self.peers:
+            if channels is None or UDP_CHANNEL in channels:
                 try:
-                    self.sock.sendto(frame, peer)
-                except OSError:  # a peer that went away: the network's loss
+                    self.sock.sendto(frame, self.client)
+                except OSError:
                     self.counters.send_errors += 1
-            if self.tcp is not None:
+                    continue
+                for peer in self.peers:
+                    try:
+                        self.sock.sendto(frame, peer)
+                    except OSError:  # a peer that went away: the network's loss
+                        self.counters.send_errors += 1
+            if self.tcp is not None and (channels is None or TCP_CHANNEL in channels):
                 self.tcp.send(frame)
             self.counters.frames_out += 1
             if self.tlog is not None:
                 self.tlog.write(sim_unix_us(now_s), frame)
+
+    def send_streamed(self, pairs: list, now_s: float) -> None:
+        """Send each (message, channels) of ``pairs`` (``SimulatedPlane.telemetry_by_channel``) on its channels."""
+        for msg, channels in pairs:
+            self.send([msg], now_s, channels)
 
     def receive(self, now_s: float) -> int:
         """Read and handle the waiting datagrams, at most ``MAX_DATAGRAMS_PER_PASS``; returns frames decoded."""
@@ -150,7 +163,7 @@ class UdpEndpoint:
                     self.counters.datagrams_dropped = struct.unpack("I", value[:4])[0]
             self.counters.datagrams_in += 1
             self.counters.bytes_in += len(data)
-            frames = self._handle_bytes(data, now_s)
+            frames = self._handle_bytes(data, now_s)  # the UDP channel
             if frames:
                 self._answer_there(sender)
             decoded += frames
@@ -177,7 +190,7 @@ class UdpEndpoint:
                 self.counters.bad_data += 1
                 reset_parser(parser)
                 continue
-            decoded += self._handle_messages(messages, now_s)
+            decoded += self._handle_messages(messages, now_s, TCP_CHANNEL)
         return decoded
 
     def _handle_bytes(self, data: bytes, now_s: float) -> int:
@@ -193,8 +206,9 @@ class UdpEndpoint:
         reset_parser(self.codec)
         return self._handle_messages(messages, now_s)
 
-    def _handle_messages(self, messages: list, now_s: float) -> int:
-        """Count, log and hand to the vehicle the decoded ``messages``, sending its replies; returns how many it took."""
+    def _handle_messages(self, messages: list, now_s: float, channel: str = UDP_CHANNEL) -> int:
+        """Count, log and hand to the vehicle the decoded ``messages`` (come in on ``channel``), sending its replies;
+        returns how many it took."""
         decoded = 0
         for msg in messages:
             if isinstance(msg, mavlink.MAVLink_bad_data):
@@ -211,7 +225,7 @@ class UdpEndpoint:
             if self.tlog is not None:
                 self.tlog.write(sim_unix_us(now_s), bytes(msg.get_msgbuf()))
             try:
-                replies = self.plane.handle(msg, now_s)
+                replies = self.plane.handle(msg, now_s, channel)
             except (ValueError, TypeError, OverflowError):  # a field no handler could use
                 self.plane.counters.invalid_fields += 1
                 replies = []

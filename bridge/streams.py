@@ -13,7 +13,17 @@ from types import MappingProxyType
 
 from mavlink.dialect import mavlink
 
-__all__ = ["DEFAULT_RATES_HZ", "ON_REQUEST", "STREAMABLE", "DATA_STREAMS", "StreamSchedule"]
+__all__ = ["UDP_CHANNEL", "TCP_CHANNEL", "CHANNELS", "DEFAULT_RATES_HZ", "ON_REQUEST", "STREAMABLE", "DATA_STREAMS",
+           "StreamSchedule"]
+
+UDP_CHANNEL = "udp"
+"""The vehicle's UDP link: its client port and the peers it answers (one channel, as one ArduPilot UDP output)."""
+TCP_CHANNEL = "tcp"
+"""The vehicle's TCP server (5760-style, ArduPilot SITL's SERIAL0): a channel of its own."""
+CHANNELS = (UDP_CHANNEL, TCP_CHANNEL)
+"""Each channel streams at its own rates, as ArduPilot's do: SET_MESSAGE_INTERVAL and REQUEST_DATA_STREAM change
+those of the channel they came in on (an agent turning off what it never reads leaves a ground station on the TCP
+server its streams)."""
 
 DEFAULT_RATES_HZ = MappingProxyType({
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,

@@ -17,7 +17,7 @@ is due (``telemetry``). Everything it does follows ArduPlane where the controlle
   DENIED for NaN, infinite or impossible parameters): ``bridge.commands``. SET_MODE is
   acknowledged as ArduPilot does.
 - Parameters are a real set: changing one changes the flight (``bridge.parameters``).
-- Telemetry streams at rates a client sets (``bridge.streams``). It shows what the autopilot
+- Telemetry streams at rates a client sets, each channel its own (``bridge.streams``). It shows what the autopilot
   knows, not the truth: the sensors (``sim.sensors``, parameters SIM_GPS_HZ, SIM_GPS_LAG_MS,
   SIM_GPS_NOISE, SIM_GPS_VNOISE, SIM_ARSPD_RND, SIM_ATT_RND_DEG) stand between the plant and
   every message, and WIND carries the autopilot's own wind estimate (``mission.wind.WindEstimator``
@@ -40,7 +40,7 @@ from bridge.ftp import ftp_nak
 from bridge.mission import MissionStore
 from bridge.parameters import ParameterTable, Tunable, param_id
 from bridge.steering import circle_roll, course_roll
-from bridge.streams import StreamSchedule
+from bridge.streams import CHANNELS, UDP_CHANNEL, StreamSchedule
 from bridge.telemetry import encode_telemetry, encode_traffic
 from bridge.tunables import sensor_tunables
 from mavlink.attitude import quaternion_to_euler
@@ -148,7 +148,10 @@ class SimulatedPlane:
         for it until a SET_ATTITUDE_TARGET comes again."""
         self.answered_ms: int | None = None  # time_boot_ms of the last SET_ATTITUDE_TARGET
         self.last_snapshot = initial
-        self.streams = StreamSchedule()
+        self.channel_streams = {channel: StreamSchedule() for channel in CHANNELS}
+        """What each channel (``bridge.streams.CHANNELS``) streams, and when."""
+        self.command_channel = UDP_CHANNEL
+        """The channel of the message being handled (its stream requests change that channel's schedule)."""
         self.navigator = MissionNavigator(origin)
         """AUTO's progress through ``mission`` (MISSION_CURRENT)."""
         self.mission = MissionStore(int(round(origin.latitude_deg * 1e7)), int(round(origin.longitude_deg * 1e7)),
@@ -319,8 +322,18 @@ class SimulatedPlane:
         return max(self.param("WP_LOITER_RAD"), tightest)
 
     # ---------------------------------------------------------------- incoming
-    def handle(self, msg, now_s: float) -> list:
-        """React to one decoded message at simulated ``now_s``; returns the replies."""
+    @property
+    def streams(self) -> StreamSchedule:
+        """The UDP channel's streams (the channel the agents and ``udp:`` clients use)."""
+        return self.channel_streams[UDP_CHANNEL]
+
+    @property
+    def command_streams(self) -> StreamSchedule:
+        """The streams of the channel the message being handled came in on."""
+        return self.channel_streams[self.command_channel]
+
+    def handle(self, msg, now_s: float, channel: str = UDP_CHANNEL) -> list:
+        """React to one decoded message, come in on ``channel``, at simulated ``now_s``; returns the replies."""
         self.counters.messages += 1
         kind = msg.get_type()
         handler = getattr(self, f"_on_{kind.lower()}", None)
@@ -329,7 +342,11 @@ class SimulatedPlane:
             return []
         if not self._for_me(msg):
             return []
-        return handler(msg, now_s) or []
+        self.command_channel = channel
+        try:
+            return handler(msg, now_s) or []
+        finally:
+            self.command_channel = UDP_CHANNEL
 
     def _on_heartbeat(self, msg, now_s):
         return []
@@ -357,7 +374,7 @@ class SimulatedPlane:
         return [self._ack(mavlink.MAVLINK_MSG_ID_SET_MODE, self.request_mode(float(msg.custom_mode)), msg)]
 
     def _on_request_data_stream(self, msg, now_s):
-        self.streams.request_data_stream(msg.req_stream_id, msg.req_message_rate, msg.start_stop, now_s)
+        self.command_streams.request_data_stream(msg.req_stream_id, msg.req_message_rate, msg.start_stop, now_s)
         return []
 
     def _on_param_request_list(self, msg, now_s):
@@ -434,24 +451,40 @@ class SimulatedPlane:
 
     # ---------------------------------------------------------------- telemetry
     def telemetry(self, now_s: float, snapshot: AircraftSnapshot, force: tuple[int, ...] = ()) -> list:
-        """The streamed messages due at ``now_s`` (plus ``force``d ones that are streamed at all) of the aircraft
-        whose true state is ``snapshot``, as its sensors show it."""
+        """The messages the UDP channel streams at ``now_s`` (plus ``force``d ones that it streams at all), and what
+        is queued: ``telemetry_by_channel`` for that channel alone."""
+        return [msg for msg, _ in self.telemetry_by_channel(now_s, snapshot, force, (UDP_CHANNEL,))]
+
+    def telemetry_by_channel(self, now_s: float, snapshot: AircraftSnapshot, force: tuple[int, ...] = (),
+                             channels: tuple[str, ...] = (UDP_CHANNEL,)) -> list[tuple[object, frozenset | None]]:
+        """(message, the channels it goes to) for what ``channels`` stream at ``now_s`` (plus ``force``d ones that
+        they stream at all) of the aircraft whose true state is ``snapshot``, as its sensors show it; then what is
+        queued, for every channel (None). A message due on several channels is made once."""
         self.last_snapshot = snapshot
         self.sensed = sensed = self.sensors.observe(now_s, snapshot)
         self.sensed_at_s = now_s
         self.wind_estimator.fuse_fix(sensed.fix)
+        due = {channel: self.channel_streams[channel].due(now_s, force) for channel in channels}
         out = []
-        for mid in self.streams.due(now_s, force):
-            out += encode_traffic(self.codec, self.traffic, self.origin) if mid == mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE \
-                else [self.message(mid, now_s)]
-        return out + self.take_outbox()
+        for mid in _in_order(due.values()):
+            to = frozenset(channel for channel in channels if mid in due[channel])
+            messages = encode_traffic(self.codec, self.traffic, self.origin) \
+                if mid == mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE else [self.message(mid, now_s)]
+            out += [(msg, to) for msg in messages]
+        return out + [(msg, None) for msg in self.take_outbox()]
 
-    def sensed_again(self, msg_ids: tuple[int, ...]) -> list:
-        """The streamed ones of ``msg_ids`` from the last telemetry's sensed state, encoded again: nothing sampled,
-        nothing estimated (empty before the first ``telemetry``)."""
+    def sensed_again(self, msg_ids: tuple[int, ...], channels: tuple[str, ...] = (UDP_CHANNEL,)) \
+            -> list[tuple[object, frozenset]]:
+        """(message, channels) for those of ``msg_ids`` that ``channels`` stream, from the last telemetry's sensed
+        state, encoded again: nothing sampled, nothing estimated (empty before the first ``telemetry``)."""
         if self.sensed_at_s is None:
             return []
-        return [self.message(mid, self.sensed_at_s) for mid in msg_ids if self.streams.interval_s(mid) is not None]
+        out = []
+        for mid in msg_ids:
+            to = frozenset(c for c in channels if self.channel_streams[c].interval_s(mid) is not None)
+            if to:
+                out.append((self.message(mid, self.sensed_at_s), to))
+        return out
 
     def heartbeat(self):
         """HEARTBEAT as ArduPlane sends it: fixed wing, ArduPilot, mode number, mode flags, armed state."""
@@ -488,6 +521,11 @@ class SimulatedPlane:
         w_n, w_e = self.wind_estimate_ne()
         speed = math.hypot(w_n, w_e)
         return self.codec.wind_encode(from_deg_of((w_n, w_e)) if speed > 0 else 0.0, speed, 0.0)
+
+
+def _in_order(id_lists) -> list[int]:
+    """The ids of all ``id_lists``, each once, in the order they first appear."""
+    return list(dict.fromkeys(mid for ids in id_lists for mid in ids))
 
 
 def _sender(msg) -> tuple[int, int]:

@@ -142,9 +142,12 @@ class World:
         t = self.time_s
         snapshots = [a.snapshot() for a in self.aircraft]
         for i, e in enumerate(self.endpoints):
-            if e.plane.streams.interval_s(mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE) is not None:  # only when asked for
+            channels = e.channels
+            if any(e.plane.channel_streams[c].interval_s(mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE) is not None
+                   for c in channels):  # only when asked for
                 e.plane.traffic = [(j + 1, snap) for j, snap in enumerate(snapshots) if j != i]
-            e.send(e.plane.telemetry(t, snapshots[i], force=_BOUNDARY_STATE if boundary else ()), t)
+            e.send_streamed(e.plane.telemetry_by_channel(t, snapshots[i], _BOUNDARY_STATE if boundary else (),
+                                                         channels), t)
         self.stats.bridge_s += time.perf_counter() - busy
 
     def _repeat_held_state(self) -> None:
@@ -152,7 +155,7 @@ class World:
         hold lasts as long as the agents take to start, and a run must not depend on how long that was)."""
         t = self.time_s
         for e in self.endpoints:
-            e.send(e.plane.sensed_again(_BOUNDARY_STATE), t)
+            e.send_streamed(e.plane.sensed_again(_BOUNDARY_STATE, e.channels), t)
 
     def heartbeats(self) -> None:
         """Send every vehicle's HEARTBEAT, with whatever it has queued."""

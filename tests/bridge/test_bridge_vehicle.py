@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from bridge.parameters import Tunable
+from bridge.streams import TCP_CHANNEL, UDP_CHANNEL
 from bridge.vehicle import MODES, SimulatedPlane, VehicleLimits
 from mavlink.attitude import euler_to_quaternion, quaternion_to_euler
 from mavlink.dialect import mavlink, new_codec
@@ -198,6 +199,22 @@ def test_messages_for_another_system_are_counted_and_ignored():
     plane = _plane()
     msg = GCS.command_long_encode(7, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 15, 0, 0, 0, 0, 0)
     assert plane.handle(_wire(msg), 0.0) == [] and plane.mode == 0 and plane.counters.other_system == 1
+
+
+def test_each_channel_streams_at_its_own_rates():
+    """SET_MESSAGE_INTERVAL and REQUEST_DATA_STREAM change the channel they came in on, as ArduPilot's channels do."""
+    plane = _plane()
+    stop_gps = GCS.command_long_encode(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+                                       -1, 0, 0, 0, 0, 0)
+    assert plane.handle(_wire(stop_gps), 0.0, UDP_CHANNEL)[0].result == mavlink.MAV_RESULT_ACCEPTED
+    plane.handle(_wire(GCS.request_data_stream_encode(1, 1, mavlink.MAV_DATA_STREAM_EXTRA1, 10, 1)), 0.0, TCP_CHANNEL)
+    sent = plane.telemetry_by_channel(0.0, _snapshot(), (), (UDP_CHANNEL, TCP_CHANNEL))
+    to = {m.get_type(): channels for m, channels in sent}
+    assert to["GPS_RAW_INT"] == {TCP_CHANNEL} and to["GLOBAL_POSITION_INT"] == {UDP_CHANNEL, TCP_CHANNEL}
+    attitude_at = [k * 0.05 for k in range(1, 21) for m, channels in plane.telemetry_by_channel(
+        k * 0.05, _snapshot(), (), (UDP_CHANNEL, TCP_CHANNEL)) if m.get_type() == "ATTITUDE" and channels == {TCP_CHANNEL}]
+    assert attitude_at == pytest.approx([0.1 * k for k in range(1, 11) if k % 5])  # 10 Hz on TCP; UDP's 4 Hz with it
+    assert mavlink.MAVLINK_MSG_ID_GPS_RAW_INT not in [m.get_msgId() for m in plane.telemetry(5.0, _snapshot())]
 
 
 def test_message_intervals_and_one_off_requests():

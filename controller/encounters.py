@@ -114,11 +114,10 @@ def prediction_key(p: NeighbourPrediction) -> PriorityKey:
 
 def at_stamp(history: Sequence[NeighbourPrediction], stamp_s: float) -> NeighbourPrediction | None:
     """The newest prediction of ``history`` (sorted by stamp) stamped at or before ``stamp_s``, or None."""
-    chosen = None
-    for p in history:
+    for p in reversed(history):  # sorted: the last at or before is the first from the end
         if p.stamp_s <= stamp_s + 1e-9:
-            chosen = p
-    return chosen
+            return p
+    return None
 
 
 class PairOrders:

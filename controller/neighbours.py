@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
@@ -33,6 +32,7 @@ class NeighbourPrediction:
     """The position at the stamp, (north, east)."""
     priority: PriorityKey = field(init=False, repr=False, compare=False)
     """The sender's priority key (``controller.priority``), from its id, error and obstacle flag."""
+    _wire_start: tuple | None = field(default=None, init=False, repr=False, compare=False)
     _aligned: dict = field(default_factory=dict, init=False, repr=False, compare=False)
     """(age, N) -> ``aligned_positions``' read-only array: every receiver of one message (in one process) and every
     pair check reads the same numbers, computed once."""
@@ -52,13 +52,15 @@ class NeighbourPrediction:
         object.__setattr__(self, "start_ne", tuple(pos[0].tolist()))
         object.__setattr__(self, "priority", priority_key(self.vehicle_id, self.distance_error_m, self.avoiding_obstacle))
 
-    @cached_property
+    @property
     def wire_start(self) -> tuple[float, float, float, float]:
         """(north, east, v north, v east): the position at the stamp and the velocity over the first predicted step,
         from the positions rounded to float32 as the wire carries them (what the agreed priority compares,
-        ``controller.encounters``)."""
-        n0, e0, n1, e1 = np.asarray(self.positions_ne[:2], dtype=np.float32).astype(float).ravel().tolist()
-        return n0, e0, (n1 - n0) / self.sample_time_s, (e1 - e0) / self.sample_time_s
+        ``controller.encounters``); computed on first use (functools' cached_property takes a lock each time)."""
+        if self._wire_start is None:
+            n0, e0, n1, e1 = np.asarray(self.positions_ne[:2], dtype=np.float32).astype(float).ravel().tolist()
+            object.__setattr__(self, "_wire_start", (n0, e0, (n1 - n0) / self.sample_time_s, (e1 - e0) / self.sample_time_s))
+        return self._wire_start
 
     def age_steps(self, t_s: float) -> int:
         """d_k: how many samples old this prediction is at time ``t_s``."""

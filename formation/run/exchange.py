@@ -2,7 +2,7 @@
 
 A message published at step k reaches each other vehicle at step k + 1 + d, with d from
 ``mission.delays.delay_steps`` (seeded, keyed by sender, receiver and step: the UDP exchange
-of the agents draws the same d), drawn for a whole step at once (``delay_steps_many``).
+of the agents draws the same d), drawn for a block of steps at once (``delay_steps_many``).
 Messages are immutable values (what a network could carry); nothing else is shared.
 """
 
@@ -15,6 +15,10 @@ import numpy as np
 from mission.delays import delay_steps_many
 
 __all__ = ["DelayedExchange"]
+
+
+_KEYS_AT_ONCE = 512
+_MAX_BLOCK_STEPS = 64
 
 
 class DelayedExchange:
@@ -33,7 +37,7 @@ class DelayedExchange:
         self._pending: dict[tuple[int, int], list] = defaultdict(list)  # (step, receiver) -> messages
         self.sent = 0
         self.delays: list[int] = []
-        self._step_delays: tuple[int, np.ndarray] | None = None  # (step, d of every sender -> receiver that step)
+        self._step_delays: tuple[int, np.ndarray] | None = None  # (first step, d [step, sender, receiver] of a block)
 
     def publish(self, step: int, sender: int, message) -> None:
         """Send ``message`` from ``sender`` at ``step`` to every other vehicle, each due at step + 1 + d."""
@@ -50,12 +54,16 @@ class DelayedExchange:
             self.sent += 1
 
     def _delays_at(self, step: int) -> np.ndarray:
-        """d of every (sender, receiver) of ``vehicle_ids`` at ``step``, drawn for the whole step at once."""
-        if self._step_delays is None or self._step_delays[0] != step:
+        """d of every (sender, receiver) of ``vehicle_ids`` at ``step``, drawn for a block of steps at once (at
+        least ``_KEYS_AT_ONCE`` keys: the arrays' fixed cost, about 190 us, was most of a small fleet's step)."""
+        if self._step_delays is None or not self._step_delays[0] <= step < self._step_delays[0] + len(self._step_delays[1]):
             ids = np.asarray(self.vehicle_ids, dtype=np.int64)
-            self._step_delays = (step, delay_steps_many(self.seed, ids[:, None], ids[None, :], step,
-                                                         self.max_delay_steps))
-        return self._step_delays[1]
+            block = max(1, min(_MAX_BLOCK_STEPS, -(-_KEYS_AT_ONCE // ids.size ** 2)))
+            steps = np.arange(step, step + block, dtype=np.int64)
+            self._step_delays = (step, delay_steps_many(self.seed, ids[None, :, None], ids[None, None, :],
+                                                         steps[:, None, None], self.max_delay_steps))
+        first, table = self._step_delays
+        return table[step - first]
 
     def deliver(self, step: int, receiver: int) -> list:
         """Messages arriving at ``receiver`` at ``step`` (each is delivered once)."""

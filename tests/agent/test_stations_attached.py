@@ -8,6 +8,7 @@ import pytest
 
 from formation.run.over_mavlink import MavlinkRunOptions, fly_mavlink
 from formation.scenario.loader import load_scenario
+from mavlink.tlog import read_tlog
 from tests.bridge.bridge_harness import SCENARIOS, mavutil
 
 pytestmark = [pytest.mark.mavlink, pytest.mark.slow]
@@ -18,6 +19,7 @@ class _Stations:
 
     def __init__(self) -> None:
         self.counts: dict[int, int] = {}
+        self.gps_counts: dict[int, int] = {}
         self.stop = threading.Event()
         self.threads: list[threading.Thread] = []
 
@@ -38,9 +40,10 @@ class _Stations:
         conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255, source_component=190)
         try:
             while not self.stop.is_set():
-                msg = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=0.5)
+                msg = conn.recv_match(type=["GLOBAL_POSITION_INT", "GPS_RAW_INT"], blocking=True, timeout=0.5)
                 if msg is not None and msg.get_srcSystem() == system_id:
-                    self.counts[system_id] = self.counts.get(system_id, 0) + 1
+                    counts = self.counts if msg.get_type() == "GLOBAL_POSITION_INT" else self.gps_counts
+                    counts[system_id] = counts.get(system_id, 0) + 1
         finally:
             conn.close()
 
@@ -59,6 +62,10 @@ def test_stations_on_every_vehicle_change_nothing(tmp_path):
         for t in stations.threads:
             t.join(timeout=5)
     assert sorted(stations.counts) == [1, 2, 3, 4, 5] and min(stations.counts.values()) > 50  # every station saw its vehicle
+    # the agents turned GPS_RAW_INT off on their UDP channel; the stations' TCP channel keeps its 4 Hz
+    assert sorted(stations.gps_counts) == [1, 2, 3, 4, 5] and min(stations.gps_counts.values()) > 150
+    records, _ = read_tlog(tmp_path / "plain" / "tlogs" / "vehicle1.tlog", types={"GPS_RAW_INT"})
+    assert len(records) < 20  # without a station: only while the world held t = 0, before the agent's request
     strip = lambda d: {k: v for k, v in d.items() if k not in ("wall_time_s", "solver")}  # noqa: E731
     assert strip(watched.metrics) == strip(plain.metrics)
     assert np.array_equal(watched.record.state, plain.record.state)

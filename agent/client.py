@@ -33,17 +33,17 @@ import numpy as np
 
 from agent.neighbour_link import NeighbourLink
 from agent.reach import far_neighbours
+from agent.telemetry_state import TelemetryPairs, state_from_telemetry
 from agent.traffic import TrafficTable
 from controller import FormationNmpc
 from mavlink.connection import close_connection, mavutil
 from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, mavlink
 from mavlink.modes import GUIDED
 from mavlink.signing import enable_signing
-from mission.geodetic import GeodeticOrigin, ned_from_geodetic
-from mission.physics import nearest_angle
-from mission.wind import WindEstimator, air_relative, to_centimetres, wind_ne_from
+from mission.geodetic import GeodeticOrigin
+from mission.wind import WindEstimator, to_centimetres, wind_ne_from
 
-__all__ = ["AgentConfig", "AgentOutcome", "state_from_telemetry", "run_agent", "AGENT_LOG_COLUMNS",
+__all__ = ["AgentConfig", "AgentOutcome", "run_agent", "AGENT_LOG_COLUMNS",
            "EXIT_NO_VEHICLE", "EXIT_TELEMETRY_LOST"]
 
 MASK_ROLL_ONLY = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
@@ -98,31 +98,6 @@ class AgentOutcome:
     reason: str
 
 
-def state_from_telemetry(origin: GeodeticOrigin, gpi, attitude, previous_psi: float | None,
-                         wind_ne: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
-    """[north, east, psi, v, roll] from GLOBAL_POSITION_INT and ATTITUDE of the same instant, in the wind ``wind_ne``.
-
-    psi and v are those of the air velocity, GLOBAL_POSITION_INT's velocity minus the wind (the
-    wind triangle the model flies; in still air the course and speed over ground). The
-    direction of motion, not the heading (ATTITUDE.yaw): in a banked turn they differ by the
-    angle of attack seen in the bank, alpha sin(roll), and the sideslip (the JSBSim A-4's path
-    is about 0.8 deg off its heading in a 17-18 deg banked turn, its sideslip 0.07 deg; using
-    the heading put every aircraft 15-17 m outside its slot). Below 1 m/s, where the course means nothing, the heading. psi
-    is made continuous with ``previous_psi`` (no 2 pi jumps).
-    """
-    north, east, _ = ned_from_geodetic(origin, gpi.lat * 1e-7, gpi.lon * 1e-7, gpi.alt * 1e-3)
-    if wind_ne[0] == 0 and wind_ne[1] == 0:
-        moving = math.hypot(gpi.vx, gpi.vy) >= 100
-        psi = math.atan2(gpi.vy, gpi.vx) if moving else float(attitude.yaw)
-        speed = math.hypot(gpi.vx, gpi.vy) * 0.01
-    else:
-        course, speed = air_relative((gpi.vx * 0.01, gpi.vy * 0.01), wind_ne)
-        psi = course if speed >= 1.0 else float(attitude.yaw)
-    if previous_psi is not None:
-        psi = nearest_angle(psi, previous_psi)
-    return np.array([float(north), float(east), psi, speed, float(attitude.roll)])
-
-
 class _Log:
     def __init__(self, path: Path | None) -> None:
         self._file = None
@@ -166,54 +141,12 @@ UNREAD_STREAMS = (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG
 messages a second that each vehicle sent the agent; the tlog readers' HEARTBEAT, SYSTEM_TIME, HOME_POSITION and
 EXTENDED_SYS_STATE stay)."""
 
-PAIR_TOLERANCE_MS = 100
-"""GLOBAL_POSITION_INT and ATTITUDE closer than this in time_boot_ms are one state (the project's
-bridge stamps them alike; ArduPlane sends them a few ms apart)."""
-
-
-def _pair(gpi: dict, att: dict) -> tuple[int, int] | None:
-    """(GLOBAL_POSITION_INT ms, ATTITUDE ms) of the newest position with an attitude close enough."""
-    for g_ms in sorted(gpi, reverse=True):
-        near = [a for a in att if abs(a - g_ms) <= PAIR_TOLERANCE_MS]
-        if near:
-            return g_ms, min(near, key=lambda a: abs(a - g_ms))
-    return None
-
-
 def _vehicle_message(conn, config: AgentConfig, timeout_s: float, types=None):
     """The next message from the vehicle within ``timeout_s`` (None: nothing, another system's, or bad data)."""
     msg = conn.recv_match(type=types, blocking=True, timeout=timeout_s)
     if msg is None or msg.get_srcSystem() != config.system_id or msg.get_type() == "BAD_DATA":
         return None
     return msg
-
-
-class _Telemetry:
-    """GLOBAL_POSITION_INT and ATTITUDE by ``time_boot_ms``, kept until they pair into one state."""
-
-    def __init__(self) -> None:
-        self.gpi: dict = {}
-        self.att: dict = {}
-
-    def keep(self, msg) -> None:
-        """Keep ``msg`` if it is a GLOBAL_POSITION_INT or an ATTITUDE (None and anything else: ignored)."""
-        if msg is not None and msg.get_type() == "GLOBAL_POSITION_INT":
-            self.gpi[msg.time_boot_ms] = msg
-        elif msg is not None and msg.get_type() == "ATTITUDE":
-            self.att[msg.time_boot_ms] = msg
-
-    def take_pair(self):
-        """(time_boot_ms, GLOBAL_POSITION_INT, ATTITUDE) of the newest pair, dropping it and everything older; or None."""
-        pair = _pair(self.gpi, self.att)
-        if pair is None:
-            return None
-        t_ms, a_ms = pair
-        g, a = self.gpi.pop(t_ms), self.att.pop(a_ms)
-        for old in [k for k in self.gpi if k < t_ms]:
-            del self.gpi[old]
-        for old in [k for k in self.att if k < a_ms]:
-            del self.att[old]
-        return t_ms, g, a
 
 
 class _Pilot:
@@ -229,7 +162,7 @@ class _Pilot:
         self.stream = stream
         self.ts = nmpc.settings.sample_time_s
         self.target = (config.system_id, AUTOPILOT_COMPONENT)
-        self.telemetry = _Telemetry()
+        self.telemetry = TelemetryPairs()
         self.next_step_ms: int | None = None
         self.last_state_wall = 0.0
         self.last_beat = 0.0

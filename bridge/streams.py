@@ -9,12 +9,13 @@ send at every control boundary.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from types import MappingProxyType
 
 from mavlink.dialect import mavlink
 
 __all__ = ["UDP_CHANNEL", "TCP_CHANNEL", "CHANNELS", "DEFAULT_RATES_HZ", "ON_REQUEST", "STREAMABLE", "DATA_STREAMS",
-           "StreamSchedule"]
+           "StreamSchedule", "due_on_channels", "streamed_on"]
 
 UDP_CHANNEL = "udp"
 """The vehicle's UDP link: its client port and the peers it answers (one channel, as one ArduPilot UDP output)."""
@@ -95,3 +96,17 @@ class StreamSchedule:
                 # keep the schedule on its grid (k * interval), so that rates divide the control period
                 self._next_due_s[mid] = (math.floor(now_s / interval + 1e-6) + 1) * interval
         return out
+
+
+def due_on_channels(schedules: Mapping[str, StreamSchedule], channels: tuple[str, ...], now_s: float,
+                    force: tuple[int, ...] = ()) -> list[tuple[int, frozenset[str]]]:
+    """(message id, the ``channels`` it is due on at ``now_s``) for every id due on any of them, each once, in the
+    order the channels' schedules give them; moves those schedules on (``StreamSchedule.due``)."""
+    due = {channel: schedules[channel].due(now_s, force) for channel in channels}
+    ids = dict.fromkeys(mid for channel in channels for mid in due[channel])
+    return [(mid, frozenset(channel for channel in channels if mid in due[channel])) for mid in ids]
+
+
+def streamed_on(schedules: Mapping[str, StreamSchedule], msg_id: int, channels: tuple[str, ...]) -> frozenset[str]:
+    """Those of ``channels`` that stream ``msg_id`` at all."""
+    return frozenset(channel for channel in channels if schedules[channel].interval_s(msg_id) is not None)

@@ -40,7 +40,7 @@ from bridge.ftp import ftp_nak
 from bridge.mission import MissionStore
 from bridge.parameters import ParameterTable, Tunable, param_id
 from bridge.steering import circle_roll, course_roll
-from bridge.streams import CHANNELS, UDP_CHANNEL, StreamSchedule
+from bridge.streams import CHANNELS, UDP_CHANNEL, StreamSchedule, due_on_channels, streamed_on
 from bridge.telemetry import encode_telemetry, encode_traffic
 from bridge.tunables import sensor_tunables
 from mavlink.attitude import quaternion_to_euler
@@ -464,10 +464,8 @@ class SimulatedPlane:
         self.sensed = sensed = self.sensors.observe(now_s, snapshot)
         self.sensed_at_s = now_s
         self.wind_estimator.fuse_fix(sensed.fix)
-        due = {channel: self.channel_streams[channel].due(now_s, force) for channel in channels}
         out = []
-        for mid in _in_order(due.values()):
-            to = frozenset(channel for channel in channels if mid in due[channel])
+        for mid, to in due_on_channels(self.channel_streams, channels, now_s, force):
             messages = encode_traffic(self.codec, self.traffic, self.origin) \
                 if mid == mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE else [self.message(mid, now_s)]
             out += [(msg, to) for msg in messages]
@@ -479,12 +477,8 @@ class SimulatedPlane:
         state, encoded again: nothing sampled, nothing estimated (empty before the first ``telemetry``)."""
         if self.sensed_at_s is None:
             return []
-        out = []
-        for mid in msg_ids:
-            to = frozenset(c for c in channels if self.channel_streams[c].interval_s(mid) is not None)
-            if to:
-                out.append((self.message(mid, self.sensed_at_s), to))
-        return out
+        pairs = ((mid, streamed_on(self.channel_streams, mid, channels)) for mid in msg_ids)
+        return [(self.message(mid, self.sensed_at_s), to) for mid, to in pairs if to]
 
     def heartbeat(self):
         """HEARTBEAT as ArduPlane sends it: fixed wing, ArduPilot, mode number, mode flags, armed state."""
@@ -521,11 +515,6 @@ class SimulatedPlane:
         w_n, w_e = self.wind_estimate_ne()
         speed = math.hypot(w_n, w_e)
         return self.codec.wind_encode(from_deg_of((w_n, w_e)) if speed > 0 else 0.0, speed, 0.0)
-
-
-def _in_order(id_lists) -> list[int]:
-    """The ids of all ``id_lists``, each once, in the order they first appear."""
-    return list(dict.fromkeys(mid for ids in id_lists for mid in ids))
 
 
 def _sender(msg) -> tuple[int, int]:

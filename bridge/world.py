@@ -35,6 +35,7 @@ from typing import Callable
 import numpy as np
 
 from bridge.endpoint import UdpEndpoint
+from bridge.streams import streamed_on
 from mavlink.dialect import mavlink
 from sim.fleet import advance_positions_together
 from sim.native_kinematics import NativeKinematics
@@ -143,8 +144,7 @@ class World:
         snapshots = [a.snapshot() for a in self.aircraft]
         for i, e in enumerate(self.endpoints):
             channels = e.channels
-            if any(e.plane.channel_streams[c].interval_s(mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE) is not None
-                   for c in channels):  # only when asked for
+            if streamed_on(e.plane.channel_streams, mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, channels):  # only when asked for
                 e.plane.traffic = [(j + 1, snap) for j, snap in enumerate(snapshots) if j != i]
             e.send_streamed(e.plane.telemetry_by_channel(t, snapshots[i], _BOUNDARY_STATE if boundary else (),
                                                          channels), t)

@@ -34,7 +34,6 @@ class NeighbourAvoidance:
         safe = settings.safety
         self._orders = PairOrders(own_id, EncounterRules(
             safe.encounter_radius_m, 2 * safe.protected_radius_m, safe.collision_lookahead_s))
-        self._own_history: list[NeighbourPrediction] = []
         self._own_by_stamp: dict[float, NeighbourPrediction] = {}
         self._last_miss: dict[int, float] = {}  # neighbour id -> the current CPA's miss at the step before
 
@@ -46,8 +45,8 @@ class NeighbourAvoidance:
     def remember(self, own: NeighbourPrediction) -> None:
         """Keep the own predictions the neighbours may still compare against (the timeout plus the lag)."""
         keep_s = self.settings.neighbour_timeout_s + self.settings.priority_lag_steps * self.settings.sample_time_s
-        self._own_history = [p for p in self._own_history if own.stamp_s - p.stamp_s <= keep_s + 1e-9] + [own]
-        self._own_by_stamp = {p.stamp_s: p for p in reversed(self._own_history)}  # the first of a stamp
+        self._own_by_stamp = {s: p for s, p in self._own_by_stamp.items() if own.stamp_s - s <= keep_s + 1e-9}
+        self._own_by_stamp.setdefault(own.stamp_s, own)  # the first of a stamp
 
     def block(self, t_s: float, state: np.ndarray, guess_states: np.ndarray, own_key: PriorityKey,
               neighbours: Sequence[NeighbourPrediction], wind: np.ndarray) -> tuple[list[int], np.ndarray]:

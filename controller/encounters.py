@@ -80,12 +80,6 @@ def closest_approach_ne(rel_n: float, rel_e: float, rel_vn: float, rel_ve: float
     return t, math.hypot(rel_n + t * rel_vn, rel_e + t * rel_ve)
 
 
-def _position_velocity(p: NeighbourPrediction) -> tuple[float, float, float, float]:
-    """(north, east, v north, v east): the position at the stamp and the velocity over the first predicted step,
-    rounded as the wire rounds."""
-    return p.wire_start
-
-
 def in_conflict(a: NeighbourPrediction, b: NeighbourPrediction, rules: EncounterRules, *, ongoing: bool = False) -> bool:
     """Whether the pair is in conflict at the stamp of ``a`` and ``b`` (symmetric in a and b, bit for bit).
 
@@ -96,8 +90,8 @@ def in_conflict(a: NeighbourPrediction, b: NeighbourPrediction, rules: Encounter
     """
     if a.vehicle_id > b.vehicle_id:
         a, b = b, a
-    an, ae, avn, ave = _position_velocity(a)
-    bn, be, bvn, bve = _position_velocity(b)
+    an, ae, avn, ave = a.wire_start  # positions and velocities rounded as the wire rounds
+    bn, be, bvn, bve = b.wire_start
     rel_n, rel_e = bn - an, be - ae
     if math.hypot(rel_n, rel_e) < rules.encounter_radius_m:
         return True

@@ -114,11 +114,8 @@ class FormationNmpc:
         self._step_max = np.array([settings.speed_step_max_m_s, settings.roll_step_max_rad])
         self._n_obs = len(mission.obstacles)
         self._n_nb = settings.max_neighbours
-        self._obstacle_rows = np.array(
-            [[o.north_m, o.east_m, o.radius_m] for o in mission.obstacles], dtype=float
-        ).reshape(-1, 3)
-        self._obstacle_list = [tuple(row) for row in self._obstacle_rows.tolist()]
-        self._obstacle_block = np.column_stack([self._obstacle_rows, np.zeros(self._n_obs)])
+        self._obstacle_list = [(float(o.north_m), float(o.east_m), float(o.radius_m)) for o in mission.obstacles]
+        self._obstacle_block = np.array([[*row, 0.0] for row in self._obstacle_list], dtype=float).reshape(-1, 4)
         """The NLP's obstacle parameters, one row per obstacle: north, east, radius and its switch (set each step)."""
         problem = (problems or ProblemCache()).problem(settings, self._n_obs, self._u_mid, self._u_half,
                                                        self._step_max)

@@ -10,12 +10,7 @@ import numpy as np
 
 from mission.obstacles import Obstacle, clearances
 
-__all__ = ["pair_indices", "TruthMonitor"]
-
-
-def pair_indices(vehicles: int) -> list[tuple[int, int]]:
-    """Every pair (i, j) of vehicles with i < j."""
-    return [(i, j) for i in range(vehicles) for j in range(i + 1, vehicles)]
+__all__ = ["TruthMonitor"]
 
 
 class TruthMonitor:
@@ -25,9 +20,7 @@ class TruthMonitor:
         self.vehicles = vehicles
         self.obstacles = obstacles
         self.collision_distance_m = collision_distance_m
-        self.pairs = pair_indices(vehicles)
-        self._first = np.array([i for i, _ in self.pairs], dtype=int)
-        self._second = np.array([j for _, j in self.pairs], dtype=int)
+        self._first, self._second = np.triu_indices(vehicles, 1)  # every pair i < j
         self.min_separation_m = np.inf
         self.min_obstacle_clearance_m = np.inf
         self.per_vehicle_min_clearance_m = np.full(vehicles, np.inf)
@@ -41,7 +34,7 @@ class TruthMonitor:
         4,950 pairs a step, which pair by pair took the world longer than its aircraft did.
         """
         paths_ne = np.asarray(paths_ne, dtype=float)
-        if len(self.pairs):
+        if len(self._first):
             rel = paths_ne[:, self._first] - paths_ne[:, self._second]
             closest = np.sqrt(np.add.reduce(rel * rel, axis=2)).min(axis=0)  # per pair
             self.min_separation_m = min(self.min_separation_m, float(closest.min()))

@@ -30,7 +30,7 @@ from typing import TextIO
 
 import numpy as np
 
-from agent.client import state_from_telemetry
+from agent.telemetry_state import state_from_telemetry
 from formation.results.metrics import compute_metrics, weather_of
 from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary

@@ -5,7 +5,8 @@ The endpoint sends to ``udp:127.0.0.1:PORT`` from its own socket, as ArduPilot S
 ``mavutil.mavlink_connection("udpin:127.0.0.1:PORT")``) and replies to the address the
 frames came from. Anything received is decoded by the endpoint's own codec; bytes that
 are not MAVLink, frames with a bad CRC, and frames refused by signing are counted, never
-raised.
+raised. Frames go out gathered into datagrams of whole frames (``bridge.datagrams``): what
+one call sends, or in lockstep what a control period sent, once the world flushes it.
 
 A client that sends to the vehicle from another address (a ``udpout:`` client, a second
 ground station) is answered there too: the endpoint sends to the client port and to up to
@@ -26,6 +27,7 @@ import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bridge.datagrams import datagrams
 from bridge.streams import TCP_CHANNEL, UDP_CHANNEL
 from bridge.tcp_server import TcpServer
 from bridge.telemetry import sim_unix_us
@@ -57,6 +59,7 @@ class LinkCounters:
     unknown_messages: int = 0
     refused: dict = field(default_factory=lambda: {"unsigned": 0, "bad_signature": 0, "replay": 0})
     send_errors: int = 0
+    """Datagrams the socket refused to send (to the client port or a peer)."""
     datagrams_dropped: int = 0
     """Datagrams the kernel dropped because the receive buffer was full (a flood)."""
     capped_passes: int = 0
@@ -99,6 +102,9 @@ class UdpEndpoint:
         self.tlog = TlogWriter(tlog_path) if tlog_path is not None else None
         self.peers: list[tuple[str, int]] = []
         """Other addresses that sent the vehicle MAVLink, answered besides the client port (newest last)."""
+        self._held = False
+        self._udp_out: list[bytes] = []
+        self._tcp_out: list[bytes] = []
 
     @property
     def address(self) -> str:
@@ -120,33 +126,59 @@ class UdpEndpoint:
         return (UDP_CHANNEL, TCP_CHANNEL) if self.tcp is not None and self.tcp.clients else (UDP_CHANNEL,)
 
     def send(self, messages: list, now_s: float, channels: frozenset | None = None) -> None:
-        """Pack and send ``messages`` (None entries skipped) on ``channels`` (None: every one), logging each frame to
-        the tlog at simulated ``now_s``."""
+        """Pack ``messages`` (None entries skipped) for ``channels`` (None: every one), log each frame to the tlog at
+        simulated ``now_s``, and send them, gathered into datagrams, unless the endpoint is held (``hold``)."""
+        udp, tcp = self._udp_out, self._tcp_out
         for msg in messages:
             if msg is None:
                 continue
             frame = msg.pack(self.codec)
             if channels is None or UDP_CHANNEL in channels:
+                udp.append(frame)
+            if self.tcp is not None and (channels is None or TCP_CHANNEL in channels):
+                tcp.append(frame)
+            self.counters.frames_out += 1
+            if self.tlog is not None:
+                self.tlog.write(sim_unix_us(now_s), frame)
+        if not self._held:
+            self.flush()
+
+    def send_streamed(self, pairs: list, now_s: float) -> None:
+        """Send each (message, channels) of ``pairs`` (``SimulatedPlane.telemetry_by_channel``) on its channels."""
+        held = self._held
+        self._held = True
+        for msg, channels in pairs:
+            self.send([msg], now_s, channels)
+        self._held = held
+        if not held:
+            self.flush()
+
+    def hold(self) -> None:
+        """Keep what is sent until ``flush``: in lockstep, a control period's telemetry goes out at its boundary, in
+        as few datagrams as it fills (the same frames, in the same order, each logged at its own simulated time)."""
+        self._held = True
+
+    def flush(self) -> None:
+        """Send what was kept: the UDP frames as datagrams (``bridge.datagrams``) to the client port and the peers, the
+        TCP frames in one write to every TCP client; then stop holding."""
+        self._held = False
+        if self._udp_out:
+            for datagram in datagrams(self._udp_out):
                 try:
-                    self.sock.sendto(frame, self.client)
+                    self.sock.sendto(datagram, self.client)
                 except OSError:
                     self.counters.send_errors += 1
                     continue
                 for peer in self.peers:
                     try:
-                        self.sock.sendto(frame, peer)
+                        self.sock.sendto(datagram, peer)
                     except OSError:  # a peer that went away: the network's loss
                         self.counters.send_errors += 1
-            if self.tcp is not None and (channels is None or TCP_CHANNEL in channels):
-                self.tcp.send(frame)
-            self.counters.frames_out += 1
-            if self.tlog is not None:
-                self.tlog.write(sim_unix_us(now_s), frame)
-
-    def send_streamed(self, pairs: list, now_s: float) -> None:
-        """Send each (message, channels) of ``pairs`` (``SimulatedPlane.telemetry_by_channel``) on its channels."""
-        for msg, channels in pairs:
-            self.send([msg], now_s, channels)
+            self._udp_out.clear()
+        if self._tcp_out:
+            if self.tcp is not None:
+                self.tcp.send(b"".join(self._tcp_out))
+            self._tcp_out.clear()
 
     def receive(self, now_s: float) -> int:
         """Read and handle the waiting datagrams, at most ``MAX_DATAGRAMS_PER_PASS``; returns frames decoded."""

@@ -11,7 +11,10 @@ t_k+1 only when every vehicle in GUIDED has sent a SET_ATTITUDE_TARGET whose
 ``time_boot_ms`` equals t_k in ms: the answer to the state it was computed from. Commands
 sent before that message (airspeed, altitude) apply to the same step. A vehicle that has not
 answered ``deadline_s`` of wall time after the boundary counts one ``missed_deadlines`` and
-keeps its last command; the world goes on.
+keeps its last command; the world goes on. Nothing comes in within a period, so each vehicle
+sends its period's frames at the boundary, gathered into datagrams, and aircraft that advance
+alone (JSBSim) fly the period one after the other, each agent starting on its state while the
+next aircraft flies (``step_period``).
 
 In both modes the world holds t = 0 until ``start_when_guided`` vehicles are in GUIDED,
 sending heartbeats meanwhile, at 5 Hz rather than ArduPilot's 1 Hz: an agent listening
@@ -37,7 +40,7 @@ import numpy as np
 from bridge.endpoint import UdpEndpoint
 from bridge.streams import streamed_on
 from mavlink.dialect import mavlink
-from sim.fleet import advance_positions_together
+from sim.fleet import advance_positions_together, integrated_together
 from sim.native_kinematics import NativeKinematics
 from sim.plant import Plant
 from sim.truth import TruthMonitor
@@ -137,11 +140,13 @@ class World:
         self.stats.bridge_s += time.perf_counter() - busy
         return decoded
 
-    def publish(self, boundary: bool) -> None:
-        """Send every vehicle's due telemetry (at a ``boundary``, its state whatever the rates)."""
+    def publish(self, boundary: bool, snapshots: list | None = None) -> list:
+        """Send every vehicle's due telemetry (at a ``boundary``, its state whatever the rates); returns the snapshots
+        it was made of (``snapshots``, if given, are the aircraft's now)."""
         busy = time.perf_counter()
         t = self.time_s
-        snapshots = [a.snapshot() for a in self.aircraft]
+        if snapshots is None:
+            snapshots = [a.snapshot() for a in self.aircraft]
         for i, e in enumerate(self.endpoints):
             channels = e.channels
             if streamed_on(e.plane.channel_streams, mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, channels):  # only when asked for
@@ -149,6 +154,7 @@ class World:
             e.send_streamed(e.plane.telemetry_by_channel(t, snapshots[i], _BOUNDARY_STATE if boundary else (),
                                                          channels), t)
         self.stats.bridge_s += time.perf_counter() - busy
+        return snapshots
 
     def _repeat_held_state(self) -> None:
         """Send every vehicle's state at t = 0 again, as it was sensed: no new sensor sample, no new estimate (the
@@ -163,12 +169,15 @@ class World:
         for e in self.endpoints:
             e.send([e.plane.heartbeat()] + e.plane.take_outbox(), t)
 
-    def step_frame(self) -> None:
-        """Fly every aircraft one frame under its vehicle's command, then publish."""
+    def step_frame(self, snapshots: list | None = None) -> list:
+        """Fly every aircraft one frame under its vehicle's command, then publish; returns the aircraft's snapshots
+        after it. ``snapshots``: the aircraft's now, if the caller has them (read again otherwise)."""
         s = self.settings
         t = self.time_s
         busy = time.perf_counter()
-        commands = [e.plane.flight_command(t, a.snapshot()) for a, e in zip(self.aircraft, self.endpoints)]
+        if snapshots is None:
+            snapshots = [a.snapshot() for a in self.aircraft]
+        commands = [e.plane.flight_command(t, snap) for snap, e in zip(snapshots, self.endpoints)]
         plant_start = time.perf_counter()
         self.stats.bridge_s += plant_start - busy
         for a, (_, _, altitude) in zip(self.aircraft, commands):
@@ -184,12 +193,62 @@ class World:
             if self.truth is not None:
                 self.truth.observe_step(np.concatenate(self._step_paths, axis=0))
                 self._step_paths.clear()
-        self.publish(boundary)
+        return self.publish(boundary)
 
     def step_period(self) -> None:
-        """Fly one control period, frame by frame."""
-        for _ in range(self.settings.frames_per_period):
-            self.step_frame()
+        """Fly one control period (lockstep: from one boundary to the next, no command comes in between).
+
+        Each endpoint holds what it sends until its vehicle reaches the boundary, and then sends
+        the period's frames in as few datagrams as they fill. Aircraft that advance alone (JSBSim:
+        ``sim.fleet.integrated_together`` is false) fly the period one after the other, each
+        vehicle's boundary sent as soon as it is flown: its agent computes while the next aircraft
+        flies. That is the same flight as frame by frame, vehicle by vehicle, since nothing
+        passes between vehicles within a period; except traffic, so the period goes frame by frame
+        while any vehicle streams ADSB_VEHICLE.
+        """
+        for e in self.endpoints:
+            e.hold()
+        if integrated_together(self.aircraft, self.native) or any(
+                streamed_on(e.plane.channel_streams, mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, e.channels)
+                for e in self.endpoints):
+            snapshots = None
+            for _ in range(self.settings.frames_per_period):
+                snapshots = self.step_frame(snapshots)
+        else:
+            self._fly_period_one_by_one()
+        for e in self.endpoints:
+            e.flush()
+
+    def _fly_period_one_by_one(self) -> None:
+        """``step_period`` for aircraft that advance alone: each flies the whole period, then its boundary is sent."""
+        s = self.settings
+        first = self.frame_index
+        frames = s.frames_per_period
+        paths = []
+        for a, e in zip(self.aircraft, self.endpoints):
+            plane = e.plane
+            snapshot = a.snapshot()
+            path = []
+            for k in range(frames):
+                busy = time.perf_counter()
+                airspeed, roll, altitude = plane.flight_command((first + k) * s.frame_s, snapshot)
+                plant_start = time.perf_counter()
+                a.set_altitude(altitude)
+                frame = a.advance_positions(np.array([airspeed, roll]), s.frame_s)
+                path.append(frame if not path else frame[1:])
+                sent = time.perf_counter()
+                self.stats.plant_s += sent - plant_start
+                t = (first + k + 1) * s.frame_s
+                snapshot = a.snapshot()
+                e.send_streamed(plane.telemetry_by_channel(t, snapshot, _BOUNDARY_STATE if k == frames - 1 else (),
+                                                           e.channels), t)
+                self.stats.bridge_s += (plant_start - busy) + (time.perf_counter() - sent)
+            e.flush()
+            paths.append(np.concatenate(path, axis=0))
+        self.frame_index = first + frames
+        self.stats.control_steps += 1
+        if self.truth is not None:
+            self.truth.observe_step(np.stack(paths, axis=1))
 
     def guided(self) -> list[int]:
         """The vehicles in GUIDED."""

@@ -18,7 +18,7 @@ from sim.kinematic_plant import KinematicAircraft, propagate_many
 from sim.native_kinematics import NativeKinematics
 from sim.plant import Plant
 
-__all__ = ["advance_positions_together"]
+__all__ = ["advance_positions_together", "integrated_together"]
 
 
 def _one_array(aircraft: Sequence[Plant]) -> bool:
@@ -28,11 +28,17 @@ def _one_array(aircraft: Sequence[Plant]) -> bool:
                and a.time_s == first.time_s for a in aircraft)
 
 
+def integrated_together(aircraft: Sequence[Plant], native: NativeKinematics | None = None) -> bool:
+    """Whether ``advance_positions_together`` integrates the fleet as one array; if not, each aircraft advances alone,
+    and flying them one after the other gives the same numbers as flying them frame by frame together."""
+    return _one_array(aircraft) and (native is not None or len(aircraft) > 1)
+
+
 def advance_positions_together(aircraft: Sequence[Plant], commands: np.ndarray, duration_s: float,
                                native: NativeKinematics | None = None) -> np.ndarray:
     """Fly every aircraft ``duration_s`` under its row of ``commands`` (n, 2); (north, east) at every fine step,
     shape (steps + 1, n, 2). ``native``: the compiled integrator, used where it applies (the same numbers)."""
-    if _one_array(aircraft) and (native is not None or len(aircraft) > 1):
+    if integrated_together(aircraft, native):
         first = aircraft[0]
         states = np.array([a.state for a in aircraft])
         path = native.propagate_many(states, commands, duration_s, first.params, first.wind) if native else None

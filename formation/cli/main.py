@@ -20,7 +20,7 @@ from formation.cli.output import parse_wind, print_error, require_positive, summ
 from formation.run.lifetime import Terminated, die_with_parent, terminate_on_sigterm
 from formation.scenario import ScenarioError, load_scenario
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "run_command"]
 
 
 def _progress_printer(stream):
@@ -335,7 +335,11 @@ def main(argv: list[str] | None = None) -> int:
     """
     terminate_on_sigterm()
     die_with_parent()
-    args = build_parser().parse_args(argv)
+    return run_command(build_parser().parse_args(argv))
+
+
+def run_command(args) -> int:
+    """Run the parsed command ``args`` (``build_parser().parse_args``); return its exit status, as ``main``."""
     if getattr(args, "seed", None) is not None and args.seed < 0:
         return print_error(f"--seed must be >= 0, got {args.seed}")
     try:

@@ -48,6 +48,25 @@ def _jsbsim_plant(plant: str | None, scenario) -> str:
     return plant or jsbsim_plant_of(scenario)
 
 
+def _agent_scenario(args):
+    """The scenario ``formation agent`` flies: the file with the seed, penalty, solver and delay of its command line."""
+    return load_scenario(args.scenario, check_plant_spec=False).with_overrides(
+        seed=args.seed, penalty=args.penalty, solver=args.solver, delay_max_steps=args.delay_max)
+
+
+def agent_problems(args):
+    """A ``controller.ProblemCache`` holding the problem of the agent ``args`` (``formation agent``'s), built: what
+    ``formation agent-launcher`` builds once and hands to every agent it forks (as ``args.problem_cache``)."""
+    from controller import FormationNmpc, ProblemCache
+    from native.c_compiler import CachedCCompiler
+
+    scenario = _agent_scenario(args)
+    problems = ProblemCache(CachedCCompiler())
+    v = min(max(args.vehicle - 1, 0), scenario.vehicles - 1)
+    FormationNmpc(scenario.nmpc, scenario.mission(v), problems, time.perf_counter)
+    return problems
+
+
 def cmd_agent(args) -> int:
     """``formation agent``: one NMPC client flying one vehicle over MAVLink; returns the agent's exit status.
 
@@ -59,8 +78,7 @@ def cmd_agent(args) -> int:
     from controller import FormationNmpc, ProblemCache
     from native.c_compiler import CachedCCompiler
 
-    scenario = load_scenario(args.scenario, check_plant_spec=False).with_overrides(
-        seed=args.seed, penalty=args.penalty, solver=args.solver, delay_max_steps=args.delay_max)
+    scenario = _agent_scenario(args)
     require_positive("--speedup", args.speedup)
     v = args.vehicle - 1
     if not 0 <= v < scenario.vehicles:
@@ -83,7 +101,10 @@ def cmd_agent(args) -> int:
                              signing_key=key)
     except (ValueError, OSError) as exc:
         raise ScenarioError(str(exc)) from None
-    nmpc = FormationNmpc(scenario.nmpc, scenario.mission(v), ProblemCache(CachedCCompiler()), time.perf_counter)
+    problems = getattr(args, "problem_cache", None)  # given by formation agent-launcher, built already
+    if problems is None:
+        problems = ProblemCache(CachedCCompiler())
+    nmpc = FormationNmpc(scenario.nmpc, scenario.mission(v), problems, time.perf_counter)
     try:
         outcome = run_agent(config, nmpc, link)
     except OSError as exc:  # a MAVLink URL that cannot be opened (port in use, no such device)
@@ -96,6 +117,12 @@ def cmd_agent(args) -> int:
               f"lost {st.lost}, duplicated {st.duplicated}, reordered {st.reordered} (injected); refused "
               f"{st.refused} (signature), {st.implausible} (implausible), {st.bad} (bad data)", flush=True)
     return outcome.exit_code
+
+
+def _cmd_agent_launcher(args) -> int:
+    from formation.cli.agent_launcher import cmd_agent_launcher
+
+    return cmd_agent_launcher(args)
 
 
 def cmd_fuzz(args) -> int:
@@ -155,7 +182,7 @@ def cmd_bench_bridge(args) -> int:
 
 
 def add_mavlink_commands(sub) -> None:
-    """Add agent, bench-bridge and sitl to the subcommands ``sub`` of ``formation``."""
+    """Add agent, agent-launcher, bench-bridge and sitl to the subcommands ``sub`` of ``formation``."""
     agent = sub.add_parser("agent", help="one NMPC client flying one vehicle over MAVLink")
     agent.add_argument("scenario")
     agent.add_argument("--vehicle", type=int, required=True, help="vehicle number, 1..N (its system id)")
@@ -183,6 +210,12 @@ def add_mavlink_commands(sub) -> None:
     agent.add_argument("--signing-key", help="file holding the MAVLink 2 signing key")
     agent.add_argument("--log", help="CSV of every step (state, command, desired slot, priority, solve)")
     agent.set_defaults(func=cmd_agent)
+
+    launcher = sub.add_parser("agent-launcher", help="fork a run's agents from one process that imported and built "
+                                                     "once (what formation run starts; the protocol is in "
+                                                     "formation/cli/agent_launcher.py)")
+    launcher.add_argument("--slots", default="", help="FD,FD,...: one inherited pipe per agent for its output")
+    launcher.set_defaults(func=_cmd_agent_launcher)
 
     bb = sub.add_parser("bench-bridge", help="measure the MAVLink bridge: lockstep cost per vehicle, incoming rate")
     bb.add_argument("scenario")

@@ -34,6 +34,7 @@ from agent.telemetry_state import state_from_telemetry
 from formation.results.metrics import compute_metrics, weather_of
 from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary
+from formation.run.agent_launcher import AgentLauncher
 from formation.run.lifetime import PARENT_PID_ENV
 from formation.run.result import RunResult
 from formation.scenario import Scenario
@@ -69,6 +70,9 @@ class MavlinkRunOptions:
     station_tcp: bool = False
     """Serve the vehicles' TCP servers (5760-style) while the agents fly over UDP, for ground stations to attach;
     the ports are printed with the start-up line ("station tcp ports A..B")."""
+    fork_agents: bool = True
+    """Fork the agents from one process that imported and built the controller once (``formation agent-launcher``;
+    where the platform forks), instead of starting each as a fresh ``formation agent`` interpreter."""
     tolerate_agent_loss: bool = False
     """An agent that dies does not end the run: it is reported (``RunResult.lost_agents``) and the others fly on;
     its vehicle loiters after GUID_TIMEOUT, as ArduPlane does, and the world stops waiting for it."""
@@ -109,13 +113,14 @@ class _Process:
     ``flying_s`` (an agent's "in GUIDED: flying") are monotonic times, for the start-up report.
     """
 
-    def __init__(self, name: str, argv: list[str], log_path: Path) -> None:
+    def __init__(self, name: str, argv: list[str], log_path: Path, launcher: AgentLauncher | None = None) -> None:
+        """``launcher``: fork the process from it (``formation agent-launcher``) rather than start it afresh."""
         self.name = name
         self.log_path = log_path
         self._log = open(log_path, "w", encoding="utf-8")
-        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     env={**os.environ, "PYTHONUNBUFFERED": "1", PARENT_PID_ENV: str(os.getpid())},
-                                     start_new_session=True)
+        self.proc = launcher.launch(argv) if launcher is not None else subprocess.Popen(
+            argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1", PARENT_PID_ENV: str(os.getpid())}, start_new_session=True)
         self.started_s = time.monotonic()
         self.ready_s: float | None = None
         self.flying_s: float | None = None
@@ -191,6 +196,7 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
                  "--truth", str(work_dir / "truth.json"), *clock, "--tcp-base-port", str(tcp_base or 0),
                  "--wind", f"{scenario.wind.speed_m_s!r}@{scenario.wind.from_deg!r}"]
     processes: list[_Process] = []
+    launcher = AgentLauncher(n, work_dir / "agent-launcher.log") if options.fork_agents and hasattr(os, "fork") else None
     try:
         sitl = _Process("sitl", sitl_argv, work_dir / "sitl.log")
         processes.append(sitl)
@@ -206,7 +212,9 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
                     "--seed", str(scenario.seed), "--penalty", scenario.nmpc.penalty, "--solver", scenario.nmpc.solver,
                     "--delay-max", str(scenario.delay_max_steps), "--log", str(work_dir / f"agent{v + 1}.csv"), *clock,
                     "--loss", f"{options.loss:g}", "--duplicate", f"{options.duplicate:g}", "--reorder", f"{options.reorder:g}"]
-            processes.append(_Process(f"agent {v + 1}", argv, work_dir / f"agent{v + 1}.log"))
+            processes.append(_Process(f"agent {v + 1}", argv, work_dir / f"agent{v + 1}.log", launcher=launcher))
+        if launcher is not None:
+            launcher.close_input()
         if stream is not None:
             stations = f", station tcp ports {tcp_base}..{tcp_base + 10 * (n - 1)}" if options.station_tcp else ""
             print(f"  bridge and {n} agents started (vehicle ports {base}..{base + 10 * (n - 1)}, "
@@ -217,6 +225,8 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     finally:
         for p in processes:
             p.stop()
+        if launcher is not None:
+            launcher.stop()
     truth = TruthSummary.from_json(json.loads((work_dir / "truth.json").read_text(encoding="utf-8")))
     reading_s = time.monotonic()
     record = records_from_tlogs(scenario, work_dir / "tlogs", work_dir)

@@ -29,8 +29,8 @@ def _kill_agent_2_once_flying(monkeypatch, after_s: float) -> list:
     started = []
     real_init = _Process.__init__
 
-    def init(self, name, argv, log_path):
-        real_init(self, name, argv, log_path)
+    def init(self, name, argv, log_path, **how):
+        real_init(self, name, argv, log_path, **how)
         started.append(self)
         if name == "agent 2":
             def killer(p=self):
@@ -80,8 +80,8 @@ def test_an_agent_restarted_with_the_same_id_rejoins(tmp_path, monkeypatch):
     argvs, restarted = {}, []
     real_init = _Process.__init__
 
-    def init(self, name, argv, log_path):
-        real_init(self, name, argv, log_path)
+    def init(self, name, argv, log_path, **how):
+        real_init(self, name, argv, log_path, **how)
         argvs[name] = argv
         if name == "agent 2":
             def kill_and_restart(p=self):

@@ -175,10 +175,10 @@ def test_a_failed_agent_stops_the_run_with_its_name_and_leaves_no_process(tmp_pa
     started = []
     real_init = _Process.__init__
 
-    def init(self, name, argv, log_path):
+    def init(self, name, argv, log_path, **how):
         if name == "agent 2":
             argv = [sys.executable, "-c", "import sys; print('UAV2: cannot fly today'); sys.exit(7)"]
-        real_init(self, name, argv, log_path)
+        real_init(self, name, argv, log_path, **how)
         started.append(self)
 
     monkeypatch.setattr(_Process, "__init__", init)

@@ -1,0 +1,55 @@
+"""``formation agent-launcher``: agents forked from one process, each reported with its own output and status."""
+
+import os
+import signal
+import sys
+import time
+
+import pytest
+
+from formation.run.agent_launcher import AgentLauncher
+from tests.paths import SCENARIOS
+
+pytestmark = [pytest.mark.mavlink]
+
+FORMATION = os.path.join(os.path.dirname(sys.executable), "formation")
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="the launcher forks")
+def test_each_forked_process_has_its_output_status_and_process_group(tmp_path):
+    launcher = AgentLauncher(3, tmp_path / "launcher.log")
+    try:
+        refused = launcher.launch([FORMATION, "agent", str(SCENARIOS / "paper_arrow.toml"), "--vehicle", "9",
+                                   "--mavlink", "udpin:127.0.0.1:1"])  # run in the fork: refused, as from the shell
+        other = launcher.launch([sys.executable, "-c", "import os, sys; print('pgid', os.getpgid(0)); sys.exit(7)"])
+        sleeper = launcher.launch([sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"])
+        launcher.close_input()
+        assert refused.wait(timeout=30) == 2
+        assert "--vehicle must be 1..5" in refused.stdout.read()
+        assert other.wait(timeout=30) == 7
+        assert other.stdout.read().split() == ["pgid", str(other.pid)]  # a session and group of its own
+        assert sleeper.stdout.readline().strip() == "up" and sleeper.poll() is None
+        os.killpg(sleeper.pid, signal.SIGKILL)
+        assert sleeper.wait(timeout=10) == -signal.SIGKILL
+        with pytest.raises(ValueError, match="all taken"):
+            launcher.launch([sys.executable, "-c", "pass"])
+        launcher.proc.wait(timeout=10)  # input closed, every process reported: the launcher ends by itself
+        assert launcher.proc.returncode == 0
+    finally:
+        launcher.stop()
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="the launcher forks")
+def test_sigterm_to_the_launcher_ends_what_it_forked(tmp_path):
+    launcher = AgentLauncher(1, tmp_path / "launcher.log")
+    try:
+        sleeper = launcher.launch([sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"])
+        assert sleeper.stdout.readline().strip() == "up"
+        start = time.monotonic()
+        launcher.proc.send_signal(signal.SIGTERM)
+        assert sleeper.wait(timeout=10) == -signal.SIGTERM
+        assert launcher.proc.wait(timeout=10) == 143 and time.monotonic() - start < 5
+        with pytest.raises(ProcessLookupError):
+            os.killpg(sleeper.pid, 0)
+    finally:
+        launcher.stop()

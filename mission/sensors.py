@@ -41,8 +41,9 @@ class SensorParams:
             raise SettingError("SensorParams", "gps_rate_hz", self.gps_rate_hz, "must be 0 (ideal) or within [0.1, 100] Hz")
         if self.gps_lag_s > 2.0:
             raise SettingError("SensorParams", "gps_lag_s", self.gps_lag_s, "must not exceed 2 s")
+        object.__setattr__(self, "_ideal", all(getattr(self, f.name) == 0 for f in fields(self)))  # asked every frame
 
     @property
     def ideal(self) -> bool:
         """Whether every message shows the truth of its instant."""
-        return all(getattr(self, f.name) == 0 for f in fields(self))
+        return self._ideal

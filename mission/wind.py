@@ -145,13 +145,14 @@ class WindEstimator:
         if not (math.isfinite(time_constant_s) and time_constant_s > 0):
             raise ValueError(f"WindEstimator time_constant_s must be > 0, got {time_constant_s!r}")
         self.time_constant_s = time_constant_s
-        self._estimate: np.ndarray | None = None
+        self._estimate: tuple[float, float] | None = None
+        """(north, east) in Python floats: the same arithmetic as on a numpy pair, at a fraction of the cost."""
         self._last_t_s: float | None = None
 
     @property
     def estimate_ne(self) -> np.ndarray:
         """The (north, east) wind estimate now (zero before the first sample)."""
-        return np.zeros(2) if self._estimate is None else self._estimate.copy()
+        return np.zeros(2) if self._estimate is None else np.array(self._estimate)
 
     def fuse_fix(self, fix) -> np.ndarray:
         """Take in a GPS fix once (``time_s``, velocities and the air data of its instant); returns the estimate.
@@ -168,17 +169,19 @@ class WindEstimator:
                pitch_rad: float = 0.0, down_m_s: float = 0.0) -> np.ndarray:
         """Take in one sample at ``t_s`` (attitude and the vertical speed as ``air_velocity_ne`` takes them);
         returns the estimate after it. Non-finite samples are ignored."""
-        if not all(math.isfinite(x) for x in (airspeed_m_s, yaw_rad, roll_rad, pitch_rad, down_m_s)):
+        if not (math.isfinite(airspeed_m_s) and math.isfinite(yaw_rad) and math.isfinite(roll_rad)
+                and math.isfinite(pitch_rad) and math.isfinite(down_m_s)):
             return self.estimate_ne
         air_n, air_e = air_velocity_ne(airspeed_m_s, yaw_rad, roll_rad, pitch_rad, down_m_s)
-        sample = np.array([float(ground_ne[0]) - air_n, float(ground_ne[1]) - air_e])
-        if not np.all(np.isfinite(sample)):
+        sample_n, sample_e = float(ground_ne[0]) - air_n, float(ground_ne[1]) - air_e
+        if not (math.isfinite(sample_n) and math.isfinite(sample_e)):
             return self.estimate_ne
         if self._estimate is None or self._last_t_s is None:
-            self._estimate = sample
+            self._estimate = (sample_n, sample_e)
         else:
             dt = max(0.0, t_s - self._last_t_s)
             gain = 1.0 - math.exp(-dt / self.time_constant_s)
-            self._estimate = self._estimate + gain * (sample - self._estimate)
+            north, east = self._estimate
+            self._estimate = (north + gain * (sample_n - north), east + gain * (sample_e - east))
         self._last_t_s = t_s
         return self.estimate_ne

@@ -51,6 +51,9 @@ _SYSTEM_NAME = INNER_LOOP_XML.stem
 _STATE_PROPERTIES = ("position/lat-geod-deg", "position/long-gc-deg", "flight-path/psi-gt-rad", "velocities/vtrue-fps",
                      "attitude/phi-rad")
 _DETAIL_PROPERTIES = ("position/h-sl-ft", "aero/beta-rad", "attitude/theta-rad")
+_SNAPSHOT_PROPERTIES = ("attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad", "velocities/p-rad_sec",
+                        "velocities/q-rad_sec", "velocities/r-rad_sec", "velocities/vtrue-fps", "velocities/v-north-fps",
+                        "velocities/v-east-fps", "velocities/v-down-fps", "fcs/throttle-cmd-norm[0]")
 _AIR_PROPERTIES = ("velocities/v-north-fps", "velocities/v-east-fps", "atmosphere/total-wind-north-fps",
                    "atmosphere/total-wind-east-fps")
 TURBULENCE = MappingProxyType({"light": (3, 15.0), "moderate": (4, 30.0), "severe": (6, 45.0)})
@@ -203,6 +206,7 @@ class JsbsimAircraft:
         if self._windy:
             self._state_getters = (*self._state_getters[:2], self._air_course, *self._state_getters[3:])
         self._detail_getters = tuple(manager.get_node(p).get_double_value for p in _DETAIL_PROPERTIES)
+        self._snapshot_getters = tuple(manager.get_node(p).get_double_value for p in _SNAPSHOT_PROPERTIES)
         self._set_airspeed = manager.get_node("formation/airspeed-cmd-mps").set_double_value
         self._set_roll = manager.get_node("formation/roll-cmd-rad").set_double_value
         k_north, k_east = params.origin.metres_per_rad
@@ -349,7 +353,8 @@ class JsbsimAircraft:
         return (lat_deg - lat0) * k_north, wrap_180(lon_deg - lon0) * k_east
 
     def _current_state(self, north_east: np.ndarray) -> np.ndarray:
-        _, _, psi, vt, phi = (g() for g in self._state_getters)
+        _, _, psi, vt, phi = self._state_getters
+        psi, vt, phi = psi(), vt(), phi()
         prev = self._psi_unwrapped
         self._psi_unwrapped = nearest_angle(psi, prev)
         return np.array([north_east[0], north_east[1], self._psi_unwrapped, fps_to_m_s(vt), phi])
@@ -360,18 +365,14 @@ class JsbsimAircraft:
         return ft_to_m(self._detail_getters[0]())
 
     def snapshot(self) -> AircraftSnapshot:
-        """Everything telemetry needs, read from JSBSim now."""
-        fdm = self.fdm
+        """Everything telemetry needs, read from JSBSim now (through its property nodes, not their names)."""
+        phi, theta, psi, p, q, r, vt, v_n, v_e, v_d, throttle = [g() for g in self._snapshot_getters]
         return AircraftSnapshot(
             north_m=float(self.state[0]), east_m=float(self.state[1]), altitude_m=self.altitude_m,
-            roll_rad=fdm["attitude/phi-rad"], pitch_rad=fdm["attitude/theta-rad"],
-            yaw_rad=fdm["attitude/psi-rad"] % (2.0 * math.pi),
-            roll_rate_rad_s=fdm["velocities/p-rad_sec"], pitch_rate_rad_s=fdm["velocities/q-rad_sec"],
-            yaw_rate_rad_s=fdm["velocities/r-rad_sec"], airspeed_m_s=fps_to_m_s(fdm["velocities/vtrue-fps"]),
-            velocity_north_m_s=fps_to_m_s(fdm["velocities/v-north-fps"]),
-            velocity_east_m_s=fps_to_m_s(fdm["velocities/v-east-fps"]),
-            velocity_down_m_s=fps_to_m_s(fdm["velocities/v-down-fps"]),
-            throttle=fdm["fcs/throttle-cmd-norm[0]"],
+            roll_rad=phi, pitch_rad=theta, yaw_rad=psi % (2.0 * math.pi),
+            roll_rate_rad_s=p, pitch_rate_rad_s=q, yaw_rate_rad_s=r, airspeed_m_s=fps_to_m_s(vt),
+            velocity_north_m_s=fps_to_m_s(v_n), velocity_east_m_s=fps_to_m_s(v_e), velocity_down_m_s=fps_to_m_s(v_d),
+            throttle=throttle,
         )
 
     def set_gain(self, name: str, value: float) -> None:

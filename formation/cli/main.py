@@ -79,7 +79,7 @@ def cmd_run(args) -> int:
             tlogs = work / "tlogs"
             for step_log in sorted(work.glob("agent*.csv")):  # the agents' step logs go beside the tlogs (report)
                 shutil.move(str(step_log), str(tlogs / step_log.name))
-            write_run_dir(out, scenario, result.record, result.metrics, tlog_dir=tlogs)
+            write_run_dir(out, scenario, result.record, result.metrics, tlog_dir=tlogs, parallel_plots=True)
         except RunFailure as exc:
             print(f"formation: run failed: {exc}", file=sys.stderr)
             print(f"formation: the processes' logs are kept in {work}", file=sys.stderr)
@@ -92,7 +92,7 @@ def cmd_run(args) -> int:
         from formation.run.inprocess import fly_inprocess
 
         result = fly_inprocess(scenario, progress=_progress_printer(sys.stdout))
-        write_run_dir(out, scenario, result.record, result.metrics)
+        write_run_dir(out, scenario, result.record, result.metrics, parallel_plots=True)
     print(summary_table(result.metrics))
     for lost in result.lost_agents:
         print(f"  lost during the run: {lost}")

@@ -21,8 +21,9 @@ __all__ = ["write_run_dir"]
 
 
 def write_run_dir(out_dir: Path, scenario: Scenario | None, record: RunRecord, metrics: dict,
-                  tlog_dir: Path | None = None) -> Path:
-    """Write the run directory; ``tlog_dir`` (a MAVLink run's tlogs) is moved in as ``tlogs/``."""
+                  tlog_dir: Path | None = None, parallel_plots: bool = False) -> Path:
+    """Write the run directory; ``tlog_dir`` (a MAVLink run's tlogs) is moved in as ``tlogs/``; ``parallel_plots``
+    as ``write_plots``' ``parallel``."""
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
@@ -43,10 +44,11 @@ def write_run_dir(out_dir: Path, scenario: Scenario | None, record: RunRecord, m
                 protected_distance_m=2 * safety.protected_radius_m,
                 title=f"{scenario.name} (seed {metrics['seed']}, {scenario.nmpc.penalty} penalty, {scenario.plant_spec})",
                 command_limits=(limits.speed_min_m_s, limits.speed_max_m_s, math.degrees(limits.roll_max_rad)),
+                parallel=parallel_plots,
             )
         else:  # a log flown without a scenario: no obstacles, no slots (errors are zero), Table 1's lines
             write_plots(staging, record, [], collision_distance_m=40.0, protected_distance_m=400.0,
-                        title=f"{metrics.get('scenario', 'tlog')} (no scenario)")
+                        title=f"{metrics.get('scenario', 'tlog')} (no scenario)", parallel=parallel_plots)
         if out_dir.exists():
             shutil.rmtree(out_dir)
         staging.rename(out_dir)

@@ -63,3 +63,13 @@ def test_focus_vehicle_out_of_range(tmp_path: pathlib.Path, bad: int) -> None:
         write_plots(tmp_path, _record(), OBSTACLES, collision_distance_m=60.0,
                     protected_distance_m=150.0, focus_vehicle=bad)
     assert not list(tmp_path.iterdir())
+
+
+def test_plots_drawn_in_two_processes_are_the_same_files(tmp_path: pathlib.Path) -> None:
+    record = _record()
+    serial = write_plots(tmp_path / "serial", record, OBSTACLES, collision_distance_m=40.0, protected_distance_m=400.0)
+    parallel = write_plots(tmp_path / "parallel", record, OBSTACLES, collision_distance_m=40.0,
+                           protected_distance_m=400.0, parallel=True)
+    assert [p.name for p in serial] == [p.name for p in parallel]
+    for a, b in zip(serial, parallel):
+        assert a.read_bytes() == b.read_bytes()

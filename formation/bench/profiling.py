@@ -71,7 +71,7 @@ def _kind(filename: str, function: str) -> str:
     return "other Python"
 
 
-_ROLES = {"sitl": "bridge", "agent": "agents", "run": "run command"}
+_ROLES = {"sitl": "bridge", "agent": "agents", "agent-launcher": "agent launcher", "run": "run command"}
 """What each profiled command is in a MAVLink run (``run``: the command that starts the others and reads the tlogs)."""
 
 

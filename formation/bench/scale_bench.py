@@ -56,6 +56,19 @@ def _rss_mb(pid: int) -> float:
     return 0.0
 
 
+def _pss_mb(pid: int) -> float:
+    """The process's proportional set size (MB): its private pages, and its share of those it shares (the agents
+    forked from one launcher share most of theirs); its resident size where the kernel has no smaps_rollup."""
+    try:
+        with open(f"/proc/{pid}/smaps_rollup", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Pss:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return _rss_mb(pid)
+
+
 def _descendants(pid: int) -> list[int]:
     """Every process below ``pid`` (children, their children, ...), from /proc."""
     parent_of = {}
@@ -75,8 +88,8 @@ def _descendants(pid: int) -> list[int]:
 
 
 class MemorySampler:
-    """The largest total and the largest single resident size (MB) of this process and every process below it,
-    sampled every 0.2 s while a MAVLink run flies."""
+    """The largest total (proportional set sizes: shared pages counted once) and the largest single resident size
+    (MB) of this process and every process below it, sampled every 0.2 s while a MAVLink run flies."""
 
     def __init__(self) -> None:
         self.total_mb = 0.0
@@ -95,9 +108,9 @@ class MemorySampler:
     def _run(self) -> None:
         me = os.getpid()
         while not self._stop.wait(0.2):
-            sizes = [_rss_mb(c) for c in _descendants(me)]
-            self.total_mb = max(self.total_mb, _rss_mb(me) + sum(sizes))
-            self.child_mb = max([self.child_mb, *sizes])
+            below = _descendants(me)
+            self.total_mb = max(self.total_mb, _pss_mb(me) + sum(_pss_mb(c) for c in below))
+            self.child_mb = max([self.child_mb, *(_rss_mb(c) for c in below)])
 
 
 def _row(n: int, transport: str, metrics: dict, wall_s: float, duration_s: float, rss_mb: float,
@@ -151,7 +164,7 @@ def _say(row: dict, stream: TextIO) -> None:
 def scale_table(rows: list[dict]) -> str:
     """scale.md: one row per (N, transport)."""
     lines = ["| aircraft | transport | wall (s) | x real time | ms per aircraft-step | solve median / p99 (ms) "
-             "| collisions | missed deadlines | peak memory, all (MB) | largest process (MB) |",
+             "| collisions | missed deadlines | peak memory, all (PSS, MB) | largest process (RSS, MB) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         lines.append(f"| {r['aircraft']} | {r['transport']} | {r['wall_s']:.1f} | {r['real_time_factor']:.1f} | "

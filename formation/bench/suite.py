@@ -160,7 +160,7 @@ def suite_markdown(figures: dict) -> str:
         lines.append(f"| {r['solver']} | {r['solve_median_ms']:.3f} ms | {r['solve_p99_ms']:.3f} ms | "
                      f"{r['step_median_ms']:.3f} ms ({r['step_median_ms_range'][0]:.3f}-{r['step_median_ms_range'][1]:.3f}) "
                      f"| {r['step_p99_ms']:.3f} ms |")
-    lines += ["", "| whole run | wall | peak memory, all processes | largest process |", "| --- | --- | --- | --- |"]
+    lines += ["", "| whole run | wall | peak memory, all processes (PSS) | largest process (RSS) |", "| --- | --- | --- | --- |"]
     for r in figures["inprocess"]:
         lines.append(f"| {figures['scenario']} in one process, {r['plant']}, {r['solver']} (the flight) | {r['wall_s']:.2f} s "
                      f"({r['wall_s_range'][0]:.2f}-{r['wall_s_range'][1]:.2f}) | - | - |")

@@ -119,10 +119,11 @@ def cmd_agent(args) -> int:
     return outcome.exit_code
 
 
-def _cmd_agent_launcher(args) -> int:
-    from formation.cli.agent_launcher import cmd_agent_launcher
+def cmd_agent_launcher(args) -> int:
+    """``formation agent-launcher`` (``formation.cli.agent_launcher``, imported when used)."""
+    from formation.cli.agent_launcher import cmd_agent_launcher as launch
 
-    return cmd_agent_launcher(args)
+    return launch(args)
 
 
 def cmd_fuzz(args) -> int:
@@ -215,7 +216,7 @@ def add_mavlink_commands(sub) -> None:
                                                      "once (what formation run starts; the protocol is in "
                                                      "formation/cli/agent_launcher.py)")
     launcher.add_argument("--slots", default="", help="FD,FD,...: one inherited pipe per agent for its output")
-    launcher.set_defaults(func=_cmd_agent_launcher)
+    launcher.set_defaults(func=cmd_agent_launcher)
 
     bb = sub.add_parser("bench-bridge", help="measure the MAVLink bridge: lockstep cost per vehicle, incoming rate")
     bb.add_argument("scenario")

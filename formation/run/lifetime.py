@@ -8,7 +8,8 @@ own. Before this, SIGTERM or SIGKILL to the run left them all running with their
   in the main thread, so the same ``finally`` blocks run: children stopped, tlogs closed;
 * a child started with ``PARENT_PID_ENV`` in its environment watches its parent
   (:func:`die_with_parent`): once it is reparented (the parent died, even by SIGKILL) it
-  sends itself SIGTERM, and ends as above.
+  sends itself SIGTERM, and ends as above. The agents forked by ``formation agent-launcher``
+  watch the launcher, which watches the run, and SIGTERM to the launcher goes on to them.
 """
 
 from __future__ import annotations

@@ -231,7 +231,7 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     reading_s = time.monotonic()
     record = records_from_tlogs(scenario, work_dir / "tlogs", work_dir)
     if stream is not None:
-        print(_timeline(processes, flown_s, time.monotonic() - reading_s), file=stream, flush=True)
+        print(_timeline(processes, flown_s, time.monotonic() - reading_s, launcher is not None), file=stream, flush=True)
     metrics = compute_metrics(
         record, truth, scenario=scenario.name, plant=scenario.plant_spec, transport="mavlink", seed=scenario.seed,
         limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start)
@@ -252,15 +252,17 @@ def _check_the_file_says_it(scenario: Scenario) -> None:
                          "differ from this scenario's (gusts, turbulence or sensors changed in code are not passed on)")
 
 
-def _timeline(processes: list[_Process], flown_s: float, reading_s: float) -> str:
-    """Where the command's wall time went: bridge start-up, the agents' start-up, the flight, the tlogs' reading."""
+def _timeline(processes: list[_Process], flown_s: float, reading_s: float, forked: bool) -> str:
+    """Where the command's wall time went: bridge start-up, the agents' start-up (``forked``: from the launcher, which
+    imported and built meanwhile), the flight, the tlogs' reading."""
     sitl, agents = processes[0], processes[1:]
     bridge = sitl.ready_s - sitl.started_s
     flying = [a.flying_s for a in agents if a.flying_s is not None]
     agents_up = (max(flying) - sitl.ready_s) if len(flying) == len(agents) else float("nan")
     flight = flown_s - (max(flying) if flying else sitl.ready_s)
     return (f"  wall time: bridge ready {bridge:.2f} s, then all {len(agents)} agents flying {agents_up:.2f} s later "
-            f"(started together), flight {flight:.2f} s, reading the tlogs {reading_s:.2f} s")
+            f"({'forked from one launcher' if forked else 'started together'}), flight {flight:.2f} s, "
+            f"reading the tlogs {reading_s:.2f} s")
 
 
 def _wait(processes: list[_Process], scenario: Scenario, options: MavlinkRunOptions, stream,

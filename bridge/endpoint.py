@@ -147,9 +147,11 @@ class UdpEndpoint:
         """Send each (message, channels) of ``pairs`` (``SimulatedPlane.telemetry_by_channel``) on its channels."""
         held = self._held
         self._held = True
-        for msg, channels in pairs:
-            self.send([msg], now_s, channels)
-        self._held = held
+        try:
+            for msg, channels in pairs:
+                self.send([msg], now_s, channels)
+        finally:
+            self._held = held
         if not held:
             self.flush()
 

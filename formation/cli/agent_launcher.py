@@ -53,7 +53,7 @@ def cmd_agent_launcher(args) -> int:
 
     slots = [int(fd) for fd in args.slots.split(",")] if args.slots else []
     parser = build_parser()
-    problems = None
+    problems, warmed = None, False
     running: dict[int, int] = {}  # pid -> slot
     pending = b""
     reading = True
@@ -67,10 +67,16 @@ def cmd_agent_launcher(args) -> int:
                     pending += chunk
                     while b"\n" in pending:
                         line, pending = pending.split(b"\n", 1)
-                        request = json.loads(line)
-                        slot, argv = int(request["slot"]), [str(a) for a in request["argv"]]
-                        if problems is None and is_agent_command(argv):
-                            problems = _built_problems(parser, argv)
+                        try:
+                            request = json.loads(line)
+                            slot, argv = int(request["slot"]), [str(a) for a in request["argv"]]
+                            if not (0 <= slot < len(slots) and argv):
+                                raise ValueError(f"slot {slot} of {len(slots)}, argv {argv}")
+                        except (ValueError, KeyError, TypeError) as exc:  # the run writes these lines; say so, go on
+                            print(f"agent-launcher: refused request {line[:200]!r}: {exc}", file=sys.stderr, flush=True)
+                            continue
+                        if not warmed and is_agent_command(argv):  # once: the first agent's problems
+                            problems, warmed = _built_problems(parser, argv), True
                         pid = _fork(slots, slot, argv, parser, problems)
                         running[pid] = slot
                         _report("started", slot, pid)

@@ -212,7 +212,8 @@ def write_plots(
     separation.png. ``command_limits`` (airspeed min, max in m/s, roll max in deg) are drawn
     on controls.png. Figures use matplotlib's constrained layout, so legends of many
     aircraft go beside the axes instead of over them. With ``parallel``, half of the figures
-    are drawn in a forked process meanwhile (the same files; on 2 cores 0.8 -> 0.45 s): for a
+    are drawn in a forked process meanwhile (the same files; on 2 cores paper_arrow's 0.69 ->
+    0.43-0.54 s, arrow20's 1.0-1.1 -> 0.60-0.68 s): for a
     command's main thread, not for a process whose other threads may hold locks.
     """
     focus = _focus_index(record, focus_vehicle)

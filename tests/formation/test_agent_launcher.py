@@ -19,6 +19,8 @@ FORMATION = os.path.join(os.path.dirname(sys.executable), "formation")
 def test_each_forked_process_has_its_output_status_and_process_group(tmp_path):
     launcher = AgentLauncher(3, tmp_path / "launcher.log")
     try:
+        launcher.proc.stdin.write('not json\n{"slot": 7, "argv": ["true"]}\n')  # refused, said in its log; it goes on
+        launcher.proc.stdin.flush()
         refused = launcher.launch([FORMATION, "agent", str(SCENARIOS / "paper_arrow.toml"), "--vehicle", "9",
                                    "--mavlink", "udpin:127.0.0.1:1"])  # run in the fork: refused, as from the shell
         other = launcher.launch([sys.executable, "-c", "import os, sys; print('pgid', os.getpgid(0)); sys.exit(7)"])
@@ -37,6 +39,7 @@ def test_each_forked_process_has_its_output_status_and_process_group(tmp_path):
         assert launcher.proc.returncode == 0
     finally:
         launcher.stop()
+    assert (tmp_path / "launcher.log").read_text().count("refused request") == 2
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="the launcher forks")

@@ -36,7 +36,7 @@ from agent.reach import far_neighbours
 from agent.telemetry_state import TelemetryPairs, state_from_telemetry
 from agent.traffic import TrafficTable
 from controller import FormationNmpc
-from mavlink.connection import close_connection, mavutil
+from mavlink.connection import close_connection, mavutil, sent_together
 from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, mavlink
 from mavlink.modes import GUIDED
 from mavlink.signing import enable_signing
@@ -385,12 +385,13 @@ class _Pilot:
     def _command(self, t_ms: int, command) -> tuple[float, float]:
         """MAV_CMD_GUIDED_CHANGE_SPEED when the airspeed changed, then SET_ATTITUDE_TARGET answering ``t_ms``."""
         v_cmd, roll_cmd = (float(x) for x in command)
-        if self.last_speed_cmd is None or abs(v_cmd - self.last_speed_cmd) > 1e-6:
-            self.conn.mav.command_int_send(*self.target, 0, mavlink.MAV_CMD_GUIDED_CHANGE_SPEED, 0, 0,
-                                           mavlink.SPEED_TYPE_AIRSPEED, v_cmd, 0, 0, 0, 0, 0)
-            self.last_speed_cmd = v_cmd
-        q = [math.cos(roll_cmd / 2), math.sin(roll_cmd / 2), 0.0, 0.0]
-        self.conn.mav.set_attitude_target_send(t_ms, *self.target, MASK_ROLL_ONLY, q, 0, 0, 0, 0)
+        with sent_together(self.conn):  # one datagram
+            if self.last_speed_cmd is None or abs(v_cmd - self.last_speed_cmd) > 1e-6:
+                self.conn.mav.command_int_send(*self.target, 0, mavlink.MAV_CMD_GUIDED_CHANGE_SPEED, 0, 0,
+                                               mavlink.SPEED_TYPE_AIRSPEED, v_cmd, 0, 0, 0, 0, 0)
+                self.last_speed_cmd = v_cmd
+            q = [math.cos(roll_cmd / 2), math.sin(roll_cmd / 2), 0.0, 0.0]
+            self.conn.mav.set_attitude_target_send(t_ms, *self.target, MASK_ROLL_ONLY, q, 0, 0, 0, 0)
         return v_cmd, roll_cmd
 
 

@@ -11,12 +11,13 @@ from __future__ import annotations
 import os
 import socket
 import time
+from contextlib import contextmanager
 
 os.environ["MAVLINK20"] = "1"
 
 from pymavlink import mavutil  # noqa: E402
 
-__all__ = ["mavutil", "close_connection"]
+__all__ = ["mavutil", "close_connection", "sent_together"]
 
 
 def close_connection(conn, drain_s: float = 1.0) -> None:
@@ -44,3 +45,33 @@ def close_connection(conn, drain_s: float = 1.0) -> None:
         except OSError:
             pass  # already reset or closed: nothing more to save
     conn.close()
+
+
+class _Gathered:
+    """What ``MAVLink.send`` writes, kept (each frame packed, numbered and signed as usual)."""
+
+    def __init__(self) -> None:
+        self.frames: list[bytes] = []
+
+    def write(self, buf) -> None:
+        self.frames.append(bytes(buf))
+
+
+@contextmanager
+def sent_together(conn):
+    """The messages a ``mavutil`` connection sends in the block leave in one write, in their order: one datagram
+    over UDP (as ArduPilot's own link sends several frames at once), one write on a stream.
+
+    The agent's two messages of a step (the airspeed, then the attitude target) were two
+    datagrams, which woke the bridge's world twice a step for each vehicle. What the block
+    sent is written when it ends, also when it raises.
+    """
+    mav = conn.mav
+    real, gathered = mav.file, _Gathered()
+    mav.file = gathered
+    try:
+        yield
+    finally:
+        mav.file = real
+        if gathered.frames:
+            real.write(b"".join(gathered.frames))

@@ -17,9 +17,11 @@ alone (JSBSim) fly the period one after the other, each agent starting on its st
 next aircraft flies (``step_period``).
 
 In both modes the world holds t = 0 until ``start_when_guided`` vehicles are in GUIDED,
-sending heartbeats meanwhile, at 5 Hz rather than ArduPilot's 1 Hz: an agent listening
-(``udpin:``) finds its vehicle by its heartbeat, and at 1 Hz five agents took 2.0 s to be
-flying after the bridge was ready, at 5 Hz 1.0-1.2 s. The state at t = 0 goes with each heartbeat.
+sending heartbeats meanwhile, at 20 Hz rather than ArduPlane's 1 Hz: an agent listening
+(``udpin:``) finds its vehicle by its heartbeat. At 1 Hz five agents took 2.0 s to be flying
+after the bridge was ready, at 5 Hz 1.0-1.2 s; forked from the launcher they waited for the
+next 5 Hz beat, 0.21-0.43 s (median 0.42 of 7 runs), and at 20 Hz 0.10-0.37 s (median 0.22).
+The state at t = 0 goes with every 4th heartbeat (5 Hz).
 
 **Free run** (``speedup`` X): simulated time follows the wall clock times X. At each control
 boundary, a GUIDED vehicle that never answered the previous boundary counts a missed
@@ -47,8 +49,10 @@ from sim.truth import TruthMonitor
 
 __all__ = ["WorldSettings", "WorldStats", "World"]
 
-_WAITING_HEARTBEAT_S = 0.2
+_WAITING_HEARTBEAT_S = 0.05
 """Heartbeat period while the world holds t = 0 (see the module's doc)."""
+_WAITING_STATE_S = 0.2
+"""Period of the held state at t = 0, sent again with every 4th of those heartbeats."""
 _BOUNDARY_STATE = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE,
                    mavlink.MAVLINK_MSG_ID_VFR_HUD)
 
@@ -273,8 +277,8 @@ class World:
             self._run_free(should_stop, until_s)
 
     def _wait_for_start(self, should_stop) -> bool:
-        """Hold simulated time at 0, with 5 Hz heartbeats and the state at t = 0, until ``start_when_guided`` vehicles
-        are in GUIDED.
+        """Hold simulated time at 0, with 20 Hz heartbeats and the state at t = 0 at 5 Hz, until ``start_when_guided``
+        vehicles are in GUIDED.
 
         The state goes out with every heartbeat, as a vehicle standing still streams it: an agent that is
         ready early has its state to answer, and its 3 s telemetry timeout does not run out while the
@@ -283,15 +287,17 @@ class World:
         with noisy sensors depend on how long its agents took to start.
         """
         self.publish(boundary=True)
-        last_beat = self.clock()
+        last_beat = last_state = self.clock()
         while not self.started:
             if should_stop():
                 return False
-            self.poll(0.05)
+            self.poll(_WAITING_HEARTBEAT_S)
             if self.clock() - last_beat >= _WAITING_HEARTBEAT_S:
                 self.heartbeats()
-                self._repeat_held_state()
                 last_beat = self.clock()
+                if last_beat - last_state >= _WAITING_STATE_S - 1e-9:
+                    self._repeat_held_state()
+                    last_state = last_beat
             if len(self.guided()) >= self.settings.start_when_guided:
                 self.started = True
                 self.publish(boundary=True)

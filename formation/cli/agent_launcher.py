@@ -12,7 +12,8 @@ problems (``args.problem_cache``; the controllers' Functions, each called on its
 The protocol (``formation.run.agent_launcher`` is the other side):
 
 * ``--slots FD,FD,...``: one inherited pipe per agent to come; slot i's agent writes its
-  stdout and stderr there;
+  stdout and stderr there; ``--warm ARGV`` (JSON): an agent command line whose controller is
+  built at once (else the first agent's, when it is asked for);
 * stdin: one JSON line per agent, ``{"slot": i, "argv": [...]}``; a ``formation agent``
   command line is run in the forked process, anything else is executed there (``execvp``);
   end of input: no more agents;
@@ -54,6 +55,13 @@ def cmd_agent_launcher(args) -> int:
     slots = [int(fd) for fd in args.slots.split(",")] if args.slots else []
     parser = build_parser()
     problems, warmed = None, False
+    if args.warm:  # the controller built before the first agent is asked for
+        try:
+            warm = [str(a) for a in json.loads(args.warm)]
+        except (ValueError, TypeError):
+            warm = []
+        if is_agent_command(warm):
+            problems, warmed = _built_problems(parser, warm), True
     running: dict[int, int] = {}  # pid -> slot
     pending = b""
     reading = True

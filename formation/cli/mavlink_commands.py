@@ -216,6 +216,8 @@ def add_mavlink_commands(sub) -> None:
                                                      "once (what formation run starts; the protocol is in "
                                                      "formation/cli/agent_launcher.py)")
     launcher.add_argument("--slots", default="", help="FD,FD,...: one inherited pipe per agent for its output")
+    launcher.add_argument("--warm", default="", help="JSON list: an agent command line whose controller is built "
+                                                     "at once, before any agent is asked for")
     launcher.set_defaults(func=cmd_agent_launcher)
 
     bb = sub.add_parser("bench-bridge", help="measure the MAVLink bridge: lockstep cost per vehicle, incoming rate")

@@ -1,7 +1,8 @@
 """The run's side of ``formation agent-launcher``: agents forked from one warmed-up process, seen as processes.
 
-``AgentLauncher(slots, log_path)`` starts the launcher (at once, so that it imports while the
-bridge starts); ``launch(argv)`` asks it for one agent and returns a ``ForkedProcess``, which
+``AgentLauncher(slots, log_path, warm)`` starts the launcher at once, so that it imports and
+builds the controller of the agent command line ``warm`` while the bridge starts;
+``launch(argv)`` asks it for one agent and returns a ``ForkedProcess``, which
 offers what a run uses of ``subprocess.Popen``: ``pid`` (the agent leads its own process
 group), ``poll``, ``wait``, ``returncode`` and ``stdout`` (the agent's output, text).
 The protocol is in ``formation/cli/agent_launcher.py``.
@@ -69,13 +70,15 @@ class ForkedProcess:
 class AgentLauncher:
     """A ``formation agent-launcher`` process with ``slots`` agents to come; its own output goes to ``log_path``."""
 
-    def __init__(self, slots: int, log_path: Path) -> None:
+    def __init__(self, slots: int, log_path: Path, warm: list[str] | None = None) -> None:
+        """``warm``: an agent's command line whose controller the launcher builds at once, before any is asked for
+        (while the bridge starts)."""
         pipes = [os.pipe() for _ in range(slots)]
         self._log = open(log_path, "w", encoding="utf-8")
         try:
             self.proc = subprocess.Popen(
                 [str(Path(sys.executable).parent / "formation"), "agent-launcher",
-                 "--slots", ",".join(str(w) for _, w in pipes)],
+                 "--slots", ",".join(str(w) for _, w in pipes), *(["--warm", json.dumps(warm)] if warm else [])],
                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._log, text=True, pass_fds=[w for _, w in pipes],
                 env={**os.environ, "PYTHONUNBUFFERED": "1", PARENT_PID_ENV: str(os.getpid())}, start_new_session=True)
         finally:

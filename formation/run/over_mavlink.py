@@ -195,8 +195,17 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
                  "--duration", f"{scenario.duration_s:g}", "--deadline", f"{options.deadline_s:g}",
                  "--truth", str(work_dir / "truth.json"), *clock, "--tcp-base-port", str(tcp_base or 0),
                  "--wind", f"{scenario.wind.speed_m_s!r}@{scenario.wind.from_deg!r}"]
+    agent_argvs = [[_formation(), "agent", *common, "--vehicle", str(v + 1),
+                    "--mavlink", (f"tcp:127.0.0.1:{tcp_base + 10 * v}" if options.link == "tcp"
+                                  else f"udpin:127.0.0.1:{base + 10 * v}"),
+                    "--exchange-port", str(exchange),
+                    "--seed", str(scenario.seed), "--penalty", scenario.nmpc.penalty, "--solver", scenario.nmpc.solver,
+                    "--delay-max", str(scenario.delay_max_steps), "--log", str(work_dir / f"agent{v + 1}.csv"), *clock,
+                    "--loss", f"{options.loss:g}", "--duplicate", f"{options.duplicate:g}", "--reorder", f"{options.reorder:g}"]
+                   for v in range(n)]
     processes: list[_Process] = []
-    launcher = AgentLauncher(n, work_dir / "agent-launcher.log") if options.fork_agents and hasattr(os, "fork") else None
+    launcher = AgentLauncher(n, work_dir / "agent-launcher.log", warm=agent_argvs[0]) \
+        if options.fork_agents and hasattr(os, "fork") else None  # builds the controller while the bridge starts
     try:
         sitl = _Process("sitl", sitl_argv, work_dir / "sitl.log")
         processes.append(sitl)
@@ -204,14 +213,7 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
         while not sitl.ready.wait(0.2):
             if sitl.proc.poll() is not None or time.monotonic() > ready_by:
                 raise RunFailure(f"the bridge (formation sitl) did not start: {sitl.last_words()}")
-        for v in range(n):
-            argv = [_formation(), "agent", *common, "--vehicle", str(v + 1),
-                    "--mavlink", (f"tcp:127.0.0.1:{tcp_base + 10 * v}" if options.link == "tcp"
-                                  else f"udpin:127.0.0.1:{base + 10 * v}"),
-                    "--exchange-port", str(exchange),
-                    "--seed", str(scenario.seed), "--penalty", scenario.nmpc.penalty, "--solver", scenario.nmpc.solver,
-                    "--delay-max", str(scenario.delay_max_steps), "--log", str(work_dir / f"agent{v + 1}.csv"), *clock,
-                    "--loss", f"{options.loss:g}", "--duplicate", f"{options.duplicate:g}", "--reorder", f"{options.reorder:g}"]
+        for v, argv in enumerate(agent_argvs):
             processes.append(_Process(f"agent {v + 1}", argv, work_dir / f"agent{v + 1}.log", launcher=launcher))
         if launcher is not None:
             launcher.close_input()

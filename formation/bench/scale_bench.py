@@ -45,28 +45,28 @@ def _self_peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _rss_mb(pid: int) -> float:
+def _proc_mb(path: str, key: str) -> float | None:
+    """The size (MB) on the line of ``path`` (a /proc file, in kB) that starts with ``key``; None if there is none."""
     try:
-        with open(f"/proc/{pid}/status", encoding="ascii") as f:
+        with open(path, encoding="ascii") as f:
             for line in f:
-                if line.startswith("VmRSS:"):
+                if line.startswith(key):
                     return int(line.split()[1]) / 1024.0
     except OSError:
         pass
-    return 0.0
+    return None
+
+
+def _rss_mb(pid: int) -> float:
+    size = _proc_mb(f"/proc/{pid}/status", "VmRSS:")
+    return 0.0 if size is None else size
 
 
 def _pss_mb(pid: int) -> float:
     """The process's proportional set size (MB): its private pages, and its share of those it shares (the agents
     forked from one launcher share most of theirs); its resident size where the kernel has no smaps_rollup."""
-    try:
-        with open(f"/proc/{pid}/smaps_rollup", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("Pss:"):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return _rss_mb(pid)
+    size = _proc_mb(f"/proc/{pid}/smaps_rollup", "Pss:")
+    return _rss_mb(pid) if size is None else size
 
 
 def _descendants(pid: int) -> list[int]:

@@ -144,13 +144,12 @@ class World:
         self.stats.bridge_s += time.perf_counter() - busy
         return decoded
 
-    def publish(self, boundary: bool, snapshots: list | None = None) -> list:
-        """Send every vehicle's due telemetry (at a ``boundary``, its state whatever the rates); returns the snapshots
-        it was made of (``snapshots``, if given, are the aircraft's now)."""
+    def publish(self, boundary: bool) -> list:
+        """Send every vehicle's due telemetry (at a ``boundary``, its state whatever the rates); returns the aircraft's
+        snapshots it was made of."""
         busy = time.perf_counter()
         t = self.time_s
-        if snapshots is None:
-            snapshots = [a.snapshot() for a in self.aircraft]
+        snapshots = [a.snapshot() for a in self.aircraft]
         for i, e in enumerate(self.endpoints):
             channels = e.channels
             if streamed_on(e.plane.channel_streams, mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, channels):  # only when asked for

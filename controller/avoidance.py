@@ -16,7 +16,7 @@ from typing import Sequence
 
 import numpy as np
 
-from controller.encounters import EncounterRules, PairOrders, closest_approach_ne, prediction_key
+from controller.encounters import EncounterRules, PairOrders, closest_approach_ne
 from controller.neighbours import NeighbourPrediction, aligned_positions
 from controller.priority import PriorityKey, has_priority_over
 from controller.problem import NEIGHBOUR_EXTRA
@@ -134,7 +134,7 @@ class NeighbourAvoidance:
     def _yields_to(self, t_s: float, own_key: PriorityKey, history: list[NeighbourPrediction]) -> bool:
         """Whether this UAV yields to the neighbour of ``history`` (its predictions, oldest first)."""
         if self.settings.penalty != "safe":  # the paper's rule: own error now against the neighbour's newest
-            return not has_priority_over(own_key, prediction_key(history[-1]))
+            return not has_priority_over(own_key, history[-1].priority)
         lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
         decided = self._orders.yields_at(t_s - lag_s, self._own_by_stamp, history)
         return True if decided is None else decided  # undecided (the first lag steps): both sides yield

@@ -32,9 +32,8 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 from controller.neighbours import NeighbourPrediction
-from controller.priority import PriorityKey
 
-__all__ = ["EncounterRules", "closest_approach", "closest_approach_ne", "in_conflict", "prediction_key", "PairOrders", "at_stamp"]
+__all__ = ["EncounterRules", "closest_approach", "closest_approach_ne", "in_conflict", "PairOrders", "at_stamp"]
 
 
 @dataclass(frozen=True)
@@ -101,11 +100,6 @@ def in_conflict(a: NeighbourPrediction, b: NeighbourPrediction, rules: Encounter
     return miss < rules.conflict_miss_m
 
 
-def prediction_key(p: NeighbourPrediction) -> PriorityKey:
-    """The priority key a prediction carries (its sender's id, error and obstacle flag)."""
-    return p.priority
-
-
 def at_stamp(history: Sequence[NeighbourPrediction], stamp_s: float) -> NeighbourPrediction | None:
     """The newest prediction of ``history`` (sorted by stamp) stamped at or before ``stamp_s``, or None."""
     for p in reversed(history):  # sorted: the last at or before is the first from the end
@@ -128,7 +122,7 @@ class PairOrders:
         j = theirs.vehicle_id
         if j == self.own_id or mine.vehicle_id != self.own_id:
             raise ValueError(f"need the own prediction (id {self.own_id}) and a neighbour's, got ids {mine.vehicle_id}, {j}")
-        own_key, their_key = prediction_key(mine), prediction_key(theirs)
+        own_key, their_key = mine.priority, theirs.priority
         one_avoids_obstacle = own_key.not_avoiding_obstacle != their_key.not_avoiding_obstacle
         if self._seen_stamp.get(j) != theirs.stamp_s:
             self._seen_stamp[j] = theirs.stamp_s

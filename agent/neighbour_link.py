@@ -38,7 +38,7 @@ from agent.prediction_message import decode_prediction, encode_prediction, plain
 from controller.neighbours import NeighbourPrediction, NeighbourTable
 from mavlink.dialect import ONBOARD_COMPONENT, mavlink, new_codec, reset_parser
 from mavlink.signing import enable_signing
-from mission.delays import delay_steps_many
+from mission.delays import DelayDraws, delay_steps_many
 
 __all__ = ["LinkFaults", "NeighbourLink", "LinkStats", "FUTURE_STEPS", "MAX_POSITION_M"]
 
@@ -111,6 +111,7 @@ class NeighbourLink:
         self._rng = np.random.default_rng([seed, 2, vehicle_id])
         self._held: list[tuple[float, int, NeighbourPrediction]] = []  # (release time, order, message)
         self._order = 0
+        self._draws = DelayDraws(seed, vehicle_id, vehicles, max_delay_steps) if vehicles else None
         self.codec = new_codec(vehicle_id + 1, ONBOARD_COMPONENT)
         if signing_key is not None:
             enable_signing(self.codec, signing_key, allow_unsigned=frozenset())
@@ -143,8 +144,9 @@ class NeighbourLink:
     def take_in(self, now_s: float, sample_time_s: float) -> int:
         """Read what arrived (judged plausible against ``now_s``) into the delay queue; returns ``stats.received``.
 
-        The seeded delays of everything read are drawn at once (``mission.delays.delay_steps_many``: the
-        same d as one by one; for 99 neighbours' messages a sixth of the time).
+        The seeded delays are drawn for many messages at once (the same d as one by one): those of every sender
+        for 16 steps ahead when the scenario's ``vehicles`` are known (``mission.delays.DelayDraws``), else those
+        of everything read now.
         """
         arrived = []
         while True:
@@ -157,9 +159,12 @@ class NeighbourLink:
             arrived.extend(self._decoded(data, sample_time_s, now_s))
         if arrived:
             steps = [int(round(p.stamp_s / sample_time_s)) for p in arrived]
-            delays = delay_steps_many(self.seed, [p.vehicle_id for p in arrived], self.vehicle_id, steps,
-                                      self.max_delay_steps)
-            for prediction, d in zip(arrived, delays.tolist()):
+            senders = [p.vehicle_id for p in arrived]
+            if self._draws is not None:  # every sender plausible: one of the vehicles
+                delays = self._draws.delays(senders, steps)
+            else:
+                delays = delay_steps_many(self.seed, senders, self.vehicle_id, steps, self.max_delay_steps).tolist()
+            for prediction, d in zip(arrived, delays):
                 self._hold(prediction, d, sample_time_s)
         return self.stats.received
 

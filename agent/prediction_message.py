@@ -68,14 +68,8 @@ def prediction_from_fields(system_id: int, time_usec: int, array_id: int, name, 
         return None
     n = int(n)
     try:
-        return NeighbourPrediction(
-            vehicle_id=system_id - 1,
-            stamp_s=time_usec * 1e-6,
-            sample_time_s=float(data[0]),
-            positions_ne=np.array(data[_HEADER:_HEADER + 2 * n], dtype=float).reshape(n, 2),
-            distance_error_m=float(data[2]) * ERROR_RESOLUTION_M,
-            avoiding_obstacle=data[3] == 1.0,
-        )
+        return NeighbourPrediction.from_flat(system_id - 1, time_usec * 1e-6, float(data[0]), data[_HEADER:_HEADER + 2 * n],
+                                             float(data[2]) * ERROR_RESOLUTION_M, data[3] == 1.0)
     except ValueError:  # non-finite positions, negative error, bad sample time
         return None
 
@@ -104,8 +98,7 @@ def plain_prediction_fields(data: bytes) -> list[tuple] | None:
         if stx != mavlink.PROTOCOL_MARKER_V2 or incompat or msg_low | (msg_high << 16) != _MSG.id or end > len(data) \
                 or length > _PAYLOAD.size:
             return None
-        crc = mavlink.x25crc(data[at + 1:end - 2])
-        crc.accumulate(_CRC_EXTRA)
+        crc = mavlink.x25crc(data[at + 1:end - 2] + _CRC_EXTRA)
         if crc.crc != int.from_bytes(data[end - 2:end], "little"):
             return None
         payload = data[at + _FRAME_HEADER.size:end - 2]

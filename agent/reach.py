@@ -35,8 +35,10 @@ def far_neighbours(newest: dict[int, NeighbourPrediction], own_ne: np.ndarray, t
     A neighbour never heard is not in it (it gets every prediction until it is heard).
     """
     far = set()
+    own_n, own_e = (float(x) for x in own_ne[:2])
     for vid, p in newest.items():
-        gap = float(np.hypot(*(np.asarray(own_ne, dtype=float) - p.positions_ne[0])))
+        start_n, start_e = p.start_ne
+        gap = float(np.hypot(own_n - start_n, own_e - start_e))
         if gap > rules.reach_m(speed_m_s, uncertain_s + max(t_s - p.stamp_s, 0.0)):
             far.add(vid)
     return frozenset(far)

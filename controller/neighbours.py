@@ -41,16 +41,31 @@ class NeighbourPrediction:
         pos = np.asarray(self.positions_ne, dtype=float)
         if pos.ndim != 2 or pos.shape[1] != 2 or pos.shape[0] < 2:
             raise ValueError(f"positions_ne must have shape (n >= 2, 2), got {pos.shape}")
-        if not np.all(np.isfinite(pos)):
-            raise ValueError(f"positions_ne of vehicle {self.vehicle_id} holds non-finite values")
-        if not (self.sample_time_s > 0 and math.isfinite(self.stamp_s)):
-            raise ValueError(f"bad stamp_s={self.stamp_s} or sample_time_s={self.sample_time_s}")
-        if not (math.isfinite(self.distance_error_m) and self.distance_error_m >= 0):
-            raise ValueError(f"distance_error_m must be finite and >= 0, got {self.distance_error_m}")
+        flat = pos.ravel().tolist()
+        _check_values(self.vehicle_id, self.stamp_s, self.sample_time_s, flat, self.distance_error_m)
         pos.setflags(write=False)
         object.__setattr__(self, "positions_ne", pos)
-        object.__setattr__(self, "start_ne", tuple(pos[0].tolist()))
+        object.__setattr__(self, "start_ne", (flat[0], flat[1]))
         object.__setattr__(self, "priority", priority_key(self.vehicle_id, self.distance_error_m, self.avoiding_obstacle))
+
+    @classmethod
+    def from_flat(cls, vehicle_id: int, stamp_s: float, sample_time_s: float, flat_ne: list[float],
+                  distance_error_m: float, avoiding_obstacle: bool) -> NeighbourPrediction:
+        """The prediction whose points are ``flat_ne`` = [north 0, east 0, north 1, ...]: what the constructor gives
+        for them reshaped to (n, 2), after the same checks, at a third of its cost (the neighbour link builds one
+        per neighbour and step: 49 a step at 50 aircraft)."""
+        if len(flat_ne) < 4 or len(flat_ne) % 2:
+            raise ValueError(f"positions_ne must have shape (n >= 2, 2), got {len(flat_ne)} numbers")
+        _check_values(vehicle_id, stamp_s, sample_time_s, flat_ne, distance_error_m)
+        pos = np.array(flat_ne, dtype=float).reshape(-1, 2)
+        pos.setflags(write=False)
+        out = object.__new__(cls)
+        out.__dict__.update(vehicle_id=vehicle_id, stamp_s=stamp_s, sample_time_s=sample_time_s, positions_ne=pos,
+                            distance_error_m=distance_error_m, avoiding_obstacle=avoiding_obstacle,
+                            start_ne=(float(pos[0, 0]), float(pos[0, 1])),
+                            priority=priority_key(vehicle_id, distance_error_m, avoiding_obstacle), _wire_start=None,
+                            _aligned={})
+        return out
 
     @property
     def wire_start(self) -> tuple[float, float, float, float]:
@@ -58,13 +73,25 @@ class NeighbourPrediction:
         from the positions rounded to float32 as the wire carries them (what the agreed priority compares,
         ``controller.encounters``); computed on first use (functools' cached_property takes a lock each time)."""
         if self._wire_start is None:
-            n0, e0, n1, e1 = np.asarray(self.positions_ne[:2], dtype=np.float32).astype(float).ravel().tolist()
+            n0, e0, n1, e1 = self.positions_ne[:2].astype(np.float32).ravel().tolist()
             object.__setattr__(self, "_wire_start", (n0, e0, (n1 - n0) / self.sample_time_s, (e1 - e0) / self.sample_time_s))
         return self._wire_start
 
     def age_steps(self, t_s: float) -> int:
         """d_k: how many samples old this prediction is at time ``t_s``."""
         return int(round((t_s - self.stamp_s) / self.sample_time_s))
+
+
+def _check_values(vehicle_id: int, stamp_s: float, sample_time_s: float, flat_ne: list[float],
+                  distance_error_m: float) -> None:
+    """Raise ValueError unless the positions are finite, the sample time positive, the stamp finite and the error
+    finite and >= 0 (what ``NeighbourPrediction`` checks besides the shape)."""
+    if not all(map(math.isfinite, flat_ne)):
+        raise ValueError(f"positions_ne of vehicle {vehicle_id} holds non-finite values")
+    if not (sample_time_s > 0 and math.isfinite(stamp_s)):
+        raise ValueError(f"bad stamp_s={stamp_s} or sample_time_s={sample_time_s}")
+    if not (math.isfinite(distance_error_m) and distance_error_m >= 0):
+        raise ValueError(f"distance_error_m must be finite and >= 0, got {distance_error_m}")
 
 
 def aligned_positions(prediction: NeighbourPrediction, t_s: float, horizon_steps: int) -> np.ndarray:
@@ -81,16 +108,13 @@ def aligned_positions(prediction: NeighbourPrediction, t_s: float, horizon_steps
     if needed_last < len(known):
         out = known[age : needed_last + 1]  # a view of the read-only positions
     else:
-        out = np.empty((horizon_steps + 1, 2))
-        kept_rows = max(len(known) - age, 0)
-        out[:kept_rows] = known[age:]
+        rows = known[age:].tolist() if age < len(known) else []
         (n2, e2), (n1, e1) = known[-2:].tolist()
-        rows = []
         for n in range(len(known), needed_last + 1):
             n2, e2, n1, e1 = n1, e1, 2.0 * n1 - n2, 2.0 * e1 - e2
             if n >= age:
                 rows.append((n1, e1))
-        out[kept_rows:] = rows
+        out = np.array(rows)
     out.setflags(write=False)
     prediction._aligned[(age, horizon_steps)] = out
     return out

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["delay_steps", "delay_steps_many"]
+__all__ = ["delay_steps", "delay_steps_many", "DelayDraws"]
 
 _U32, _U64 = np.uint32, np.uint64
 _LOW32 = _U64(0xFFFFFFFF)
@@ -71,6 +71,44 @@ def delay_steps_many(seed: int, senders, receivers, steps, max_delay_steps: int)
     for i in np.flatnonzero(((scaled & _LOW32) < _U64(threshold)) | (k >= 2**32) | (s >= 2**32) | (r >= 2**32)):
         out[i] = delay_steps(seed, int(s[i]), int(r[i]), int(k[i]), max_delay_steps)
     return out.reshape(shape)
+
+
+class DelayDraws:
+    """``delay_steps`` of the messages from ``senders`` vehicles (ids 0..senders - 1) to one receiver, drawn for
+    ``block_steps`` steps of every sender at once and kept.
+
+    An agent receives up to N - 1 messages a step; drawn as they come, each step paid the arrays' fixed cost
+    again (200 us at 50 aircraft: 4 us a message). A block of 16 steps of 49 senders costs about 0.5 us a key.
+    """
+
+    def __init__(self, seed: int, receiver: int, senders: int, max_delay_steps: int, block_steps: int = 16) -> None:
+        _check(max_delay_steps, seed, receiver)
+        if senders < 1 or block_steps < 1:
+            raise ValueError(f"senders and block_steps must be >= 1, got {senders}, {block_steps}")
+        self.seed, self.receiver, self.senders = seed, receiver, senders
+        self.max_delay_steps, self.block_steps = max_delay_steps, block_steps
+        self._rows: dict[int, list[int]] = {}  # step -> d of each sender
+
+    def delays(self, senders: list[int], steps: list[int]) -> list[int]:
+        """d of each (sender, step) pair; a sender outside 0..senders - 1 raises IndexError."""
+        out = []
+        for sender, step in zip(senders, steps):
+            row = self._rows.get(step)
+            if row is None:
+                row = self._draw_from(step)
+            if not 0 <= sender < self.senders:
+                raise IndexError(f"sender {sender} is not one of the {self.senders} vehicles")
+            out.append(row[sender])
+        return out
+
+    def _draw_from(self, step: int) -> list[int]:
+        """Draw the block of steps from ``step`` on (forgetting the steps a block before it); ``step``'s row."""
+        steps = np.arange(step, step + self.block_steps)
+        table = delay_steps_many(self.seed, np.arange(self.senders)[None, :], self.receiver, steps[:, None],
+                                 self.max_delay_steps)
+        self._rows = {k: row for k, row in self._rows.items() if k >= step - self.block_steps}
+        self._rows.update(zip(steps.tolist(), table.tolist()))
+        return self._rows[step]
 
 
 def _uint32_words(n: int) -> list[int]:

@@ -66,3 +66,34 @@ def test_zero_max_delay_means_next_step():
     ex = DelayedExchange((0, 1), max_delay_steps=0, seed=1)
     ex.publish(3, 0, "m")
     assert ex.deliver(3, 1) == [] and ex.deliver(4, 1) == ["m"]
+
+
+def test_from_flat_is_the_constructor_on_flat_points():
+    import dataclasses
+    flat = [1.5, -2.0, 3.25, 4.0, 5.0, 6.5]
+    made = NeighbourPrediction(3, 2.5, 0.5, np.array(flat).reshape(3, 2), 12.34, True)
+    fast = NeighbourPrediction.from_flat(3, 2.5, 0.5, flat, 12.34, True)
+    for f in dataclasses.fields(NeighbourPrediction):  # every field, those the constructor derives too
+        a, b = getattr(made, f.name), getattr(fast, f.name)
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and a.shape == b.shape and not b.flags.writeable
+            np.testing.assert_array_equal(a, b)
+        else:
+            assert a == b and type(a) is type(b), f.name
+    assert fast.wire_start == made.wire_start
+
+
+@pytest.mark.parametrize("flat, error, ts, match", [
+    ([0.0, 0.0, 1.0], 1.0, 0.5, "shape"),
+    ([0.0, 0.0], 1.0, 0.5, "shape"),
+    ([0.0, float("nan"), 1.0, 1.0], 1.0, 0.5, "non-finite"),
+    ([0.0, 0.0, 1.0, float("inf")], 1.0, 0.5, "non-finite"),
+    ([0.0, 0.0, 1.0, 1.0], -1.0, 0.5, "distance_error_m"),
+    ([0.0, 0.0, 1.0, 1.0], 1.0, 0.0, "sample_time_s"),
+])
+def test_from_flat_refuses_what_the_constructor_refuses(flat, error, ts, match):
+    with pytest.raises(ValueError, match=match):
+        NeighbourPrediction.from_flat(1, 1.0, ts, flat, error, False)
+    if len(flat) % 2 == 0:
+        with pytest.raises(ValueError, match=match):
+            NeighbourPrediction(1, 1.0, ts, np.array(flat).reshape(-1, 2), error, False)

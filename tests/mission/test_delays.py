@@ -32,3 +32,16 @@ def test_arrays_broadcast_and_bad_keys_are_refused():
         delay_steps_many(3, [1], [-1], 5, 2)
     with pytest.raises(ValueError):
         delay_steps_many(3, [1], [0], 5, -1)
+
+
+def test_delay_draws_give_the_delay_of_each_key_in_any_order():
+    from mission.delays import DelayDraws
+    draws = DelayDraws(seed=11, receiver=3, senders=7, max_delay_steps=2, block_steps=4)
+    rng = np.random.default_rng(0)
+    senders = rng.integers(0, 7, 300).tolist()
+    steps = rng.integers(0, 40, 300).tolist()  # out of order, back and forth across blocks
+    assert draws.delays(senders, steps) == [delay_steps(11, s, 3, k, 2) for s, k in zip(senders, steps)]
+    with pytest.raises(IndexError, match="sender 7"):
+        draws.delays([7], [5])
+    with pytest.raises(ValueError, match="senders"):
+        DelayDraws(seed=1, receiver=0, senders=0, max_delay_steps=2)

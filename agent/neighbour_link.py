@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agent.prediction_message import decode_prediction, encode_prediction, plain_prediction_fields, prediction_from_fields
+from agent.prediction_message import decode_prediction, encode_prediction, plain_prediction_rows, predictions_from_rows
 from controller.neighbours import NeighbourPrediction, NeighbourTable
 from mavlink.dialect import ONBOARD_COMPONENT, mavlink, new_codec, reset_parser
 from mavlink.signing import enable_signing
@@ -148,7 +148,7 @@ class NeighbourLink:
         for 16 steps ahead when the scenario's ``vehicles`` are known (``mission.delays.DelayDraws``), else those
         of everything read now.
         """
-        arrived = []
+        datagrams = []
         while True:
             try:
                 data, _ = self.sock.recvfrom(65535)
@@ -156,7 +156,8 @@ class NeighbourLink:
                 break
             except OSError:
                 break
-            arrived.extend(self._decoded(data, sample_time_s, now_s))
+            datagrams.append(data)
+        arrived = self._decoded(datagrams, sample_time_s, now_s)
         if arrived:
             steps = [int(round(p.stamp_s / sample_time_s)) for p in arrived]
             senders = [p.vehicle_id for p in arrived]
@@ -191,14 +192,23 @@ class NeighbourLink:
             return False
         return bool(np.abs(p.positions_ne).max() <= MAX_POSITION_M)
 
-    def _decoded(self, data: bytes, sample_time_s: float, now_s: float) -> list[NeighbourPrediction]:
-        """The plausible predictions of one datagram from a neighbour (the rest counted as refused, bad or implausible)."""
+    def _decoded(self, datagrams: list[bytes], sample_time_s: float, now_s: float) -> list[NeighbourPrediction]:
+        """The plausible predictions of the datagrams from the neighbours, in order (the rest counted as refused, bad
+        or implausible). Unsigned predictions and nothing else in a datagram take the fast path, all such datagrams'
+        frames read at once (``predictions_from_rows``: the same predictions); any other datagram pymavlink's."""
+        candidates: list[NeighbourPrediction | None] = []
+        rows: list[tuple[int, bytes]] = []
+        fast = self.codec.signing.secret_key is None
+        for data in datagrams:
+            plain = plain_prediction_rows(data) if fast else None
+            if plain is not None:
+                rows.extend(plain)
+                continue
+            candidates.extend(predictions_from_rows(rows))  # those before this datagram first: the order kept
+            rows = []
+            candidates.extend(self._parsed(data))
+        candidates.extend(predictions_from_rows(rows))
         out = []
-        fields = plain_prediction_fields(data) if self.codec.signing.secret_key is None else None
-        if fields is not None:  # unsigned predictions and nothing else: the fast path, the same fields
-            candidates = [prediction_from_fields(*f) for f in fields]
-        else:
-            candidates = self._parsed(data)
         for prediction in candidates:
             if prediction is None or prediction.vehicle_id < 0:  # system id 0 is no vehicle
                 self.stats.bad += 1

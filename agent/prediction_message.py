@@ -29,7 +29,8 @@ from controller.priority import ERROR_RESOLUTION_M
 from mavlink.dialect import mavlink, message_name
 
 __all__ = ["PREDICTION_NAME", "FORMAT_VERSION", "MAX_POINTS", "encode_prediction", "decode_prediction",
-           "prediction_from_fields", "plain_prediction_fields"]
+           "prediction_from_fields", "plain_prediction_fields",
+           "plain_prediction_rows", "predictions_from_rows"]
 
 PREDICTION_NAME = "FMLPRED"
 FORMAT_VERSION = 1
@@ -79,11 +80,15 @@ _PAYLOAD = struct.Struct(_MSG.unpacker.format)  # the wire order: time_usec, arr
 _FRAME_HEADER = struct.Struct("<BBBBBBBHB")  # STX, length, incompat and compat flags, seq, system, component, id
 _CRC_EXTRA = bytes([_MSG.crc_extra])
 _NAME_FIELD = PREDICTION_NAME.encode("ascii").ljust(10, b"\0")
+_NAME_AT = 10  # after time_usec (8 bytes) and array_id (2)
+_ROW = np.dtype([("time_usec", "<u8"), ("array_id", "<u2"), ("name", "S10"), ("data", "<f4", (_SLOTS,))])
+"""A payload as numpy reads it: the wire's fields in the wire's order (``_PAYLOAD``; a test holds them equal)."""
 
 
-def plain_prediction_fields(data: bytes) -> list[tuple] | None:
-    """(system id, time_usec, array_id, name, data) of each frame of ``data``, when ``data`` is nothing but intact,
-    unsigned MAVLink 2 DEBUG_FLOAT_ARRAY frames; None for anything else (to be parsed by pymavlink).
+def plain_prediction_rows(data: bytes) -> list[tuple[int, bytes]] | None:
+    """(system id, payload zero-filled to its full 252 bytes) of each frame of ``data``, when ``data`` is nothing but
+    intact, unsigned MAVLink 2 DEBUG_FLOAT_ARRAY frames named FMLPRED; None for anything else (to be parsed by
+    pymavlink).
 
     The neighbour link's fast path, the same fields pymavlink decodes (its payload layout, its
     CRC, its zero-filled truncated tail) at a fifth of the cost: each agent reads every neighbour's
@@ -101,10 +106,47 @@ def plain_prediction_fields(data: bytes) -> list[tuple] | None:
         crc = mavlink.x25crc(data[at + 1:end - 2] + _CRC_EXTRA)
         if crc.crc != int.from_bytes(data[end - 2:end], "little"):
             return None
-        payload = data[at + _FRAME_HEADER.size:end - 2]
-        time_usec, array_id, name, *floats = _PAYLOAD.unpack(payload + bytes(_PAYLOAD.size - length))
-        if name != _NAME_FIELD:  # another array, or a name pymavlink might read otherwise: its parser decides
-            return None
-        out.append((system, time_usec, array_id, name, floats))
+        payload = data[at + _FRAME_HEADER.size:end - 2] + bytes(_PAYLOAD.size - length)
+        if payload[_NAME_AT:_NAME_AT + len(_NAME_FIELD)] != _NAME_FIELD:  # another array, or a name pymavlink might
+            return None                                                     # read otherwise: its parser decides
+        out.append((system, payload))
         at = end
+    return out
+
+
+def plain_prediction_fields(data: bytes) -> list[tuple] | None:
+    """(system id, time_usec, array_id, name, data) of each frame of ``data`` that ``plain_prediction_rows`` reads;
+    None when it reads none."""
+    rows = plain_prediction_rows(data)
+    if rows is None:
+        return None
+    out = []
+    for system, payload in rows:
+        time_usec, array_id, name, *floats = _PAYLOAD.unpack(payload)
+        out.append((system, time_usec, array_id, name, floats))
+    return out
+
+
+def predictions_from_rows(rows: list[tuple[int, bytes]]) -> list[NeighbourPrediction | None]:
+    """``prediction_from_fields`` of each of ``plain_prediction_rows``' rows, all at once: the same predictions, and
+    None where it gives None."""
+    if not rows:
+        return []
+    table = np.frombuffer(b"".join(payload for _, payload in rows), dtype=_ROW)
+    data = table["data"].astype(float)  # float32 -> float64, exactly as struct unpacks them
+    n = data[:, 1]
+    with np.errstate(invalid="ignore"):
+        wellformed = (table["array_id"] == FORMAT_VERSION) & np.isfinite(n) & (n == np.trunc(n)) & (n >= 2) \
+            & (n <= MAX_POINTS)
+    out: list[NeighbourPrediction | None] = [None] * len(rows)
+    for points in np.unique(n[wellformed]).astype(int).tolist():  # one point count in a scenario: one group
+        at = np.flatnonzero(wellformed & (n == points))
+        group = data[at]
+        stamps = [t * 1e-6 for t in table["time_usec"][at].tolist()]
+        made = NeighbourPrediction.many([rows[i][0] - 1 for i in at.tolist()], stamps, group[:, 0].tolist(),
+                                        group[:, _HEADER:_HEADER + 2 * points].reshape(len(at), points, 2),
+                                        [e * ERROR_RESOLUTION_M for e in group[:, 2].tolist()],
+                                        (group[:, 3] == 1.0).tolist())
+        for i, prediction in zip(at.tolist(), made):
+            out[i] = prediction
     return out

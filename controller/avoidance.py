@@ -66,25 +66,28 @@ class NeighbourAvoidance:
         own_vel = (speed * math.cos(psi) + wind_n, speed * math.sin(psi) + wind_e)
         guess_ne = guess_states[0], guess_states[1]
         ts = self.settings.sample_time_s
-        for vid, history in heard.items():
-            newest = history[-1]
-            start_n, start_e = newest.start_ne
-            gap = float(np.hypot(own_n - start_n, own_e - start_e))
-            if gap > self._orders.rules.reach_m(reach_speed, lag_s + t_s - newest.stamp_s):
+        reach_m = self._orders.rules.reach_m
+        newest = [history[-1] for history in heard.values()]
+        starts = np.array([p.start_ne for p in newest]).reshape(-1, 2)
+        gaps = np.hypot(own_n - starts[:, 0], own_e - starts[:, 1]).tolist()  # the same bits as one by one
+        avoided = []  # (vid, positions, cpa, velocity over the first step) of the neighbours this UAV may avoid
+        for (vid, history), p, gap in zip(heard.items(), newest, gaps):
+            if gap > reach_m(reach_speed, lag_s + t_s - p.stamp_s):
                 self._orders.forget(vid)  # no conflict can begin or go on with it: nothing to compute
                 continue
-            positions = aligned_positions(newest, t_s, n)
+            positions = aligned_positions(p, t_s, n)
             now_n, now_e, next_n, next_e = positions[:2].ravel().tolist()
             cpa = self._current_cpa(now_n - own_n, now_e - own_e, own_vel, next_n - now_n, next_e - now_e) \
                 if safe_mode else None
             if cpa is not None:
                 self._last_miss[vid] = cpa[1]
-            if not self._yields_to(t_s, own_key, history) and not self._emergency(cpa, last_miss.get(vid)):
-                continue
-            d_now = float(np.hypot(own_n - now_n, own_e - now_e))
-            switches = self._pair_switches(d_now, guess_ne, positions, cpa)
+            if self._yields_to(t_s, own_key, history) or self._emergency(cpa, last_miss.get(vid)):
+                avoided.append((vid, positions, cpa, ((next_n - now_n) / ts, (next_e - now_e) / ts)))
+        candidates = []
+        for (vid, positions, cpa, velocity), d_now, switches in zip(avoided, *self._pair_switches(own_n, own_e,
+                                                                                                   guess_ne, avoided)):
             if any(switches):
-                candidates.append((d_now, vid, positions, switches, ((next_n - now_n) / ts, (next_e - now_e) / ts)))
+                candidates.append((d_now, vid, positions, switches, velocity))
         candidates.sort(key=lambda c: (c[0], c[1]))
         yielding = []
         for slot, (_, vid, positions, (near, ahead), velocity) in enumerate(candidates[: self.settings.max_neighbours]):
@@ -139,15 +142,21 @@ class NeighbourAvoidance:
         decided = self._orders.yields_at(t_s - lag_s, self._own_by_stamp, history)
         return True if decided is None else decided  # undecided (the first lag steps): both sides yield
 
-    def _pair_switches(self, d_now: float, guess_ne: tuple[np.ndarray, np.ndarray], positions: np.ndarray,
-                       cpa: tuple[float, float] | None) -> tuple[bool, bool]:
-        """(near, look-ahead): whether the protected-zone penalty and the pair look-ahead (safe mode: ``cpa``
-        given) are on at time k, the neighbour ``d_now`` away (``guess_ne``: the warm start's north and east rows)."""
+    def _pair_switches(self, own_n: float, own_e: float, guess_ne: tuple[np.ndarray, np.ndarray],
+                       avoided: list[tuple]) -> tuple[list[float], list[tuple[bool, bool]]]:
+        """(distance now, (near, look-ahead)) of each neighbour of ``avoided`` (its aligned positions second, its CPA
+        third: None outside safe mode): whether the protected-zone penalty and the pair look-ahead are on at time k
+        (``guess_ne``: the warm start's north and east rows). The distances of all at once, as one by one."""
+        if not avoided:
+            return [], []
         two_d_d = 2 * self.settings.safety.protected_radius_m
+        positions = np.stack([a[1] for a in avoided])  # (neighbours, N + 1, 2)
+        d_now = np.hypot(own_n - positions[:, 0, 0], own_e - positions[:, 0, 1]).tolist()
         if self.settings.penalty == "paper":
-            return d_now < two_d_d, False
-        near = d_now < two_d_d or float(np.hypot(guess_ne[0] - positions[:, 0], guess_ne[1] - positions[:, 1]).min()) < two_d_d
-        return near, cpa is not None and cpa[1] < two_d_d
+            return d_now, [(d < two_d_d, False) for d in d_now]
+        guess_min = np.hypot(guess_ne[0] - positions[:, :, 0], guess_ne[1] - positions[:, :, 1]).min(axis=1).tolist()
+        return d_now, [(d < two_d_d or g < two_d_d, cpa is not None and cpa[1] < two_d_d)
+                       for d, g, (_, _, cpa, _) in zip(d_now, guess_min, avoided)]
 
 
 def _by_vehicle(predictions: Sequence[NeighbourPrediction], own_id: int, sample_time_s: float,

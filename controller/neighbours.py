@@ -52,17 +52,39 @@ class NeighbourPrediction:
     def from_flat(cls, vehicle_id: int, stamp_s: float, sample_time_s: float, flat_ne: list[float],
                   distance_error_m: float, avoiding_obstacle: bool) -> NeighbourPrediction:
         """The prediction whose points are ``flat_ne`` = [north 0, east 0, north 1, ...]: what the constructor gives
-        for them reshaped to (n, 2), after the same checks, at a third of its cost (the neighbour link builds one
-        per neighbour and step: 49 a step at 50 aircraft)."""
+        for them reshaped to (n, 2), after the same checks, at a third of its cost."""
         if len(flat_ne) < 4 or len(flat_ne) % 2:
             raise ValueError(f"positions_ne must have shape (n >= 2, 2), got {len(flat_ne)} numbers")
         _check_values(vehicle_id, stamp_s, sample_time_s, flat_ne, distance_error_m)
         pos = np.array(flat_ne, dtype=float).reshape(-1, 2)
         pos.setflags(write=False)
+        return cls._built(vehicle_id, stamp_s, sample_time_s, pos, distance_error_m, avoiding_obstacle)
+
+    @classmethod
+    def many(cls, vehicle_ids: list[int], stamps_s: list[float], sample_times_s: list[float], positions_ne: np.ndarray,
+             distance_errors_m: list[float], avoiding_obstacle: list[bool]) -> list[NeighbourPrediction | None]:
+        """One prediction per row (``positions_ne`` of shape (rows, n, 2), its rows' positions; the lists one item a
+        row), None for a row the constructor refuses: its checks on every row at once (the neighbour link reads a
+        step's predictions so, 49 at 50 aircraft). The rows' positions stay views of one read-only array."""
+        pos = np.array(positions_ne, dtype=float)
+        if pos.ndim != 3 or pos.shape[2] != 2 or pos.shape[1] < 2:
+            raise ValueError(f"positions_ne must have shape (rows, n >= 2, 2), got {pos.shape}")
+        stamps, errors = np.asarray(stamps_s, dtype=float), np.asarray(distance_errors_m, dtype=float)
+        ok = np.isfinite(pos).all(axis=(1, 2)) & (np.asarray(sample_times_s, dtype=float) > 0) & np.isfinite(stamps) \
+            & np.isfinite(errors) & (errors >= 0)
+        pos.setflags(write=False)
+        return [cls._built(vehicle_ids[i], stamps_s[i], sample_times_s[i], pos[i], distance_errors_m[i],
+                           avoiding_obstacle[i]) if good else None for i, good in enumerate(ok.tolist())]
+
+    @classmethod
+    def _built(cls, vehicle_id: int, stamp_s: float, sample_time_s: float, pos: np.ndarray, distance_error_m: float,
+               avoiding_obstacle: bool) -> NeighbourPrediction:
+        """The prediction of values already checked (``pos``: read-only, shape (n >= 2, 2)), every field set as the
+        constructor sets it (``tests/controller/test_neighbours.py`` compares them field by field)."""
         out = object.__new__(cls)
         out.__dict__.update(vehicle_id=vehicle_id, stamp_s=stamp_s, sample_time_s=sample_time_s, positions_ne=pos,
                             distance_error_m=distance_error_m, avoiding_obstacle=avoiding_obstacle,
-                            start_ne=(float(pos[0, 0]), float(pos[0, 1])),
+                            start_ne=tuple(pos[0].tolist()),
                             priority=priority_key(vehicle_id, distance_error_m, avoiding_obstacle), _wire_start=None,
                             _aligned={})
         return out

@@ -2,7 +2,16 @@
 
 import numpy as np
 
-from agent.prediction_message import decode_prediction, encode_prediction, plain_prediction_fields, prediction_from_fields
+from agent.prediction_message import (
+    _PAYLOAD,
+    _ROW,
+    decode_prediction,
+    encode_prediction,
+    plain_prediction_fields,
+    plain_prediction_rows,
+    prediction_from_fields,
+    predictions_from_rows,
+)
 from controller.neighbours import NeighbourPrediction
 from mavlink.dialect import ONBOARD_COMPONENT, mavlink, new_codec, reset_parser
 
@@ -67,3 +76,37 @@ def test_anything_but_intact_unsigned_predictions_is_left_to_pymavlink():
         if fields is not None:
             (msg,) = _pymavlink(bytes(data))
             assert _same(prediction_from_fields(*fields[0]), decode_prediction(msg))
+
+
+def test_numpys_row_is_the_wire_payload():
+    assert _ROW.itemsize == _PAYLOAD.size and _PAYLOAD.format == "<QH10s58f"
+    assert list(_ROW.names) == ["time_usec", "array_id", "name", "data"]  # pymavlink's wire order
+
+
+def _odd_frame(rng) -> bytes:
+    """A prediction frame whose fields may be anything a sender could put there (CRC intact)."""
+    system = int(rng.integers(1, 60))
+    codec = new_codec(system, ONBOARD_COMPONENT)
+    data = (rng.normal(size=58) * 3000.0).astype(np.float32).tolist()
+    data[0] = float(rng.choice([0.5, 0.5, 0.5, 0.0, -0.5, np.nan]))
+    data[1] = float(rng.choice([6.0, 6.0, 6.0, 2.0, 27.0, 1.0, 28.0, 5.5, np.nan, np.inf]))
+    data[2] = float(rng.choice([120.0, 0.0, -3.0, np.nan]))
+    data[3] = float(rng.choice([0.0, 1.0, 0.5]))
+    if rng.random() < 0.2:
+        data[int(rng.integers(4, 16))] = float(rng.choice([np.nan, np.inf, -np.inf]))
+    array_id = int(rng.choice([1, 1, 1, 2]))
+    return codec.debug_float_array_encode(int(rng.integers(0, 10**9)), b"FMLPRED", array_id, data).pack(codec)
+
+
+def test_rows_read_at_once_are_the_fields_read_one_by_one():
+    rng = np.random.default_rng(13)
+    for _ in range(40):
+        frames = [_odd_frame(rng) for _ in range(int(rng.integers(0, 30)))]
+        rows = [row for f in frames for row in plain_prediction_rows(f)]
+        at_once = predictions_from_rows(rows)
+        one_by_one = [prediction_from_fields(*f) for frame in frames for f in plain_prediction_fields(frame)]
+        assert len(at_once) == len(one_by_one)
+        for a, b in zip(at_once, one_by_one):
+            assert _same(a, b) and (a is None or (type(a.vehicle_id), type(a.stamp_s), type(a.avoiding_obstacle))
+                                    == (int, float, bool))
+    assert predictions_from_rows([]) == []

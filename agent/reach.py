@@ -34,11 +34,10 @@ def far_neighbours(newest: dict[int, NeighbourPrediction], own_ne: np.ndarray, t
     ``speed_m_s`` bounds either aircraft's ground speed; ``uncertain_s`` is added to each prediction's age.
     A neighbour never heard is not in it (it gets every prediction until it is heard).
     """
-    far = set()
+    if not newest:
+        return frozenset()
     own_n, own_e = (float(x) for x in own_ne[:2])
-    for vid, p in newest.items():
-        start_n, start_e = p.start_ne
-        gap = float(np.hypot(own_n - start_n, own_e - start_e))
-        if gap > rules.reach_m(speed_m_s, uncertain_s + max(t_s - p.stamp_s, 0.0)):
-            far.add(vid)
-    return frozenset(far)
+    starts = np.array([p.start_ne for p in newest.values()])
+    gaps = np.hypot(own_n - starts[:, 0], own_e - starts[:, 1]).tolist()  # the same bits as one by one
+    return frozenset(vid for (vid, p), gap in zip(newest.items(), gaps)
+                     if gap > rules.reach_m(speed_m_s, uncertain_s + max(t_s - p.stamp_s, 0.0)))

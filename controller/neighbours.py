@@ -70,21 +70,35 @@ class NeighbourPrediction:
         if pos.ndim != 3 or pos.shape[2] != 2 or pos.shape[1] < 2:
             raise ValueError(f"positions_ne must have shape (rows, n >= 2, 2), got {pos.shape}")
         stamps, errors = np.asarray(stamps_s, dtype=float), np.asarray(distance_errors_m, dtype=float)
-        ok = np.isfinite(pos).all(axis=(1, 2)) & (np.asarray(sample_times_s, dtype=float) > 0) & np.isfinite(stamps) \
+        sample_times = np.asarray(sample_times_s, dtype=float)
+        ok = np.isfinite(pos).all(axis=(1, 2)) & (sample_times > 0) & np.isfinite(stamps) \
             & np.isfinite(errors) & (errors >= 0)
         pos.setflags(write=False)
-        return [cls._built(vehicle_ids[i], stamps_s[i], sample_times_s[i], pos[i], distance_errors_m[i],
-                           avoiding_obstacle[i]) if good else None for i, good in enumerate(ok.tolist())]
+        starts = pos[:, 0].tolist()
+        with np.errstate(all="ignore"):  # rows refused above may hold anything
+            n0, e0, n1, e1 = pos[:, :2].astype(np.float32).astype(float).reshape(-1, 4).T
+            wire = np.column_stack([n0, e0, (n1 - n0) / sample_times, (e1 - e0) / sample_times]).tolist()
+        out: list[NeighbourPrediction | None] = []
+        for i, good in enumerate(ok.tolist()):
+            if not good:
+                out.append(None)
+                continue
+            made = cls._built(vehicle_ids[i], stamps_s[i], sample_times_s[i], pos[i], distance_errors_m[i],
+                              avoiding_obstacle[i], tuple(starts[i]))
+            made.__dict__["_wire_start"] = tuple(wire[i])  # as ``wire_start`` computes it, for all rows at once
+            out.append(made)
+        return out
 
     @classmethod
     def _built(cls, vehicle_id: int, stamp_s: float, sample_time_s: float, pos: np.ndarray, distance_error_m: float,
-               avoiding_obstacle: bool) -> NeighbourPrediction:
-        """The prediction of values already checked (``pos``: read-only, shape (n >= 2, 2)), every field set as the
-        constructor sets it (``tests/controller/test_neighbours.py`` compares them field by field)."""
+               avoiding_obstacle: bool, start_ne: tuple[float, float] | None = None) -> NeighbourPrediction:
+        """The prediction of values already checked (``pos``: read-only, shape (n >= 2, 2); ``start_ne``: its first
+        row, if known), every field set as the constructor sets it (``tests/controller/test_neighbours.py`` compares
+        them field by field)."""
         out = object.__new__(cls)
         out.__dict__.update(vehicle_id=vehicle_id, stamp_s=stamp_s, sample_time_s=sample_time_s, positions_ne=pos,
                             distance_error_m=distance_error_m, avoiding_obstacle=avoiding_obstacle,
-                            start_ne=tuple(pos[0].tolist()),
+                            start_ne=tuple(pos[0].tolist()) if start_ne is None else start_ne,
                             priority=priority_key(vehicle_id, distance_error_m, avoiding_obstacle), _wire_start=None,
                             _aligned={})
         return out

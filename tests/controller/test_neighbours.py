@@ -70,17 +70,22 @@ def test_zero_max_delay_means_next_step():
 
 def test_from_flat_is_the_constructor_on_flat_points():
     import dataclasses
-    flat = [1.5, -2.0, 3.25, 4.0, 5.0, 6.5]
+    flat = [1.5, -2.1, 3.3, 4.0, 5.0, 6.5]  # not all float32 values: the wire rounds them
     made = NeighbourPrediction(3, 2.5, 0.5, np.array(flat).reshape(3, 2), 12.34, True)
     fast = NeighbourPrediction.from_flat(3, 2.5, 0.5, flat, 12.34, True)
-    for f in dataclasses.fields(NeighbourPrediction):  # every field, those the constructor derives too
-        a, b = getattr(made, f.name), getattr(fast, f.name)
-        if isinstance(a, np.ndarray):
-            assert a.dtype == b.dtype and a.shape == b.shape and not b.flags.writeable
-            np.testing.assert_array_equal(a, b)
-        else:
-            assert a == b and type(a) is type(b), f.name
-    assert fast.wire_start == made.wire_start
+    bad = np.full((3, 2), np.nan)
+    rows = NeighbourPrediction.many([3, 4], [2.5, 3.0], [0.5, 0.5], np.stack([np.reshape(flat, (3, 2)), bad]),
+                                    [12.34, 1.0], [True, False])
+    assert rows[1] is None
+    for other in (fast, rows[0]):
+        assert other.wire_start == made.wire_start  # (many computes it at once, the others on first use)
+        for f in dataclasses.fields(NeighbourPrediction):  # every field, those the constructor derives too
+            a, b = getattr(made, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray):
+                assert a.dtype == b.dtype and a.shape == b.shape and not b.flags.writeable
+                np.testing.assert_array_equal(a, b)
+            else:
+                assert a == b and type(a) is type(b), f.name
 
 
 @pytest.mark.parametrize("flat, error, ts, match", [

@@ -328,12 +328,13 @@ class World:
             return
         wall0 = self.clock()
         previous_boundary_ms, guided_then = 0, set(self.guided())
+        snapshots = None  # the aircraft's after the last frame: only a frame moves them (commands move the vehicles)
         while not should_stop():
             if self._reached(until_s):
                 return
             target = s.speedup * (self.clock() - wall0)
             while self.time_s + s.frame_s <= target + 1e-9:
-                self.step_frame()
+                snapshots = self.step_frame(snapshots)
                 if self.frame_index % s.frames_per_period == 0:
                     for i in guided_then & set(self.guided()):  # in GUIDED since the previous boundary
                         answered = self.endpoints[i].plane.answered_ms

@@ -82,3 +82,21 @@ def test_a_lockstep_period_leaves_as_one_datagram_per_vehicle(tmp_path):
         client.close()
         for e in world.endpoints:
             e.close()
+
+
+@pytest.mark.parametrize("plant", ["kinematic", "jsbsim"])
+def test_the_snapshots_a_frame_returns_are_the_aircraft_until_the_next_frame(tmp_path, plant):
+    """Free run reuses them for the next frame's commands: nothing but a frame moves an aircraft (a command moves
+    its vehicle; a gain set by PARAM_SET moves nothing until JSBSim runs)."""
+    sc = load_scenario(SCENARIOS / "paper_arrow.toml").with_overrides(plant=plant)
+    world = build_world(sc, SitlOptions(out_dir=tmp_path, base_port=free_base_port()))
+    try:
+        snapshots = None
+        for k in range(12):
+            snapshots = world.step_frame(snapshots)
+            if plant == "jsbsim" and k == 5:
+                world.aircraft[0].set_gain("roll_kp", 2 * world.aircraft[0].gain("roll_kp"))
+            assert snapshots == [a.snapshot() for a in world.aircraft]
+    finally:
+        for e in world.endpoints:
+            e.close()

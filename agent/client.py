@@ -15,6 +15,9 @@ than one control period arrives, it:
    and throttle ignored) whose ``time_boot_ms`` is that of the state it answers: the
    lockstep handshake of the project's bridge, harmless to ArduPlane.
 
+In free run a state is not answered when a newer one is already waiting (an agent that fell
+behind answers the newest state, not each one it missed, one too late after the other).
+
 If the vehicle stops sending telemetry for ``telemetry_timeout_s``, the agent stops
 commanding, says so, and exits with status 3 (ArduPlane's GUID_TIMEOUT then takes over).
 """
@@ -180,6 +183,10 @@ class _Pilot:
         """Whether ADSB_VEHICLE is asked for now (``_want_traffic``)."""
         self.steps = 0
         self.nacks = 0
+        self.stale_states = 0
+        """States not answered because a newer one was already waiting (free run, an agent behind its vehicle)."""
+        self._ahead: list = []
+        """The vehicle's messages read ahead (``_newer_state_waiting``), handled before anything read after them."""
 
     def say(self, text: str) -> None:
         """One line on the agent's stream, prefixed with the vehicle's name."""
@@ -257,7 +264,7 @@ class _Pilot:
             lost = self._keep_link()
             if lost is not None:
                 return lost
-            msg = _vehicle_message(self.conn, self.config, 0.1)
+            msg = self._ahead.pop(0) if self._ahead else _vehicle_message(self.conn, self.config, 0.1)
             if msg is None:
                 continue
             kind = msg.get_type()
@@ -286,9 +293,35 @@ class _Pilot:
             t_ms, g, a = pair
             if self.next_step_ms is not None and t_ms < self.next_step_ms - 1:
                 continue
+            if not self.link.lockstep and self._newer_state_waiting(t_ms):
+                self.stale_states += 1  # behind the vehicle: the newer state is answered instead
+                continue
             outcome = self._control_step(t_ms, g, a)
             if outcome is not None:
                 return outcome
+
+    def _newer_state_waiting(self, t_ms: int, most: int = 1000) -> bool:
+        """Whether the vehicle's messages waiting unread (read now into ``_ahead``, to be handled next, in order)
+        hold a state newer than ``t_ms``.
+
+        In free run an agent that fell behind (a step that took longer than the period, on a
+        machine short of CPU) found the states of the periods since queued in its socket, and
+        answered them one by one, each too late: at 50 aircraft and ``--speedup 4`` its answers
+        lagged the vehicle by up to 7.5 s (15 periods) for the rest of the flight. An autopilot's
+        outer loop flies the newest state instead. In lockstep no newer state can wait (the
+        world waits for the answer), so this is asked in free run only.
+        """
+        for _ in range(most):
+            msg = self.conn.recv_match(blocking=False)
+            if msg is None:
+                break
+            if msg.get_srcSystem() == self.config.system_id and msg.get_type() != "BAD_DATA":
+                self._ahead.append(msg)
+        waiting = TelemetryPairs()
+        for msg in self._ahead:
+            waiting.keep(msg)
+        newer = waiting.take_pair()
+        return newer is not None and newer[0] > t_ms
 
     def _keep_link(self) -> AgentOutcome | None:
         """Our 1 Hz HEARTBEAT; the outcome when the vehicle's telemetry has stopped for ``telemetry_timeout_s``."""
@@ -342,7 +375,8 @@ class _Pilot:
             self.say(f"command {ack.command} refused with result {ack.result}")
 
     def _done(self) -> AgentOutcome:
-        self.say(f"mission time {self.config.duration_s:g} s reached after {self.steps} steps")
+        skipped = f" ({self.stale_states} states skipped: a newer one was waiting)" if self.stale_states else ""
+        self.say(f"mission time {self.config.duration_s:g} s reached after {self.steps} steps{skipped}")
         return AgentOutcome(0, self.steps, "done")
 
     def _control_step(self, t_ms: int, gpi, attitude) -> AgentOutcome | None:

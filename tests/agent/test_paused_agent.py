@@ -48,3 +48,26 @@ def test_a_paused_agent_takes_in_what_waited_before_it_declares_the_link_lost(wa
     finally:
         out.close()
         conn.close()
+
+
+def test_an_agent_behind_its_vehicle_finds_the_newer_state_and_keeps_what_it_read_in_order():
+    port = free_base_port()
+    pilot, conn = _pilot(port)
+    vehicle = new_codec(1, AUTOPILOT_COMPONENT)
+    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        for k in range(5):  # five periods queued while the agent computed
+            out.sendto(vehicle.global_position_int_encode(500 * k, -350000000, 1490000000, 3500000, 3000000,
+                                                          15000, 0, 0, 9000).pack(vehicle)
+                       + vehicle.attitude_encode(500 * k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(vehicle)
+                       + vehicle.wind_encode(90.0, 5.0, 0.0).pack(vehicle), ("127.0.0.1", port))
+        time.sleep(0.2)  # on loopback
+        assert pilot._newer_state_waiting(0)  # the state of 0 ms is stale: four newer ones wait
+        kinds = [(m.get_type(), getattr(m, "time_boot_ms", None)) for m in pilot._ahead]
+        assert kinds == [kind for k in range(5) for kind in (("GLOBAL_POSITION_INT", 500 * k), ("ATTITUDE", 500 * k),
+                                                              ("WIND", None))]
+        assert not pilot._newer_state_waiting(2000)  # the newest: nothing newer waits, nothing read is lost
+        assert len(pilot._ahead) == 15
+    finally:
+        out.close()
+        conn.close()

@@ -17,7 +17,7 @@ from typing import Sequence
 import numpy as np
 
 from controller.encounters import EncounterRules, PairOrders, closest_approach_ne
-from controller.neighbours import NeighbourPrediction, aligned_positions
+from controller.neighbours import NeighbourPrediction, aligned_many
 from controller.priority import PriorityKey, has_priority_over
 from controller.problem import NEIGHBOUR_EXTRA
 from controller.settings import NmpcSettings
@@ -70,13 +70,16 @@ class NeighbourAvoidance:
         newest = [history[-1] for history in heard.values()]
         starts = np.array([p.start_ne for p in newest]).reshape(-1, 2)
         gaps = np.hypot(own_n - starts[:, 0], own_e - starts[:, 1]).tolist()  # the same bits as one by one
-        avoided = []  # (vid, positions, cpa, velocity over the first step) of the neighbours this UAV may avoid
+        in_reach = []
         for (vid, history), p, gap in zip(heard.items(), newest, gaps):
             if gap > reach_m(reach_speed, lag_s + t_s - p.stamp_s):
                 self._orders.forget(vid)  # no conflict can begin or go on with it: nothing to compute
-                continue
-            positions = aligned_positions(p, t_s, n)
-            now_n, now_e, next_n, next_e = positions[:2].ravel().tolist()
+            else:
+                in_reach.append((vid, history))
+        aligned = aligned_many([history[-1] for _, history in in_reach], t_s, n)
+        avoided = []  # (vid, positions, cpa, velocity over the first step) of the neighbours this UAV may avoid
+        for (vid, history), positions, (now_n, now_e, next_n, next_e) in zip(in_reach, aligned,
+                                                                            aligned[:, :2].reshape(-1, 4).tolist()):
             cpa = self._current_cpa(now_n - own_n, now_e - own_e, own_vel, next_n - now_n, next_e - now_e) \
                 if safe_mode else None
             if cpa is not None:

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 
 from controller.priority import PriorityKey, priority_key
 
-__all__ = ["NeighbourPrediction", "aligned_positions", "NeighbourTable"]
+__all__ = ["NeighbourPrediction", "aligned_positions", "aligned_many", "NeighbourTable"]
 
 
 @dataclass(frozen=True)
@@ -154,6 +155,32 @@ def aligned_positions(prediction: NeighbourPrediction, t_s: float, horizon_steps
     out.setflags(write=False)
     prediction._aligned[(age, horizon_steps)] = out
     return out
+
+
+def aligned_many(predictions: Sequence[NeighbourPrediction], t_s: float, horizon_steps: int) -> np.ndarray:
+    """``aligned_positions`` of each of ``predictions`` at ``t_s``, shape (predictions, N + 1, 2): the same numbers,
+    extended by (3.8) for all at once (one agent aligns every neighbour in reach each step; 47 at 50 aircraft).
+
+    Predictions of different point counts are aligned one by one.
+    """
+    if not predictions:
+        return np.empty((0, horizon_steps + 1, 2))
+    ages = np.array([p.age_steps(t_s) for p in predictions])
+    if ages.min() < 0:
+        late = predictions[int(np.argmin(ages))]
+        raise ValueError(f"prediction of vehicle {late.vehicle_id} is stamped in the future ({ages.min()} steps)")
+    points = {len(p.positions_ne) for p in predictions}
+    if len(points) > 1:
+        return np.stack([aligned_positions(p, t_s, horizon_steps) for p in predictions])
+    known = np.stack([p.positions_ne for p in predictions])  # (predictions, points, 2)
+    last = int(ages.max()) + horizon_steps
+    if last >= known.shape[1]:  # (3.8) on every row at once: each element 2 p(n-1) - p(n-2), as one by one
+        extended = np.empty((len(predictions), last + 1, 2))
+        extended[:, : known.shape[1]] = known
+        for n in range(known.shape[1], last + 1):
+            extended[:, n] = 2.0 * extended[:, n - 1] - extended[:, n - 2]
+        known = extended
+    return known[np.arange(len(predictions))[:, None], ages[:, None] + np.arange(horizon_steps + 1)]
 
 
 class NeighbourTable:

@@ -96,8 +96,9 @@ def test_a_neighbour_out_of_reach_is_skipped_before_any_pair_work(monkeypatch):
     import controller.avoidance as avoidance_module
 
     aligned = []
-    real = avoidance_module.aligned_positions
-    monkeypatch.setattr(avoidance_module, "aligned_positions", lambda p, t, n: aligned.append(p.vehicle_id) or real(p, t, n))
+    real = avoidance_module.aligned_many
+    monkeypatch.setattr(avoidance_module, "aligned_many",
+                        lambda ps, t, n: aligned.extend(p.vehicle_id for p in ps) or real(ps, t, n))
     nmpc = FormationNmpc(NmpcSettings(max_neighbours=2), VehicleMission(
         0, SlotOffset(0.0, 0.0), ReferenceTrajectory(0.0, 0.0, 0.0, 150.0)))
     x = np.array([0.0, 0.0, 0.0, 150.0, 0.0])

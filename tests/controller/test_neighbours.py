@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controller.neighbours import NeighbourPrediction, NeighbourTable, aligned_positions
+from controller.neighbours import NeighbourPrediction, NeighbourTable, aligned_many, aligned_positions
 from formation.run.exchange import DelayedExchange
 
 
@@ -102,3 +102,18 @@ def test_from_flat_refuses_what_the_constructor_refuses(flat, error, ts, match):
     if len(flat) % 2 == 0:
         with pytest.raises(ValueError, match=match):
             NeighbourPrediction(1, 1.0, ts, np.array(flat).reshape(-1, 2), error, False)
+
+
+def test_aligned_at_once_is_aligned_one_by_one():
+    rng = np.random.default_rng(5)
+    predictions = [message(0.5 * int(rng.integers(0, 9)), rng.normal(size=(6, 2)) * 1000.0, vid) for vid in range(30)]
+    t = 4.5
+    at_once = aligned_many(predictions, t, 5)
+    assert at_once.shape == (30, 6, 2)
+    for p, rows in zip(predictions, at_once):
+        assert np.array_equal(rows, aligned_positions(p, t, 5))  # bit for bit, ages 0 to 9 (extended by 3.8)
+    assert aligned_many([], t, 5).shape == (0, 6, 2)
+    mixed = predictions[:2] + [message(4.0, rng.normal(size=(3, 2)), 40)]  # another point count: one by one
+    assert all(np.array_equal(a, aligned_positions(p, t, 5)) for p, a in zip(mixed, aligned_many(mixed, t, 5)))
+    with pytest.raises(ValueError, match="future"):
+        aligned_many([message(5.0, [(0, 0)] * 6)], t, 5)

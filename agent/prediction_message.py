@@ -81,6 +81,7 @@ _FRAME_HEADER = struct.Struct("<BBBBBBBHB")  # STX, length, incompat and compat 
 _CRC_EXTRA = bytes([_MSG.crc_extra])
 _NAME_FIELD = PREDICTION_NAME.encode("ascii").ljust(10, b"\0")
 _NAME_AT = 10  # after time_usec (8 bytes) and array_id (2)
+_BATCH_FROM = 12  # rows; fewer are read one by one (``predictions_from_rows``)
 _ROW = np.dtype([("time_usec", "<u8"), ("array_id", "<u2"), ("name", "S10"), ("data", "<f4", (_SLOTS,))])
 """A payload as numpy reads it: the wire's fields in the wire's order (``_PAYLOAD``; a test holds them equal)."""
 
@@ -118,28 +119,34 @@ def plain_prediction_fields(data: bytes) -> list[tuple] | None:
     """(system id, time_usec, array_id, name, data) of each frame of ``data`` that ``plain_prediction_rows`` reads;
     None when it reads none."""
     rows = plain_prediction_rows(data)
-    if rows is None:
-        return None
-    out = []
-    for system, payload in rows:
-        time_usec, array_id, name, *floats = _PAYLOAD.unpack(payload)
-        out.append((system, time_usec, array_id, name, floats))
-    return out
+    return None if rows is None else [(system, *_unpacked(payload)) for system, payload in rows]
+
+
+def _unpacked(payload: bytes) -> tuple:
+    """(time_usec, array_id, name, data) of a full-length payload."""
+    time_usec, array_id, name, *floats = _PAYLOAD.unpack(payload)
+    return time_usec, array_id, name, floats
 
 
 def predictions_from_rows(rows: list[tuple[int, bytes]]) -> list[NeighbourPrediction | None]:
     """``prediction_from_fields`` of each of ``plain_prediction_rows``' rows, all at once: the same predictions, and
-    None where it gives None."""
-    if not rows:
-        return []
+    None where it gives None.
+
+    numpy's calls cost about 60 us whatever the rows, then 2 us a row, against 7.5 us a row one by one: fewer
+    than ``_BATCH_FROM`` rows (a step of a small formation) are read one by one.
+    """
+    if len(rows) < _BATCH_FROM:
+        return [prediction_from_fields(system, *_unpacked(payload)) for system, payload in rows]
     table = np.frombuffer(b"".join(payload for _, payload in rows), dtype=_ROW)
     data = table["data"].astype(float)  # float32 -> float64, exactly as struct unpacks them
-    n = data[:, 1]
-    with np.errstate(invalid="ignore"):
-        wellformed = (table["array_id"] == FORMAT_VERSION) & np.isfinite(n) & (n == np.trunc(n)) & (n >= 2) \
-            & (n <= MAX_POINTS)
+    n = data[:, 1]  # (comparisons with NaN and inf warn of nothing)
+    wellformed = (table["array_id"] == FORMAT_VERSION) & np.isfinite(n) & (n == np.trunc(n)) & (n >= 2) \
+        & (n <= MAX_POINTS)
     out: list[NeighbourPrediction | None] = [None] * len(rows)
-    for points in np.unique(n[wellformed]).astype(int).tolist():  # one point count in a scenario: one group
+    counts = n[wellformed]
+    groups = [] if not counts.size else [int(counts[0])] if (counts == counts[0]).all() \
+        else np.unique(counts).astype(int).tolist()  # one point count in a scenario: one group
+    for points in groups:
         at = np.flatnonzero(wellformed & (n == points))
         group = data[at]
         stamps = [t * 1e-6 for t in table["time_usec"][at].tolist()]

@@ -8,6 +8,7 @@ reads the part the message still covers and fills the rest by the linear recurre
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -76,9 +77,11 @@ class NeighbourPrediction:
             & np.isfinite(errors) & (errors >= 0)
         pos.setflags(write=False)
         starts = pos[:, 0].tolist()
-        with np.errstate(all="ignore"):  # rows refused above may hold anything
-            n0, e0, n1, e1 = pos[:, :2].astype(np.float32).astype(float).reshape(-1, 4).T
-            wire = np.column_stack([n0, e0, (n1 - n0) / sample_times, (e1 - e0) / sample_times]).tolist()
+        with np.errstate(all="ignore") if not ok.all() else contextlib.nullcontext():  # refused rows: anything
+            wire = pos[:, :2].astype(np.float32).astype(float).reshape(-1, 4)  # n0, e0, n1, e1 as the wire has them
+            wire[:, 2] = (wire[:, 2] - wire[:, 0]) / sample_times
+            wire[:, 3] = (wire[:, 3] - wire[:, 1]) / sample_times
+        wire = wire.tolist()
         out: list[NeighbourPrediction | None] = []
         for i, good in enumerate(ok.tolist()):
             if not good:

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from controller.encounters import EncounterRules
-from controller.neighbours import NeighbourPrediction
+from controller.neighbours import NeighbourPrediction, distances_to
 
 __all__ = ["heartbeat_steps", "far_neighbours"]
 
@@ -37,7 +37,6 @@ def far_neighbours(newest: dict[int, NeighbourPrediction], own_ne: np.ndarray, t
     if not newest:
         return frozenset()
     own_n, own_e = (float(x) for x in own_ne[:2])
-    starts = np.array([p.start_ne for p in newest.values()])
-    gaps = np.hypot(own_n - starts[:, 0], own_e - starts[:, 1]).tolist()  # the same bits as one by one
+    gaps = distances_to(own_n, own_e, [p.start_ne for p in newest.values()])
     return frozenset(vid for (vid, p), gap in zip(newest.items(), gaps)
                      if gap > rules.reach_m(speed_m_s, uncertain_s + max(t_s - p.stamp_s, 0.0)))

@@ -17,7 +17,7 @@ from typing import Sequence
 import numpy as np
 
 from controller.encounters import EncounterRules, PairOrders, closest_approach_ne
-from controller.neighbours import NeighbourPrediction, aligned_many
+from controller.neighbours import AT_ONCE_FROM, NeighbourPrediction, aligned_many, distances_to
 from controller.priority import PriorityKey, has_priority_over
 from controller.problem import NEIGHBOUR_EXTRA
 from controller.settings import NmpcSettings
@@ -68,8 +68,7 @@ class NeighbourAvoidance:
         ts = self.settings.sample_time_s
         reach_m = self._orders.rules.reach_m
         newest = [history[-1] for history in heard.values()]
-        starts = np.array([p.start_ne for p in newest]).reshape(-1, 2)
-        gaps = np.hypot(own_n - starts[:, 0], own_e - starts[:, 1]).tolist()  # the same bits as one by one
+        gaps = distances_to(own_n, own_e, [p.start_ne for p in newest])
         in_reach = []
         for (vid, history), p, gap in zip(heard.items(), newest, gaps):
             if gap > reach_m(reach_speed, lag_s + t_s - p.stamp_s):
@@ -153,13 +152,17 @@ class NeighbourAvoidance:
         if not avoided:
             return [], []
         two_d_d = 2 * self.settings.safety.protected_radius_m
-        positions = np.stack([a[1] for a in avoided])  # (neighbours, N + 1, 2)
-        d_now = np.hypot(own_n - positions[:, 0, 0], own_e - positions[:, 0, 1]).tolist()
+        d_now = distances_to(own_n, own_e, [a[1][0] for a in avoided])
         if self.settings.penalty == "paper":
             return d_now, [(d < two_d_d, False) for d in d_now]
-        guess_min = np.hypot(guess_ne[0] - positions[:, :, 0], guess_ne[1] - positions[:, :, 1]).min(axis=1).tolist()
-        return d_now, [(d < two_d_d or g < two_d_d, cpa is not None and cpa[1] < two_d_d)
-                       for d, g, (_, _, cpa, _) in zip(d_now, guess_min, avoided)]
+        if len(avoided) < AT_ONCE_FROM:  # one by one, the plan's distances only when the neighbour is not near now
+            near = [d < two_d_d or float(np.hypot(guess_ne[0] - p[:, 0], guess_ne[1] - p[:, 1]).min()) < two_d_d
+                    for d, (_, p, _, _) in zip(d_now, avoided)]
+        else:  # (neighbours, N + 1) distances at once: the same bits
+            positions = np.stack([a[1] for a in avoided])
+            guess_min = np.hypot(guess_ne[0] - positions[:, :, 0], guess_ne[1] - positions[:, :, 1]).min(axis=1).tolist()
+            near = [d < two_d_d or g < two_d_d for d, g in zip(d_now, guess_min)]
+        return d_now, [(n, cpa is not None and cpa[1] < two_d_d) for n, (_, _, cpa, _) in zip(near, avoided)]
 
 
 def _by_vehicle(predictions: Sequence[NeighbourPrediction], own_id: int, sample_time_s: float,

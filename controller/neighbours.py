@@ -17,7 +17,10 @@ import numpy as np
 
 from controller.priority import PriorityKey, priority_key
 
-__all__ = ["NeighbourPrediction", "aligned_positions", "aligned_many", "NeighbourTable"]
+__all__ = ["NeighbourPrediction", "aligned_positions", "aligned_many", "distances_to", "NeighbourTable"]
+
+AT_ONCE_FROM = 8
+"""Predictions or points; fewer are aligned (``aligned_many``) or measured (``distances_to``) one by one."""
 
 
 @dataclass(frozen=True)
@@ -160,21 +163,30 @@ def aligned_positions(prediction: NeighbourPrediction, t_s: float, horizon_steps
     return out
 
 
+def distances_to(north_m: float, east_m: float, points_ne: Sequence[tuple[float, float]]) -> list[float]:
+    """``np.hypot`` of each point's offset from (``north_m``, ``east_m``), the same bits whether computed one by one
+    (fewer than ``AT_ONCE_FROM`` points: numpy's array calls cost more there) or all at once."""
+    if len(points_ne) < AT_ONCE_FROM:
+        return [float(np.hypot(north_m - n, east_m - e)) for n, e in points_ne]
+    points = np.array(points_ne, dtype=float).reshape(-1, 2)
+    return np.hypot(north_m - points[:, 0], east_m - points[:, 1]).tolist()
+
+
 def aligned_many(predictions: Sequence[NeighbourPrediction], t_s: float, horizon_steps: int) -> np.ndarray:
     """``aligned_positions`` of each of ``predictions`` at ``t_s``, shape (predictions, N + 1, 2): the same numbers,
     extended by (3.8) for all at once (one agent aligns every neighbour in reach each step; 47 at 50 aircraft).
 
-    Predictions of different point counts are aligned one by one.
+    Fewer than ``AT_ONCE_FROM`` predictions (numpy's calls cost more than they save: a third more for
+    four), or predictions of different point counts, are aligned one by one.
     """
     if not predictions:
         return np.empty((0, horizon_steps + 1, 2))
+    if len(predictions) < AT_ONCE_FROM or len({len(p.positions_ne) for p in predictions}) > 1:
+        return np.array([aligned_positions(p, t_s, horizon_steps) for p in predictions])
     ages = np.array([p.age_steps(t_s) for p in predictions])
     if ages.min() < 0:
         late = predictions[int(np.argmin(ages))]
         raise ValueError(f"prediction of vehicle {late.vehicle_id} is stamped in the future ({ages.min()} steps)")
-    points = {len(p.positions_ne) for p in predictions}
-    if len(points) > 1:
-        return np.stack([aligned_positions(p, t_s, horizon_steps) for p in predictions])
     known = np.stack([p.positions_ne for p in predictions])  # (predictions, points, 2)
     last = int(ages.max()) + horizon_steps
     if last >= known.shape[1]:  # (3.8) on every row at once: each element 2 p(n-1) - p(n-2), as one by one

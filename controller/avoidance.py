@@ -17,7 +17,7 @@ from typing import Sequence
 import numpy as np
 
 from controller.encounters import EncounterRules, PairOrders, closest_approach_ne
-from controller.neighbours import AT_ONCE_FROM, NeighbourPrediction, aligned_many, distances_to
+from controller.neighbours import AT_ONCE_FROM, NeighbourPrediction, aligned_many, aligned_positions, distances_to
 from controller.priority import PriorityKey, has_priority_over
 from controller.problem import NEIGHBOUR_EXTRA
 from controller.settings import NmpcSettings
@@ -54,7 +54,6 @@ class NeighbourAvoidance:
         neighbours this UAV must avoid at ``t_s`` (``guess_states``: the warm start's; ``wind``: flown in)."""
         n = self.settings.horizon_steps
         block = np.zeros((2 * n + NEIGHBOUR_EXTRA, self.settings.max_neighbours))
-        candidates = []
         heard = _by_vehicle(neighbours, self.own_id, self.settings.sample_time_s, t_s)
         self._orders.forget_all_but(heard)
         safe_mode = self.settings.penalty == "safe"
@@ -66,19 +65,9 @@ class NeighbourAvoidance:
         own_vel = (speed * math.cos(psi) + wind_n, speed * math.sin(psi) + wind_e)
         guess_ne = guess_states[0], guess_states[1]
         ts = self.settings.sample_time_s
-        reach_m = self._orders.rules.reach_m
-        newest = [history[-1] for history in heard.values()]
-        gaps = distances_to(own_n, own_e, [p.start_ne for p in newest])
-        in_reach = []
-        for (vid, history), p, gap in zip(heard.items(), newest, gaps):
-            if gap > reach_m(reach_speed, lag_s + t_s - p.stamp_s):
-                self._orders.forget(vid)  # no conflict can begin or go on with it: nothing to compute
-            else:
-                in_reach.append((vid, history))
-        aligned = aligned_many([history[-1] for _, history in in_reach], t_s, n)
         avoided = []  # (vid, positions, cpa, velocity over the first step) of the neighbours this UAV may avoid
-        for (vid, history), positions, (now_n, now_e, next_n, next_e) in zip(in_reach, aligned,
-                                                                            aligned[:, :2].reshape(-1, 4).tolist()):
+        for vid, history, positions, (now_n, now_e, next_n, next_e) in self._in_reach(heard, t_s, own_n, own_e,
+                                                                                     reach_speed, lag_s):
             cpa = self._current_cpa(now_n - own_n, now_e - own_e, own_vel, next_n - now_n, next_e - now_e) \
                 if safe_mode else None
             if cpa is not None:
@@ -97,6 +86,36 @@ class NeighbourAvoidance:
             block[2 * n:, slot] = (float(near), float(ahead), *velocity)
             yielding.append(vid)
         return yielding, block
+
+    def _in_reach(self, heard: dict[int, list[NeighbourPrediction]], t_s: float, own_n: float, own_e: float,
+                  reach_speed: float, lag_s: float) -> list[tuple]:
+        """(id, history, aligned positions, [north, east now, north, east next]) of each neighbour of ``heard`` within
+        reach (``EncounterRules.reach_m``); those beyond it are forgotten. Few neighbours one by one, many at once
+        (``AT_ONCE_FROM``: the same numbers either way; numpy's array calls cost more than they save for four)."""
+        n = self.settings.horizon_steps
+        reach_m = self._orders.rules.reach_m
+        if len(heard) < AT_ONCE_FROM:
+            out = []
+            for vid, history in heard.items():
+                newest = history[-1]
+                start_n, start_e = newest.start_ne
+                if float(np.hypot(own_n - start_n, own_e - start_e)) > reach_m(reach_speed, lag_s + t_s - newest.stamp_s):
+                    self._orders.forget(vid)  # no conflict can begin or go on with it: nothing to compute
+                    continue
+                positions = aligned_positions(newest, t_s, n)
+                out.append((vid, history, positions, positions[:2].ravel().tolist()))
+            return out
+        newest = [history[-1] for history in heard.values()]
+        gaps = distances_to(own_n, own_e, [p.start_ne for p in newest])
+        in_reach = []
+        for (vid, history), p, gap in zip(heard.items(), newest, gaps):
+            if gap > reach_m(reach_speed, lag_s + t_s - p.stamp_s):
+                self._orders.forget(vid)
+            else:
+                in_reach.append((vid, history))
+        aligned = aligned_many([history[-1] for _, history in in_reach], t_s, n)
+        return [(vid, history, positions, now_next) for (vid, history), positions, now_next
+                in zip(in_reach, aligned, aligned[:, :2].reshape(-1, 4).tolist())]
 
     def _current_cpa(self, rel_n: float, rel_e: float, own_vel: tuple[float, float], step_n: float,
                      step_e: float) -> tuple[float, float]:
@@ -152,7 +171,7 @@ class NeighbourAvoidance:
         if not avoided:
             return [], []
         two_d_d = 2 * self.settings.safety.protected_radius_m
-        d_now = distances_to(own_n, own_e, [a[1][0] for a in avoided])
+        d_now = distances_to(own_n, own_e, [tuple(a[1][0].tolist()) for a in avoided])
         if self.settings.penalty == "paper":
             return d_now, [(d < two_d_d, False) for d in d_now]
         if len(avoided) < AT_ONCE_FROM:  # one by one, the plan's distances only when the neighbour is not near now

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controller.neighbours import NeighbourPrediction, NeighbourTable, aligned_many, aligned_positions
+from controller.neighbours import NeighbourPrediction, NeighbourTable, aligned_many, aligned_positions, distances_to
 from formation.run.exchange import DelayedExchange
 
 
@@ -115,5 +115,15 @@ def test_aligned_at_once_is_aligned_one_by_one():
     assert aligned_many([], t, 5).shape == (0, 6, 2)
     mixed = predictions[:2] + [message(4.0, rng.normal(size=(3, 2)), 40)]  # another point count: one by one
     assert all(np.array_equal(a, aligned_positions(p, t, 5)) for p, a in zip(mixed, aligned_many(mixed, t, 5)))
-    with pytest.raises(ValueError, match="future"):
-        aligned_many([message(5.0, [(0, 0)] * 6)], t, 5)
+    mixed = predictions[:9] + [message(4.0, rng.normal(size=(3, 2)), 40)]  # many, another point count: one by one
+    assert all(np.array_equal(a, aligned_positions(p, t, 5)) for p, a in zip(mixed, aligned_many(mixed, t, 5)))
+    for few_or_many in (1, 12):  # one by one, and at once
+        with pytest.raises(ValueError, match="future"):
+            aligned_many(predictions[:few_or_many - 1] + [message(5.0, [(0, 0)] * 6, 50)], t, 5)
+
+
+def test_distances_at_once_are_the_distances_one_by_one():
+    points = [tuple(p) for p in (np.random.default_rng(6).normal(size=(40, 2)) * 3000.0).tolist()]
+    one_by_one = [float(np.hypot(12.5 - n, -7.25 - e)) for n, e in points]
+    for count in (3, 40):  # below and above AT_ONCE_FROM
+        assert distances_to(12.5, -7.25, points[:count]) == one_by_one[:count]

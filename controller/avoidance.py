@@ -17,7 +17,7 @@ from typing import Sequence
 import numpy as np
 
 from controller.encounters import EncounterRules, PairOrders, closest_approach_ne
-from controller.neighbours import AT_ONCE_FROM, NeighbourPrediction, aligned_many, aligned_positions, distances_to
+from controller.neighbours import AT_ONCE_FROM, NeighbourPrediction, aligned_many, distances_to
 from controller.priority import PriorityKey, has_priority_over
 from controller.problem import NEIGHBOUR_EXTRA
 from controller.settings import NmpcSettings
@@ -90,27 +90,16 @@ class NeighbourAvoidance:
     def _in_reach(self, heard: dict[int, list[NeighbourPrediction]], t_s: float, own_n: float, own_e: float,
                   reach_speed: float, lag_s: float) -> list[tuple]:
         """(id, history, aligned positions, [north, east now, north, east next]) of each neighbour of ``heard`` within
-        reach (``EncounterRules.reach_m``); those beyond it are forgotten. Few neighbours one by one, many at once
-        (``AT_ONCE_FROM``: the same numbers either way; numpy's array calls cost more than they save for four)."""
+        reach (``EncounterRules.reach_m``); those beyond it are forgotten. The distances and alignments go one by one
+        for few neighbours and all at once for many (``distances_to``, ``aligned_many``: the same numbers)."""
         n = self.settings.horizon_steps
         reach_m = self._orders.rules.reach_m
-        if len(heard) < AT_ONCE_FROM:
-            out = []
-            for vid, history in heard.items():
-                newest = history[-1]
-                start_n, start_e = newest.start_ne
-                if float(np.hypot(own_n - start_n, own_e - start_e)) > reach_m(reach_speed, lag_s + t_s - newest.stamp_s):
-                    self._orders.forget(vid)  # no conflict can begin or go on with it: nothing to compute
-                    continue
-                positions = aligned_positions(newest, t_s, n)
-                out.append((vid, history, positions, positions[:2].ravel().tolist()))
-            return out
         newest = [history[-1] for history in heard.values()]
         gaps = distances_to(own_n, own_e, [p.start_ne for p in newest])
         in_reach = []
         for (vid, history), p, gap in zip(heard.items(), newest, gaps):
             if gap > reach_m(reach_speed, lag_s + t_s - p.stamp_s):
-                self._orders.forget(vid)
+                self._orders.forget(vid)  # no conflict can begin or go on with it: nothing to compute
             else:
                 in_reach.append((vid, history))
         aligned = aligned_many([history[-1] for _, history in in_reach], t_s, n)

@@ -95,11 +95,10 @@ def test_a_neighbour_out_of_reach_changes_nothing_the_controller_does(penalty):
 def test_a_neighbour_out_of_reach_is_skipped_before_any_pair_work(monkeypatch):
     import controller.avoidance as avoidance_module
 
-    aligned = []  # the neighbours aligned, one by one (few) or all at once (many)
-    one, many = avoidance_module.aligned_positions, avoidance_module.aligned_many
-    monkeypatch.setattr(avoidance_module, "aligned_positions", lambda p, t, n: aligned.append(p.vehicle_id) or one(p, t, n))
+    aligned = []
+    real = avoidance_module.aligned_many
     monkeypatch.setattr(avoidance_module, "aligned_many",
-                        lambda ps, t, n: aligned.extend(p.vehicle_id for p in ps) or many(ps, t, n))
+                        lambda ps, t, n: aligned.extend(p.vehicle_id for p in ps) or real(ps, t, n))
     nmpc = FormationNmpc(NmpcSettings(max_neighbours=2), VehicleMission(
         0, SlotOffset(0.0, 0.0), ReferenceTrajectory(0.0, 0.0, 0.0, 150.0)))
     x = np.array([0.0, 0.0, 0.0, 150.0, 0.0])

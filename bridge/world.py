@@ -25,7 +25,11 @@ The state at t = 0 goes with every 4th heartbeat (5 Hz).
 
 **Free run** (``speedup`` X): simulated time follows the wall clock times X. At each control
 boundary, a GUIDED vehicle that never answered the previous boundary counts a missed
-deadline.
+deadline. A world that fell behind the clock (its process starved of CPU by the agents it
+flies) flies the frames it owes one after the other, and reads what came in before each:
+catching up 4 s of flight without reading (50 agents at ``--speedup 4`` on 2 cores), every
+vehicle's GUIDED override lapsed after GUID_TIMEOUT though its agent had answered, all 50
+loitered at once, and aircraft collided. ``WorldStats`` keeps how far behind it fell.
 """
 
 from __future__ import annotations
@@ -97,6 +101,11 @@ class WorldStats:
     """Wall time spent stepping the plants."""
     bridge_s: float = 0.0
     """Wall time spent in telemetry out and commands in (everything but the plants and waiting)."""
+    behind_max_s: float = 0.0
+    """Free run: the most simulated time the world was behind the wall clock (times the speedup) before it caught
+    up (a world starved of CPU flies the frames it owes one after the other)."""
+    frames_late: int = 0
+    """Free run: frames flown more than a frame after their wall time."""
 
 
 class World:
@@ -333,7 +342,13 @@ class World:
             if self._reached(until_s):
                 return
             target = s.speedup * (self.clock() - wall0)
+            self.stats.behind_max_s = max(self.stats.behind_max_s, target - self.time_s)
+            first = True
             while self.time_s + s.frame_s <= target + 1e-9:
+                if not first:  # behind: what came in meanwhile is flown from this frame on (see the module's doc)
+                    self.poll(0.0)
+                    self.stats.frames_late += 1
+                first = False
                 snapshots = self.step_frame(snapshots)
                 if self.frame_index % s.frames_per_period == 0:
                     for i in guided_then & set(self.guided()):  # in GUIDED since the previous boundary

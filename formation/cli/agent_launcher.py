@@ -5,9 +5,15 @@ fly, 0.23 s of it importing numpy, casadi and pymavlink and 0.13 s building the 
 from the compile cache, the same in every agent. On 2 cores five agents took 1.2 s to be
 flying, twenty 4.5 s. The launcher does that work once and forks each agent from it, so an
 agent costs a fork and its own sockets. Each is still a process of its own (one per aircraft,
-in a session of its own, its output on its own pipe), and flies exactly as a ``formation
+in a process group of its own, its output on its own pipe), and flies exactly as a ``formation
 agent`` started from the shell: it runs the same command, handed the launcher's built
 problems (``args.problem_cache``; the controllers' Functions, each called on its own memory).
+
+The agents stay in the launcher's session. Linux schedules each session as one group
+(``sched_autogroup``, on by default in Debian and Ubuntu) and shares the CPU fairly between
+groups: with a session each, 50 agents were 50 groups against the bridge's one, which got a
+51st of the CPU while the agents computed, fell up to 1.4 s (wall) behind the clock at
+``--speedup 4``, and flew its frames late. In one session the agents share one group's part.
 
 The protocol (``formation.run.agent_launcher`` is the other side):
 
@@ -119,7 +125,7 @@ def _fork(slots: list[int], slot: int, argv: list[str], parser, problems) -> int
         return pid
     status = 1
     try:
-        os.setsid()
+        os.setpgid(0, 0)  # a process group of its own (signals), in the launcher's session (the CPU: see the module's doc)
         null = os.open(os.devnull, os.O_RDONLY)
         os.dup2(null, 0)
         os.dup2(slots[slot], 1)

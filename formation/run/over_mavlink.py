@@ -107,20 +107,28 @@ def free_udp_base(count: int, spacing: int) -> int:
 
 
 class _Process:
-    """A child process of the run, in a session of its own; its output goes to ``log_path`` and is kept in ``lines``.
+    """A child process of the run, in a process group of its own; its output goes to ``log_path`` and is kept in
+    ``lines``.
+
+    The bridge gets a session of its own too, the agents do not: Linux's ``sched_autogroup``
+    shares the CPU fairly between sessions, and the world must keep the clock however many
+    agents compete with it (``formation.cli.agent_launcher``'s doc has the numbers).
 
     ``ready`` is set when the process prints a line ``ready``. ``started_s``, ``ready_s`` and
     ``flying_s`` (an agent's "in GUIDED: flying") are monotonic times, for the start-up report.
     """
 
-    def __init__(self, name: str, argv: list[str], log_path: Path, launcher: AgentLauncher | None = None) -> None:
-        """``launcher``: fork the process from it (``formation agent-launcher``) rather than start it afresh."""
+    def __init__(self, name: str, argv: list[str], log_path: Path, launcher: AgentLauncher | None = None,
+                 own_session: bool = False) -> None:
+        """``launcher``: fork the process from it (``formation agent-launcher``) rather than start it afresh;
+        ``own_session``: in a session of its own (the bridge)."""
         self.name = name
         self.log_path = log_path
         self._log = open(log_path, "w", encoding="utf-8")
         self.proc = launcher.launch(argv) if launcher is not None else subprocess.Popen(
             argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            env={**os.environ, "PYTHONUNBUFFERED": "1", PARENT_PID_ENV: str(os.getpid())}, start_new_session=True)
+            env={**os.environ, "PYTHONUNBUFFERED": "1", PARENT_PID_ENV: str(os.getpid())},
+            start_new_session=own_session, process_group=None if own_session else 0)
         self.started_s = time.monotonic()
         self.ready_s: float | None = None
         self.flying_s: float | None = None
@@ -207,7 +215,7 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     launcher = AgentLauncher(n, work_dir / "agent-launcher.log", warm=agent_argvs[0]) \
         if options.fork_agents and hasattr(os, "fork") else None  # builds the controller while the bridge starts
     try:
-        sitl = _Process("sitl", sitl_argv, work_dir / "sitl.log")
+        sitl = _Process("sitl", sitl_argv, work_dir / "sitl.log", own_session=True)
         processes.append(sitl)
         ready_by = time.monotonic() + options.startup_timeout_s
         while not sitl.ready.wait(0.2):
@@ -234,6 +242,9 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     record = records_from_tlogs(scenario, work_dir / "tlogs", work_dir)
     if stream is not None:
         print(_timeline(processes, flown_s, time.monotonic() - reading_s, launcher is not None), file=stream, flush=True)
+        for line in processes[0].lines:  # the bridge's word on how it kept the clock
+            if line.startswith("free run:"):
+                print(f"  bridge, {line}", file=stream, flush=True)
     metrics = compute_metrics(
         record, truth, scenario=scenario.name, plant=scenario.plant_spec, transport="mavlink", seed=scenario.seed,
         limits=scenario.nmpc.limits, solver_name=scenario.nmpc.solver, wall_time_s=time.perf_counter() - wall_start)

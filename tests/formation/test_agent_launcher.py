@@ -23,13 +23,15 @@ def test_each_forked_process_has_its_output_status_and_process_group(tmp_path):
         launcher.proc.stdin.flush()
         refused = launcher.launch([FORMATION, "agent", str(SCENARIOS / "paper_arrow.toml"), "--vehicle", "9",
                                    "--mavlink", "udpin:127.0.0.1:1"])  # run in the fork: refused, as from the shell
-        other = launcher.launch([sys.executable, "-c", "import os, sys; print('pgid', os.getpgid(0)); sys.exit(7)"])
+        other = launcher.launch([sys.executable, "-c",
+                                 "import os, sys; print('pgid', os.getpgid(0), 'sid', os.getsid(0)); sys.exit(7)"])
         sleeper = launcher.launch([sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"])
         launcher.close_input()
         assert refused.wait(timeout=30) == 2
         assert "--vehicle must be 1..5" in refused.stdout.read()
         assert other.wait(timeout=30) == 7
-        assert other.stdout.read().split() == ["pgid", str(other.pid)]  # a session and group of its own
+        # a process group of its own, in the launcher's session: one scheduling group for all agents (autogroup)
+        assert other.stdout.read().split() == ["pgid", str(other.pid), "sid", str(os.getsid(launcher.proc.pid))]
         assert sleeper.stdout.readline().strip() == "up" and sleeper.poll() is None
         os.killpg(sleeper.pid, signal.SIGKILL)
         assert sleeper.wait(timeout=10) == -signal.SIGKILL

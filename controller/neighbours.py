@@ -8,6 +8,7 @@ reads the part the message still covers and fills the rest by the linear recurre
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import math
 from dataclasses import dataclass, field
@@ -203,6 +204,10 @@ class NeighbourTable:
 
     The newest one of each neighbour drives the collision penalty; the older ones let the
     "safe" priority rule look both sides' predictions up at one common stamp.
+
+    Each neighbour's stamps are kept beside its predictions, and the ids in order: an agent of
+    a 50-aircraft formation takes in 49 predictions a step, most out of stamp order (their
+    seeded delays differ), and asks for the fresh ones of 49 neighbours.
     """
 
     def __init__(self, own_id: int, timeout_s: float) -> None:
@@ -211,19 +216,31 @@ class NeighbourTable:
         self.own_id = own_id
         self.timeout_s = timeout_s
         self._held: dict[int, list[NeighbourPrediction]] = {}
+        self._stamps: dict[int, list[float]] = {}
+        """``_held``'s stamps, list for list."""
+        self._ids: list[int] = []
+        """``_held``'s keys in order."""
 
     def receive(self, prediction: NeighbourPrediction) -> bool:
         """Keep ``prediction`` (in stamp order) unless it is the own one or a stamp already held; returns whether it was kept."""
-        if prediction.vehicle_id == self.own_id:
+        vid = prediction.vehicle_id
+        if vid == self.own_id:
             return False
-        held = self._held.setdefault(prediction.vehicle_id, [])
-        if held and prediction.stamp_s > held[-1].stamp_s:  # the usual case: newer than all held
-            held.append(prediction)
+        stamp = prediction.stamp_s
+        stamps = self._stamps.get(vid)
+        if stamps is None:
+            self._held[vid], self._stamps[vid] = [prediction], [stamp]
+            bisect.insort(self._ids, vid)
             return True
-        if any(p.stamp_s == prediction.stamp_s for p in held):
+        if stamps and stamp > stamps[-1]:  # the usual case in order: newer than all held
+            stamps.append(stamp)
+            self._held[vid].append(prediction)
+            return True
+        at = bisect.bisect_left(stamps, stamp)
+        if at < len(stamps) and stamps[at] == stamp:
             return False
-        held.append(prediction)
-        held.sort(key=lambda p: p.stamp_s)
+        stamps.insert(at, stamp)
+        self._held[vid].insert(at, prediction)
         return True
 
     def newest(self) -> dict[int, NeighbourPrediction]:
@@ -236,18 +253,25 @@ class NeighbourTable:
         Older ones are forgotten.
         """
         out = []
-        for vid in sorted(self._held):
-            held = self._held[vid]  # by stamp: the ones within the timeout are a tail, those not after t_s a head
+        timeout = self.timeout_s
+        gone = []
+        for vid in self._ids:
+            stamps = self._stamps[vid]  # in order: the ones within the timeout are a tail, those not after t_s a head
             first = 0
-            while first < len(held) and t_s - held[first].stamp_s > self.timeout_s:
+            while first < len(stamps) and t_s - stamps[first] > timeout:
                 first += 1
-            if first == len(held):
-                del self._held[vid]
+            if first == len(stamps):
+                gone.append(vid)
                 continue
+            held = self._held[vid]
             if first:
-                held = self._held[vid] = held[first:]
-            end = len(held)
-            while end > 0 and held[end - 1].stamp_s > t_s:
+                del stamps[:first]
+                del held[:first]
+            end = len(stamps)
+            while end > 0 and stamps[end - 1] > t_s:
                 end -= 1
             out.extend(held if end == len(held) else held[:end])
+        for vid in gone:
+            del self._held[vid], self._stamps[vid]
+            self._ids.remove(vid)
         return out

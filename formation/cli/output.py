@@ -68,6 +68,8 @@ def summary_table(metrics: dict) -> str:
         ("min obstacle clearance (m)", format_metric(metrics["min_obstacle_clearance_m"])),
         ("collisions / incursions", f"{metrics['collisions']} / {metrics['obstacle_incursions']}"),
         ("command violations", str(metrics["command_violations"])),
+        *([("missed deadlines (of agent-steps)", _missed(metrics["missed_deadlines"], s["solves"]))]
+          if metrics.get("transport") == "mavlink" else []),
         ("obstacle / collision avoidance steps",
          f"{metrics['obstacle_avoidance_steps']} / {metrics['collision_avoidance_steps']}"),
         (f"solver {s['name']}: solves, failures", f"{s['solves']}, {s['failures']}"),
@@ -77,3 +79,8 @@ def summary_table(metrics: dict) -> str:
     ]
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"  {k:<{width}}  {v}" for k, v in rows)
+
+
+def _missed(missed: int, steps: int) -> str:
+    """The deadlines missed over MAVLink, with their share of the agent-steps when there are any."""
+    return f"{missed} of {steps} ({100.0 * missed / steps:.1f} %)" if missed and steps else str(missed)

@@ -9,11 +9,15 @@ in a process group of its own, its output on its own pipe), and flies exactly as
 agent`` started from the shell: it runs the same command, handed the launcher's built
 problems (``args.problem_cache``; the controllers' Functions, each called on its own memory).
 
-The agents stay in the launcher's session. Linux schedules each session as one group
-(``sched_autogroup``, on by default in Debian and Ubuntu) and shares the CPU fairly between
-groups: with a session each, 50 agents were 50 groups against the bridge's one, which got a
-51st of the CPU while the agents computed, fell up to 1.4 s (wall) behind the clock at
-``--speedup 4``, and flew its frames late. In one session the agents share one group's part.
+In free run (``--speedup``) the agents stay in the launcher's session; in lockstep, and for
+any other command, each gets a session of its own (``in_own_session``). Linux schedules each
+session as one group (``sched_autogroup``, on by default in Debian and Ubuntu) and shares the
+CPU fairly between groups. With a session each, 50 agents were 50 groups against the bridge's
+one: it got a 51st of the CPU while they computed and fell 11-27 s (simulated) behind the
+clock at ``--speedup 4``. In one session the agents share one group's part and the world
+keeps the clock. Lockstep needs no such thing (the world waits for the agents), and there
+the agents of one group share the CPU in slices: each solve's wall time took in the others'
+turns (arrow20 at 20 aircraft: median 12-13 ms against 0.5 ms, the run's wall time the same).
 
 The protocol (``formation.run.agent_launcher`` is the other side):
 
@@ -115,6 +119,12 @@ def _built_problems(parser, argv: list[str]):
         return None
 
 
+def in_own_session(argv: list[str]) -> bool:
+    """Whether the forked ``argv`` gets a session of its own: all but a free-run agent (see the module's doc)."""
+    free_run = any(a == "--speedup" or a.startswith("--speedup=") for a in argv)
+    return not (is_agent_command(argv) and free_run)
+
+
 def _fork(slots: list[int], slot: int, argv: list[str], parser, problems) -> int:
     """Fork the agent of ``slot``; returns its pid (in the child: runs ``argv``, never returns)."""
     sys.stdout.flush()
@@ -125,7 +135,10 @@ def _fork(slots: list[int], slot: int, argv: list[str], parser, problems) -> int
         return pid
     status = 1
     try:
-        os.setpgid(0, 0)  # a process group of its own (signals), in the launcher's session (the CPU: see the module's doc)
+        if in_own_session(argv):
+            os.setsid()
+        else:
+            os.setpgid(0, 0)  # a process group of its own (signals), in the launcher's session
         null = os.open(os.devnull, os.O_RDONLY)
         os.dup2(null, 0)
         os.dup2(slots[slot], 1)

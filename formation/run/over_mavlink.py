@@ -110,9 +110,10 @@ class _Process:
     """A child process of the run, in a process group of its own; its output goes to ``log_path`` and is kept in
     ``lines``.
 
-    The bridge gets a session of its own too, the agents do not: Linux's ``sched_autogroup``
-    shares the CPU fairly between sessions, and the world must keep the clock however many
-    agents compete with it (``formation.cli.agent_launcher``'s doc has the numbers).
+    The bridge gets a session of its own, and so do the agents in lockstep; in free run they do
+    not: Linux's ``sched_autogroup`` shares the CPU fairly between sessions, and there the world
+    must keep the clock however many agents compete with it (``formation.cli.agent_launcher``'s
+    doc has the numbers).
 
     ``ready`` is set when the process prints a line ``ready``. ``started_s``, ``ready_s`` and
     ``flying_s`` (an agent's "in GUIDED: flying") are monotonic times, for the start-up report.
@@ -222,7 +223,8 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
             if sitl.proc.poll() is not None or time.monotonic() > ready_by:
                 raise RunFailure(f"the bridge (formation sitl) did not start: {sitl.last_words()}")
         for v, argv in enumerate(agent_argvs):
-            processes.append(_Process(f"agent {v + 1}", argv, work_dir / f"agent{v + 1}.log", launcher=launcher))
+            processes.append(_Process(f"agent {v + 1}", argv, work_dir / f"agent{v + 1}.log", launcher=launcher,
+                                      own_session=not options.speedup))
         if launcher is not None:
             launcher.close_input()
         if stream is not None:

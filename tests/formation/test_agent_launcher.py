@@ -7,6 +7,7 @@ import time
 
 import pytest
 
+from formation.cli.agent_launcher import in_own_session
 from formation.run.agent_launcher import AgentLauncher
 from tests.paths import SCENARIOS
 
@@ -30,8 +31,7 @@ def test_each_forked_process_has_its_output_status_and_process_group(tmp_path):
         assert refused.wait(timeout=30) == 2
         assert "--vehicle must be 1..5" in refused.stdout.read()
         assert other.wait(timeout=30) == 7
-        # a process group of its own, in the launcher's session: one scheduling group for all agents (autogroup)
-        assert other.stdout.read().split() == ["pgid", str(other.pid), "sid", str(os.getsid(launcher.proc.pid))]
+        assert other.stdout.read().split() == ["pgid", str(other.pid), "sid", str(other.pid)]  # a session of its own
         assert sleeper.stdout.readline().strip() == "up" and sleeper.poll() is None
         os.killpg(sleeper.pid, signal.SIGKILL)
         assert sleeper.wait(timeout=10) == -signal.SIGKILL
@@ -58,3 +58,11 @@ def test_sigterm_to_the_launcher_ends_what_it_forked(tmp_path):
             os.killpg(sleeper.pid, 0)
     finally:
         launcher.stop()
+
+
+def test_free_run_agents_share_the_launchers_session_and_the_others_get_their_own():
+    agent = [FORMATION, "agent", str(SCENARIOS / "paper_arrow.toml"), "--vehicle", "1"]
+    assert in_own_session(agent)  # lockstep: the world waits for it
+    assert not in_own_session([*agent, "--speedup", "4"])  # free run: one scheduling group with the other agents
+    assert not in_own_session([*agent, "--speedup=4"])
+    assert in_own_session([sys.executable, "-c", "pass", "--speedup", "4"])  # not an agent

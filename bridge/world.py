@@ -103,7 +103,8 @@ class WorldStats:
     """Wall time spent in telemetry out and commands in (everything but the plants and waiting)."""
     behind_max_s: float = 0.0
     """Free run: the most simulated time the world was behind the wall clock (times the speedup) before it caught
-    up (a world starved of CPU flies the frames it owes one after the other)."""
+    up (a world starved of CPU flies the frames it owes one after the other). Sampled before each pass: a world on
+    the clock shows up to a frame."""
     frames_late: int = 0
     """Free run: frames flown more than a frame after their wall time."""
 

@@ -11,9 +11,10 @@ problems (``args.problem_cache``; the controllers' Functions, each called on its
 
 In free run (``--speedup``) the agents stay in the launcher's session; in lockstep, and for
 any other command, each gets a session of its own (``in_own_session``). Linux schedules each
-session as one group (``sched_autogroup``, on by default in Debian and Ubuntu) and shares the
+session as one group (``sched_autogroup``, on by default in Debian and Ubuntu, for processes in the
+root CPU cgroup; under a CPU-limited container or slice the cgroup decides instead) and shares the
 CPU fairly between groups. With a session each, 50 agents were 50 groups against the bridge's
-one: it got a 51st of the CPU while they computed and fell 11-27 s (simulated) behind the
+one: it got a 51st of the CPU while they computed and fell 5.6-27 s (simulated) behind the
 clock at ``--speedup 4``. In one session the agents share one group's part and the world
 keeps the clock. Lockstep needs no such thing (the world waits for the agents), and there
 the agents of one group share the CPU in slices: each solve's wall time took in the others'
@@ -132,6 +133,11 @@ def _fork(slots: list[int], slot: int, argv: list[str], parser, problems) -> int
     pid = os.fork()
     if pid:
         os.close(slots[slot])  # the agent holds its end now
+        if not in_own_session(argv):  # its group exists before its pid is reported (a killpg may follow at once)
+            try:
+                os.setpgid(pid, pid)
+            except OSError:  # it did so itself already, or has gone
+                pass
         return pid
     status = 1
     try:

@@ -121,13 +121,14 @@ class _Process:
 
     def __init__(self, name: str, argv: list[str], log_path: Path, launcher: AgentLauncher | None = None,
                  own_session: bool = False) -> None:
-        """``launcher``: fork the process from it (``formation agent-launcher``) rather than start it afresh;
-        ``own_session``: in a session of its own (the bridge)."""
+        """``launcher``: fork the process from it (``formation agent-launcher``, which decides the session from the
+        command line) rather than start it afresh; ``own_session``: in a session of its own (the bridge, and lockstep
+        agents started afresh), else in this process's session (free-run agents started afresh)."""
         self.name = name
         self.log_path = log_path
         self._log = open(log_path, "w", encoding="utf-8")
         self.proc = launcher.launch(argv) if launcher is not None else subprocess.Popen(
-            argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
             env={**os.environ, "PYTHONUNBUFFERED": "1", PARENT_PID_ENV: str(os.getpid())},
             start_new_session=own_session, process_group=None if own_session else 0)
         self.started_s = time.monotonic()

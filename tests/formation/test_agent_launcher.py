@@ -9,6 +9,7 @@ import pytest
 
 from formation.cli.agent_launcher import in_own_session
 from formation.run.agent_launcher import AgentLauncher
+from tests.bridge.bridge_harness import free_base_port
 from tests.paths import SCENARIOS
 
 pytestmark = [pytest.mark.mavlink]
@@ -66,3 +67,20 @@ def test_free_run_agents_share_the_launchers_session_and_the_others_get_their_ow
     assert not in_own_session([*agent, "--speedup", "4"])  # free run: one scheduling group with the other agents
     assert not in_own_session([*agent, "--speedup=4"])
     assert in_own_session([sys.executable, "-c", "pass", "--speedup", "4"])  # not an agent
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="the launcher forks")
+def test_a_forked_free_run_agent_is_a_group_of_its_own_in_the_launchers_session(tmp_path):
+    port, exchange = free_base_port(), free_base_port() + 5  # nothing answers: the agent waits for a heartbeat
+    launcher = AgentLauncher(1, tmp_path / "launcher.log")
+    try:
+        agent = launcher.launch([FORMATION, "agent", str(SCENARIOS / "paper_arrow.toml"), "--vehicle", "1",
+                                 "--mavlink", f"udpin:127.0.0.1:{port}", "--exchange-port", str(exchange),
+                                 "--speedup", "4"])
+        assert os.getpgid(agent.pid) == agent.pid  # a group of its own (killpg)
+        assert os.getsid(agent.pid) == os.getsid(launcher.proc.pid)
+        os.killpg(agent.pid, signal.SIGKILL)
+        assert agent.wait(timeout=10) == -signal.SIGKILL
+        launcher.close_input()
+    finally:
+        launcher.stop()

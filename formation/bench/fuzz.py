@@ -123,10 +123,21 @@ def fuzz_bridge(scenario: Scenario, count: int, seed: int, out_dir: Path, base_p
                 out_of_limits += _check(world)
                 _listen(listeners, last_heard, longest)
                 time.sleep(0.002)  # a fast sender, not a flood (the flood has its own test)
-        end = time.monotonic() + 2.0
-        while time.monotonic() < end:  # what is still queued gets read
+        # What is still queued gets read. The kernel reports its drops with each datagram it queues
+        # (SO_RXQ_OVFL): those after the last one queued (the burst ended on a full buffer, the world
+        # busy) would go unreported. A heartbeat every 0.1 s meanwhile is queued once there is room,
+        # and carries the final count.
+        beat = new_codec(GCS_SYSTEM, GCS_COMPONENT).heartbeat_encode(
+            mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(new_codec(GCS_SYSTEM, GCS_COMPONENT))
+        hostile, end, next_beat = sent, time.monotonic() + 2.0, 0.0
+        while time.monotonic() < end:
+            if time.monotonic() >= next_beat:
+                raw.sendto(beat, target)
+                sent += 1
+                next_beat = time.monotonic() + 0.1
             _listen(listeners, last_heard, longest)
             time.sleep(0.01)
+        time.sleep(0.2)  # the last heartbeat read
     finally:
         stop.set()
         thread.join(timeout=10)
@@ -136,7 +147,7 @@ def fuzz_bridge(scenario: Scenario, count: int, seed: int, out_dir: Path, base_p
         for e in world.endpoints:
             e.close()
     c = world.endpoints[0].counters
-    return {"inputs": sent, "by_kind": kinds, "crashes": len(failures) + (1 if thread.is_alive() else 0),
+    return {"inputs": hostile, "by_kind": kinds, "crashes": len(failures) + (1 if thread.is_alive() else 0),
             "crash_reasons": failures, "stalls": sum(gap > STALL_S for gap in longest),
             "longest_silence_s": max(longest), "out_of_limits": out_of_limits,
             "unaccounted": sent - c.datagrams_in - c.datagrams_dropped, "datagrams_read": c.datagrams_in,

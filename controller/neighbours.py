@@ -232,7 +232,7 @@ class NeighbourTable:
             self._held[vid], self._stamps[vid] = [prediction], [stamp]
             bisect.insort(self._ids, vid)
             return True
-        if stamps and stamp > stamps[-1]:  # the usual case in order: newer than all held
+        if stamp > stamps[-1]:  # the usual case in order: newer than all held (a neighbour's list is never empty)
             stamps.append(stamp)
             self._held[vid].append(prediction)
             return True

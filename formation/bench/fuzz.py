@@ -127,8 +127,8 @@ def fuzz_bridge(scenario: Scenario, count: int, seed: int, out_dir: Path, base_p
         # (SO_RXQ_OVFL): those after the last one queued (the burst ended on a full buffer, the world
         # busy) would go unreported. A heartbeat every 0.1 s meanwhile is queued once there is room,
         # and carries the final count.
-        beat = new_codec(GCS_SYSTEM, GCS_COMPONENT).heartbeat_encode(
-            mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(new_codec(GCS_SYSTEM, GCS_COMPONENT))
+        codec = new_codec(GCS_SYSTEM, GCS_COMPONENT)
+        beat = codec.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(codec)
         hostile, end, next_beat = sent, time.monotonic() + 2.0, 0.0
         while time.monotonic() < end:
             if time.monotonic() >= next_beat:

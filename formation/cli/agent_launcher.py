@@ -42,19 +42,14 @@ import signal
 import sys
 import time
 import traceback
-from pathlib import Path
 
+from formation.run.agent_launcher import in_own_session, is_agent_command
 from formation.run.lifetime import PARENT_PID_ENV, Terminated, die_with_parent, terminate_on_sigterm
 
-__all__ = ["cmd_agent_launcher", "is_agent_command"]
+__all__ = ["cmd_agent_launcher"]
 
 _STOP_GRACE_S = 5.0
 """Seconds the agents have to end after the launcher's SIGTERM, before SIGKILL."""
-
-
-def is_agent_command(argv: list[str]) -> bool:
-    """Whether ``argv`` is a ``formation agent`` command line (which the launcher runs in the forked process)."""
-    return len(argv) >= 2 and Path(argv[0]).name == "formation" and argv[1] == "agent"
 
 
 def cmd_agent_launcher(args) -> int:
@@ -118,12 +113,6 @@ def _built_problems(parser, argv: list[str]):
         return agent_problems(parser.parse_args(argv[1:]))
     except (SystemExit, Exception):  # noqa: BLE001  the agent reports its own error in its own output
         return None
-
-
-def in_own_session(argv: list[str]) -> bool:
-    """Whether the forked ``argv`` gets a session of its own: all but a free-run agent (see the module's doc)."""
-    free_run = any(a == "--speedup" or a.startswith("--speedup=") for a in argv)
-    return not (is_agent_command(argv) and free_run)
 
 
 def _fork(slots: list[int], slot: int, argv: list[str], parser, problems) -> int:

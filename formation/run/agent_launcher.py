@@ -20,11 +20,23 @@ from pathlib import Path
 
 from formation.run.lifetime import PARENT_PID_ENV
 
-__all__ = ["AgentLauncher", "ForkedProcess", "LAUNCHER_LOST"]
+__all__ = ["AgentLauncher", "ForkedProcess", "LAUNCHER_LOST", "is_agent_command", "in_own_session"]
 
 LAUNCHER_LOST = 1
 """The status of an agent whose exit the launcher did not report (the launcher itself ended first)."""
 _PID_WAIT_S = 30.0
+
+
+def is_agent_command(argv: list[str]) -> bool:
+    """Whether ``argv`` is a ``formation agent`` command line (which the launcher runs in the forked process)."""
+    return len(argv) >= 2 and Path(argv[0]).name == "formation" and argv[1] == "agent"
+
+
+def in_own_session(argv: list[str]) -> bool:
+    """Whether a child of the run or of the launcher running ``argv`` gets a session of its own: all but a free-run
+    agent (``formation.cli.agent_launcher``'s doc has why)."""
+    free_run = any(a == "--speedup" or a.startswith("--speedup=") for a in argv)
+    return not (is_agent_command(argv) and free_run)
 
 
 class ForkedProcess:

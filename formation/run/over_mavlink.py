@@ -34,7 +34,7 @@ from agent.telemetry_state import state_from_telemetry
 from formation.results.metrics import compute_metrics, weather_of
 from formation.results.record import RunRecord, priority_ranks
 from formation.results.truth import TruthSummary
-from formation.run.agent_launcher import AgentLauncher
+from formation.run.agent_launcher import AgentLauncher, in_own_session
 from formation.run.lifetime import PARENT_PID_ENV
 from formation.run.result import RunResult
 from formation.scenario import Scenario
@@ -111,22 +111,21 @@ class _Process:
     ``lines``.
 
     The bridge gets a session of its own, and so do the agents in lockstep; in free run they do
-    not: Linux's ``sched_autogroup`` shares the CPU fairly between sessions, and there the world
-    must keep the clock however many agents compete with it (``formation.cli.agent_launcher``'s
-    doc has the numbers).
+    not (``in_own_session``, the launcher's rule too): Linux's ``sched_autogroup`` shares the CPU
+    fairly between sessions, and there the world must keep the clock however many agents compete
+    with it (``formation.cli.agent_launcher``'s doc has the numbers).
 
     ``ready`` is set when the process prints a line ``ready``. ``started_s``, ``ready_s`` and
     ``flying_s`` (an agent's "in GUIDED: flying") are monotonic times, for the start-up report.
     """
 
-    def __init__(self, name: str, argv: list[str], log_path: Path, launcher: AgentLauncher | None = None,
-                 own_session: bool = False) -> None:
-        """``launcher``: fork the process from it (``formation agent-launcher``, which decides the session from the
-        command line) rather than start it afresh; ``own_session``: in a session of its own (the bridge, and lockstep
-        agents started afresh), else in this process's session (free-run agents started afresh)."""
+    def __init__(self, name: str, argv: list[str], log_path: Path, launcher: AgentLauncher | None = None) -> None:
+        """``launcher``: fork the process from it (``formation agent-launcher``) rather than start it afresh. Either
+        way ``in_own_session`` decides its session."""
         self.name = name
         self.log_path = log_path
         self._log = open(log_path, "w", encoding="utf-8")
+        own_session = in_own_session(argv)
         self.proc = launcher.launch(argv) if launcher is not None else subprocess.Popen(
             argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
             env={**os.environ, "PYTHONUNBUFFERED": "1", PARENT_PID_ENV: str(os.getpid())},
@@ -217,15 +216,14 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     launcher = AgentLauncher(n, work_dir / "agent-launcher.log", warm=agent_argvs[0]) \
         if options.fork_agents and hasattr(os, "fork") else None  # builds the controller while the bridge starts
     try:
-        sitl = _Process("sitl", sitl_argv, work_dir / "sitl.log", own_session=True)
+        sitl = _Process("sitl", sitl_argv, work_dir / "sitl.log")
         processes.append(sitl)
         ready_by = time.monotonic() + options.startup_timeout_s
         while not sitl.ready.wait(0.2):
             if sitl.proc.poll() is not None or time.monotonic() > ready_by:
                 raise RunFailure(f"the bridge (formation sitl) did not start: {sitl.last_words()}")
         for v, argv in enumerate(agent_argvs):
-            processes.append(_Process(f"agent {v + 1}", argv, work_dir / f"agent{v + 1}.log", launcher=launcher,
-                                      own_session=not options.speedup))
+            processes.append(_Process(f"agent {v + 1}", argv, work_dir / f"agent{v + 1}.log", launcher=launcher))
         if launcher is not None:
             launcher.close_input()
         if stream is not None:

@@ -7,8 +7,7 @@ import time
 
 import pytest
 
-from formation.cli.agent_launcher import in_own_session
-from formation.run.agent_launcher import AgentLauncher
+from formation.run.agent_launcher import AgentLauncher, in_own_session
 from tests.bridge.bridge_harness import free_base_port
 from tests.paths import SCENARIOS
 

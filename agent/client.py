@@ -37,7 +37,7 @@ import numpy as np
 from agent.neighbour_link import NeighbourLink
 from agent.reach import far_neighbours
 from agent.telemetry_state import TelemetryPairs, state_from_telemetry
-from agent.traffic import TrafficTable
+from agent.traffic import TRAFFIC_INTERVAL_S, TrafficTable
 from controller import FormationNmpc
 from mavlink.connection import close_connection, mavutil, sent_together
 from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, mavlink
@@ -222,11 +222,12 @@ class _Pilot:
 
     def _want_traffic(self, wanted: bool) -> None:
         """ADSB_VEHICLE (the others' positions: N - 1 messages each time) at 1 Hz while the stand-ins need it (a
-        neighbour silent, or about to time out: ``TrafficTable.needed``), off otherwise. Every agent taking every
-        other aircraft's report each second was N squared messages that the world encoded and the agents parsed,
-        for nothing while all are heard (20 aircraft over MAVLink: a flight of 7.2-8.3 s took 6.7 s without them)."""
+        neighbour that may come within reach silent, or about to time out: ``TrafficTable.needed``), off otherwise.
+        Every agent taking every other aircraft's report each second was N squared messages that the world encoded
+        and the agents parsed, for nothing while all are heard (20 aircraft over MAVLink: a flight of 7.2-8.3 s took
+        6.7 s without them)."""
         if wanted != self.traffic_wanted:
-            self._set_interval(mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, 1e6 if wanted else -1)
+            self._set_interval(mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, TRAFFIC_INTERVAL_S * 1e6 if wanted else -1)
             self.traffic_wanted = wanted
 
     def enter_guided(self, heartbeat) -> bool:
@@ -389,7 +390,8 @@ class _Pilot:
         state = state_from_telemetry(config.origin, gpi, attitude, self.psi, wind)
         self.psi = state[2]
         heard = self.link.poll(t, self.ts)
-        self._want_traffic(self.traffic.needed(heard, t, self.ts, self.link.table.timeout_s))
+        self._want_traffic(self.traffic.needed(heard, t, self.ts, self.link.table.timeout_s,
+                                               lambda awaited: self._beyond_traffic_reach(awaited, t, state, wind)))
         heard = heard + self.traffic.stand_ins(heard, t, self.ts, self.nmpc.settings.horizon_steps)
         result = self.nmpc.step(t, state, heard, wind)
         self.link.publish(self.nmpc.prediction_message(t, result), self._far_neighbours(t, state, wind))
@@ -415,6 +417,15 @@ class _Pilot:
         steps = self.link.heartbeat_steps + 1 + self.link.max_delay_steps + settings.priority_lag_steps
         return far_neighbours(self.link.table.newest(), state[:2], t, self.nmpc.encounter_rules, speed,
                               2 * steps * settings.sample_time_s)
+
+    def _beyond_traffic_reach(self, awaited: dict, t: float, state: np.ndarray, wind) -> frozenset[int]:
+        """The neighbours of ``awaited`` (silent, or about to time out) that stay out of reach until a stand-in asked
+        for now could be flown: a report comes within ``TRAFFIC_INTERVAL_S``, is flown at the next step, and the
+        controller judges reach with the priority's lag; the age of what was last heard of each is added."""
+        settings = self.nmpc.settings
+        speed = settings.limits.speed_max_m_s + math.hypot(*wind)
+        uncertain_s = TRAFFIC_INTERVAL_S + (2 + settings.priority_lag_steps) * settings.sample_time_s
+        return far_neighbours(awaited, state[:2], t, self.nmpc.encounter_rules, speed, uncertain_s)
 
     def _command(self, t_ms: int, command) -> tuple[float, float]:
         """MAV_CMD_GUIDED_CHANGE_SPEED when the airspeed changed, then SET_ATTITUDE_TARGET answering ``t_ms``."""

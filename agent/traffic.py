@@ -9,12 +9,18 @@ over the horizon. It is marked as avoiding an obstacle, so that it takes priorit
 aircraft without a controller cannot yield, the others must. Only a neighbour once heard on
 the exchange and silent since gets a stand-in: before the first predictions arrive (the
 first steps of a run) traffic changes nothing. ``needed`` says when the agent must ask for
-the reports (only then: N - 1 of them a second for each agent).
+the reports (only then: N - 1 of them a second for each agent): while a neighbour that may come
+within reach is silent or about to time out (``awaited``). One provably out of reach would be
+skipped by the controller anyway; asking for it too made the reports an overload's amplifier. A
+free run short of CPU delivers the heartbeats of far neighbours (``agent.reach``) a little late,
+so some far neighbour was always about to time out, and every agent took N - 1 reports a second:
+at 100 aircraft about 2 million in 200 s.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,7 +29,10 @@ from controller.neighbours import NeighbourPrediction
 from mavlink.dialect import mavlink
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 
-__all__ = ["TrafficReport", "TrafficTable"]
+__all__ = ["TrafficReport", "TrafficTable", "TRAFFIC_INTERVAL_S"]
+
+TRAFFIC_INTERVAL_S = 1.0
+"""How often the vehicle reports the other aircraft while an agent asks for them."""
 
 
 @dataclass(frozen=True)
@@ -48,7 +57,8 @@ class TrafficTable:
         self.origin = origin
         self.max_age_s = max_age_s
         self._reports: dict[int, TrafficReport] = {}
-        self._ever_heard: set[int] = set()
+        self._last_heard: dict[int, NeighbourPrediction] = {}
+        """The newest prediction heard on the exchange of each neighbour ever heard."""
 
     def take(self, msg, time_s: float) -> bool:
         """Keep ADSB_VEHICLE ``msg`` heard at ``time_s``; False (and ignored) unless it is another aircraft of the
@@ -68,19 +78,32 @@ class TrafficTable:
 
     def silent(self, heard: list[NeighbourPrediction]) -> set[int]:
         """The neighbours heard on the exchange before and missing from ``heard`` now (those that get stand-ins)."""
-        present = {p.vehicle_id for p in heard}
-        self._ever_heard |= present
-        return self._ever_heard - present
-
-    def needed(self, heard: list[NeighbourPrediction], t_s: float, sample_time_s: float, timeout_s: float) -> bool:
-        """Whether traffic reports are needed by the next step: a neighbour is silent (``silent``), or one heard now
-        will have timed out by then unless a newer prediction comes (its report must be there when it does)."""
-        if self.silent(heard):
-            return True
-        newest: dict[int, float] = {}
+        last = self._last_heard
         for p in heard:
-            newest[p.vehicle_id] = max(p.stamp_s, newest.get(p.vehicle_id, p.stamp_s))
-        return any(t_s + sample_time_s - stamp > timeout_s + 1e-9 for stamp in newest.values())
+            known = last.get(p.vehicle_id)
+            if known is None or p.stamp_s > known.stamp_s:
+                last[p.vehicle_id] = p
+        return last.keys() - {p.vehicle_id for p in heard}
+
+    def awaited(self, heard: list[NeighbourPrediction], t_s: float, sample_time_s: float,
+                timeout_s: float) -> dict[int, NeighbourPrediction]:
+        """The neighbours whose stand-in the next step may want, each with the newest prediction heard of it: those
+        silent (``silent``), and those heard now that will have timed out by then unless a newer prediction comes
+        (their report must be there when they do)."""
+        newest: dict[int, NeighbourPrediction] = {}
+        for p in heard:
+            if p.vehicle_id not in newest or p.stamp_s > newest[p.vehicle_id].stamp_s:
+                newest[p.vehicle_id] = p
+        out = {vid: p for vid, p in newest.items() if t_s + sample_time_s - p.stamp_s > timeout_s + 1e-9}
+        out.update((vid, self._last_heard[vid]) for vid in self.silent(heard))
+        return out
+
+    def needed(self, heard: list[NeighbourPrediction], t_s: float, sample_time_s: float, timeout_s: float,
+               out_of_reach: Callable[[dict[int, NeighbourPrediction]], frozenset[int]] | None = None) -> bool:
+        """Whether traffic reports are needed by the next step: a neighbour is ``awaited`` that ``out_of_reach``
+        (given the awaited ones, it returns the ids of those provably out of reach) does not exclude."""
+        awaited = self.awaited(heard, t_s, sample_time_s, timeout_s)
+        return bool(awaited) and (out_of_reach is None or bool(awaited.keys() - out_of_reach(awaited)))
 
     def stand_ins(self, heard: list[NeighbourPrediction], t_s: float, sample_time_s: float,
                   horizon_steps: int) -> list[NeighbourPrediction]:

@@ -4,8 +4,10 @@ import math
 
 import numpy as np
 
+from agent.reach import far_neighbours
 from agent.traffic import TrafficTable
 from bridge.vehicle import SimulatedPlane, VehicleLimits
+from controller.encounters import EncounterRules
 from controller.neighbours import NeighbourPrediction
 from mavlink.dialect import mavlink, new_codec
 from mission.geodetic import GeodeticOrigin
@@ -75,3 +77,36 @@ def test_traffic_is_needed_only_for_a_silent_neighbour_or_one_about_to_time_out(
     assert not table.needed(heard((1, 7.5), (2, 9.5)), 10.0, ts, timeout)  # 1 is 2.5 s old: kept at the next step
     assert table.needed(heard((1, 7.0), (2, 9.5)), 10.0, ts, timeout)  # 3.5 s old at the next step: dropped then
     assert table.needed(heard((2, 10.0)), 10.5, ts, timeout)  # 1 is silent
+
+
+def test_traffic_is_not_needed_for_a_neighbour_out_of_reach_until_it_may_come_within_it():
+    """A silent neighbour far away, or a far one whose heartbeat is about to time out, needs no stand-in yet: the
+    controller would skip it. Once it may be within reach (its last known position aging), the reports are asked."""
+    rules = EncounterRules(encounter_radius_m=1200.0, conflict_miss_m=400.0, lookahead_s=20.0)
+    ts, timeout = 0.5, 3.0
+
+    def at(vid, stamp_s, north_m):
+        return NeighbourPrediction(vid, stamp_s, ts, np.array([[north_m, 0.0]] * 6), 5.0, False)
+
+    def beyond(t_s):  # reach 1.2 km + 2 x 200 m/s x (20 s + 2.5 s + age): 10.2 km for a fresh position
+        return lambda awaited: far_neighbours(awaited, np.zeros(2), t_s, rules, 200.0, 2.5)
+
+    assert rules.reach_m(200.0, 2.5) == 10200.0
+    near, far = at(1, 9.5, 3000.0), at(2, 9.5, 15000.0)
+    table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
+    assert not table.needed([near, far], 10.0, ts, timeout, beyond(10.0))  # both heard, fresh
+    assert table.needed([far], 10.5, ts, timeout, beyond(10.5))  # the near one silent: asked at once
+
+    table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
+    assert not table.needed([near, far], 10.0, ts, timeout, beyond(10.0))
+    assert table.needed([near], 10.5, ts, timeout)  # the far one silent: asked when reach is not judged ...
+    assert not table.needed([near], 10.5, ts, timeout, beyond(10.5))  # ... not when it is (1 s old: 10.6 km)
+    # silent since 9.5 s at 15 km: within 1.2 + 0.4 x (22.5 s + age) km once it is 12 s old
+    assert not table.needed([at(1, 20.5, 3000.0)], 21.0, ts, timeout, beyond(21.0))
+    assert table.needed([at(1, 21.0, 3000.0)], 21.5, ts, timeout, beyond(21.5))
+
+    table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
+    late = at(2, 7.0, 15000.0)  # its heartbeat 3.5 s old at the next step: it will have timed out by then
+    assert table.needed([near, late], 10.0, ts, timeout)
+    assert not table.needed([near, late], 10.0, ts, timeout, beyond(10.0))
+    assert table.needed([near, at(2, 7.0, 9000.0)], 10.0, ts, timeout, beyond(10.0))  # one within reach is asked

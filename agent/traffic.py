@@ -78,24 +78,31 @@ class TrafficTable:
 
     def silent(self, heard: list[NeighbourPrediction]) -> set[int]:
         """The neighbours heard on the exchange before and missing from ``heard`` now (those that get stand-ins)."""
-        last = self._last_heard
+        return self._last_heard.keys() - self._remember(heard).keys()
+
+    def _remember(self, heard: list[NeighbourPrediction]) -> dict[int, NeighbourPrediction]:
+        """The newest prediction of each neighbour in ``heard``, kept as the newest heard of it unless one newer was."""
+        newest: dict[int, NeighbourPrediction] = {}
         for p in heard:
-            known = last.get(p.vehicle_id)
+            known = newest.get(p.vehicle_id)
             if known is None or p.stamp_s > known.stamp_s:
-                last[p.vehicle_id] = p
-        return last.keys() - {p.vehicle_id for p in heard}
+                newest[p.vehicle_id] = p
+        last = self._last_heard
+        for vid, p in newest.items():
+            known = last.get(vid)
+            if known is None or p.stamp_s > known.stamp_s:
+                last[vid] = p
+        return newest
 
     def awaited(self, heard: list[NeighbourPrediction], t_s: float, sample_time_s: float,
                 timeout_s: float) -> dict[int, NeighbourPrediction]:
         """The neighbours whose stand-in the next step may want, each with the newest prediction heard of it: those
         silent (``silent``), and those heard now that will have timed out by then unless a newer prediction comes
         (their report must be there when they do)."""
-        newest: dict[int, NeighbourPrediction] = {}
-        for p in heard:
-            if p.vehicle_id not in newest or p.stamp_s > newest[p.vehicle_id].stamp_s:
-                newest[p.vehicle_id] = p
+        newest = self._remember(heard)
+        last = self._last_heard
         out = {vid: p for vid, p in newest.items() if t_s + sample_time_s - p.stamp_s > timeout_s + 1e-9}
-        out.update((vid, self._last_heard[vid]) for vid in self.silent(heard))
+        out.update((vid, last[vid]) for vid in last.keys() - newest.keys())
         return out
 
     def needed(self, heard: list[NeighbourPrediction], t_s: float, sample_time_s: float, timeout_s: float,

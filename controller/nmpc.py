@@ -7,9 +7,9 @@ predictions) enters as the parameter vector.
 
 Solver outcomes (``NmpcStep.outcome``): ``solved`` (converged), ``iterate`` (the solver stopped
 on its iteration limit or on a tiny step, and its last iterate is primal-feasible: the
-rate limits and bounds hold, the cost is finite; it is used as a solution, since the
-Gauss-Newton SQP converges only linearly far from the slot and such iterates have usually
-converged to 6-7 digits), or ``failed`` (infeasible, NaN, or any other status). A failed
+rate limits and bounds hold, the cost is finite; it is used as a solution: such iterates
+have usually converged to 6-7 digits in the cost, and with sqp-rti every step ends so), or
+``failed`` (infeasible, NaN, or any other status). A failed
 solve is never hidden: it is counted and the command falls back to the shifted previous
 plan, which satisfies the bounds and the rate limits by construction because it was
 feasible when it was made. After ``reinit_after_failures`` failures in a row the fallback

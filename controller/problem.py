@@ -2,10 +2,18 @@
 
 Single shooting over the N commands, scaled to [-1, 1]. The cost is a sum of squared
 residuals (tracking, smooth penalties) plus, in "paper" mode, the linear penalty terms of
-(3.3) and (3.6). The solver gets the Gauss-Newton Hessian 2 J^T J of the squares: positive
-semi-definite by construction, so the SQP needs no convexification (the linear terms have
-no curvature). What changes from step to step enters as the parameter vector p, laid out
-by :func:`parameter_layout`.
+(3.3) and (3.6). The SQP solvers get a Hessian built from the squares (the linear terms have
+no curvature):
+- sqp-rti (one iteration a step) the Gauss-Newton 2 J^T J, positive semi-definite by construction;
+- sqpmethod the exact Hessian of the tracking residuals' squares plus the Gauss-Newton one of
+  the rest (the penalties, with their kinks, and the command steps), its eigenvalues clipped to
+  make it positive definite (``controller.solvers.CONVEXIFY_OPTIONS``). Far from the slot the
+  tracking residuals are large and Gauss-Newton misses their curvature: with it alone the SQP
+  converged only linearly (arrow20 at 20 aircraft, 60 s: 9 iterations a solve on average, 30,
+  the limit, in 9 % of them; now 2.6 and none). The exact Hessian of every term did better still
+  there (1.2), but at the penalties' kinks its steps failed the line search (6 failed solves in
+  the 100-seed sweep of paper_arrow, against none).
+What changes from step to step enters as the parameter vector p, laid out by :func:`parameter_layout`.
 """
 
 from __future__ import annotations
@@ -130,6 +138,7 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
 
     cost = _CostTerms()
     _add_tracking(cost, s, X, u, ca.reshape(parts["track"], TRACK_COLUMNS, n + 1), correction)
+    n_tracking = len(cost.residuals)
     obstacle_raw = _add_obstacles(cost, s, X, wind, parts["obstacles"], n_obstacles)
     _add_neighbours(cost, s, X, wind, parts["neighbours"])
 
@@ -140,7 +149,8 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     u_prev_scaled = (parts["u_prev"] - u_mid_dm) / u_half_dm
     g = ca.vec(ca.horzcat(z[:, 0] - u_prev_scaled, z[:, 1:] - z[:, :-1]))
     zv = ca.vec(z)
-    hessian = _gauss_newton_hessian(r, zv, p, g, n)
+    hessian = _gauss_newton_hessian(r, zv, p, g, n) if s.solver == "sqp-rti" else \
+        _structured_hessian(r, n_tracking, zv, p, g, n)
     solver = make_solver(s.solver, {"x": zv, "p": p, "f": f, "g": g}, hessian)
     rollout = ca.Function("rollout", [zv, p], [ca.densify(X)])
     guess = ca.Function("guess", [zv, p], [ca.densify(X), ca.densify(ca.vertcat(*obstacle_raw)) if obstacle_raw
@@ -148,7 +158,7 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     library = None
     if compile_c is not None and s.compiled and s.solver in COMPILABLE:
         oracle = ca.Function("nlp", [zv, p], [f, g], ["x", "p"], ["f", "g"])
-        # sqpmethod's nlp_hess_l is ``hessian``; ipopt's its exact Hessian
+        # sqp-rti's nlp_hess_l is ``hessian``; sqpmethod's and ipopt's the exact Hessian
         functions = [oracle, *(solver.get_function(name) for name in solver.get_function()), rollout, guess]
         library = compile_c("formation_nlp", fingerprint(functions), lambda: c_sources("formation_nlp", functions))
         if library is not None:
@@ -307,6 +317,24 @@ def _add_neighbours(cost: _CostTerms, s: NmpcSettings, X, wind, neighbour_params
                                 safe.collision_lookahead_s)
                 miss = ca.sqrt((rel_n + t_cpa * w_n) ** 2 + (rel_e + t_cpa * w_e) ** 2 + 1.0)
                 cost.add(b_w / n, cpa_switch * ca.fmax((d_d - miss) / d_d, 0))
+
+
+def _structured_hessian(r, n_tracking: int, zv, p, g, n: int) -> ca.Function:
+    """``nlp_hess_l``: lam_f times the exact Hessian of the tracking residuals' squares (the first ``n_tracking`` of
+    r: smooth, and large far from the slot) plus the Gauss-Newton 2 J^T J of the others (penalties with kinks,
+    linear command steps) and the ridge; convexified by the solver (``controller.solvers.CONVEXIFY_OPTIONS``)."""
+    tracking, rest = r[:n_tracking], r[n_tracking:]
+    jac_rest = ca.jacobian(rest, zv)
+    exact = ca.hessian(ca.sumsqr(tracking), zv)[0]
+    lam_f = ca.SX.sym("lam_f")
+    lam_g = ca.SX.sym("lam_g", g.shape[0])
+    return ca.Function(
+        "nlp_hess_l",
+        [zv, p, lam_f, lam_g],
+        [ca.densify(lam_f * (exact + 2 * ca.mtimes(jac_rest.T, jac_rest) + 2 * _HESSIAN_RIDGE * ca.DM.eye(2 * n)))],
+        ["x", "p", "lam_f", "lam_g"],
+        ["hess_gamma_x_x"],
+    )
 
 
 def _gauss_newton_hessian(r, zv, p, g, n: int) -> ca.Function:

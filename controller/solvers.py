@@ -17,7 +17,7 @@ from typing import Iterator
 
 import casadi as ca
 
-__all__ = ["SOLVERS", "COMPILABLE", "ITERATE_STATUSES", "make_solver", "without_qpoases_banner"]
+__all__ = ["SOLVERS", "COMPILABLE", "ITERATE_STATUSES", "CONVEXIFY_OPTIONS", "make_solver", "without_qpoases_banner"]
 
 SOLVERS = ("sqpmethod", "sqp-rti", "ipopt", "uno")
 """``sqp-rti`` is the real-time iteration: one Gauss-Newton SQP step per control step, warm-started."""
@@ -41,6 +41,17 @@ _QPOASES_BANNER = re.compile(
 )
 
 
+CONVEXIFY_OPTIONS = {
+    # sqpmethod's Hessian has the exact curvature of the tracking residuals (``controller.problem``), which may be
+    # indefinite: its eigenvalues are clipped to make it positive definite.
+    "convexify_strategy": "eigen-clip",
+    # casadi's symmetric Schur iteration stops at 200 by default, and then the convexification fails and so does
+    # the solve (2 of 600 steps of the NMPC bench scene; casadi issue #2973); a 10 x 10 matrix converges well within.
+    "max_iter_eig": 10_000,
+}
+"""sqpmethod's options for its convexified Hessian (``make_solver``); sqp-rti's Gauss-Newton one needs none."""
+
+
 def _options(name: str) -> tuple[str, dict]:
     # calc_lam_p: the multipliers of the parameters are never used, and computing them (a
     # reverse sweep over the ~150 parameters after every solve) took a third of the call.
@@ -58,6 +69,7 @@ def _options(name: str) -> tuple[str, dict]:
             "max_iter": 1 if name == "sqp-rti" else 30,
             "tol_pr": 1e-6,
             "tol_du": 1e-6,
+            **({} if name == "sqp-rti" else CONVEXIFY_OPTIONS),
         }
     if name == "ipopt":
         return "ipopt", {
@@ -80,9 +92,9 @@ def make_solver(name: str, nlp: dict | str, gauss_newton_hessian: ca.Function | 
     """``nlpsol`` for ``nlp`` (its expressions, or the path of a compiled library of its Functions,
     ``controller.native``) with the project's options for solver ``name``.
 
-    ``gauss_newton_hessian`` (signature of casadi's ``nlp_hess_l``) replaces the exact
-    Hessian of the Lagrangian in the SQP solvers, where a positive semi-definite model
-    matters; ipopt keeps its exact Hessian.
+    ``gauss_newton_hessian`` (signature of casadi's ``nlp_hess_l``: the project's Hessian,
+    ``controller.problem``) replaces the exact Hessian of the Lagrangian in the SQP solvers;
+    sqpmethod convexifies it (``CONVEXIFY_OPTIONS``); ipopt keeps its exact Hessian.
     """
     plugin, options = _options(name)
     if gauss_newton_hessian is not None and plugin == "sqpmethod":

@@ -37,7 +37,7 @@ import numpy as np
 from agent.neighbour_link import NeighbourLink
 from agent.reach import far_neighbours
 from agent.telemetry_state import TelemetryPairs, state_from_telemetry
-from agent.traffic import TRAFFIC_INTERVAL_S, TrafficTable
+from agent.traffic import TRAFFIC_INTERVAL_S, TrafficTable, stand_in_delay_s
 from controller import FormationNmpc
 from mavlink.connection import close_connection, mavutil, sent_together
 from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, mavlink
@@ -413,19 +413,20 @@ class _Pilot:
     def _far_neighbours(self, t: float, state: np.ndarray, wind) -> frozenset[int]:
         """The neighbours provably out of reach (``agent.reach``): they get this prediction on heartbeats only."""
         settings = self.nmpc.settings
-        speed = settings.limits.speed_max_m_s + math.hypot(*wind)
         steps = self.link.heartbeat_steps + 1 + self.link.max_delay_steps + settings.priority_lag_steps
-        return far_neighbours(self.link.table.newest(), state[:2], t, self.nmpc.encounter_rules, speed,
-                              2 * steps * settings.sample_time_s)
+        return far_neighbours(self.link.table.newest(), state[:2], t, self.nmpc.encounter_rules,
+                              self._ground_speed_bound(wind), 2 * steps * settings.sample_time_s)
 
     def _beyond_traffic_reach(self, awaited: dict, t: float, state: np.ndarray, wind) -> frozenset[int]:
         """The neighbours of ``awaited`` (silent, or about to time out) that stay out of reach until a stand-in asked
-        for now could be flown: a report comes within ``TRAFFIC_INTERVAL_S``, is flown at the next step, and the
-        controller judges reach with the priority's lag; the age of what was last heard of each is added."""
+        for now could count (``stand_in_delay_s``); the age of what was last heard of each is added."""
         settings = self.nmpc.settings
-        speed = settings.limits.speed_max_m_s + math.hypot(*wind)
-        uncertain_s = TRAFFIC_INTERVAL_S + (2 + settings.priority_lag_steps) * settings.sample_time_s
-        return far_neighbours(awaited, state[:2], t, self.nmpc.encounter_rules, speed, uncertain_s)
+        return far_neighbours(awaited, state[:2], t, self.nmpc.encounter_rules, self._ground_speed_bound(wind),
+                              stand_in_delay_s(settings.sample_time_s, settings.priority_lag_steps))
+
+    def _ground_speed_bound(self, wind) -> float:
+        """No aircraft flies faster over the ground than the fastest airspeed plus the wind."""
+        return self.nmpc.settings.limits.speed_max_m_s + math.hypot(*wind)
 
     def _command(self, t_ms: int, command) -> tuple[float, float]:
         """MAV_CMD_GUIDED_CHANGE_SPEED when the airspeed changed, then SET_ATTITUDE_TARGET answering ``t_ms``."""

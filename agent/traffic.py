@@ -14,7 +14,9 @@ within reach is silent or about to time out (``awaited``). One provably out of r
 skipped by the controller anyway; asking for it too made the reports an overload's amplifier. A
 free run short of CPU delivers the heartbeats of far neighbours (``agent.reach``) a little late,
 so some far neighbour was always about to time out, and every agent took N - 1 reports a second:
-at 100 aircraft about 2 million in 200 s.
+at 100 aircraft about 2 million in 200 s. A silent neighbour's position is known less well as
+time passes (its age is added to the reach), so a dead agent's aircraft, however far, is
+asked for again once it may have come within reach, and from then on for good.
 """
 
 from __future__ import annotations
@@ -29,10 +31,18 @@ from controller.neighbours import NeighbourPrediction
 from mavlink.dialect import mavlink
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 
-__all__ = ["TrafficReport", "TrafficTable", "TRAFFIC_INTERVAL_S"]
+__all__ = ["TrafficReport", "TrafficTable", "TRAFFIC_INTERVAL_S", "stand_in_delay_s"]
 
 TRAFFIC_INTERVAL_S = 1.0
 """How often the vehicle reports the other aircraft while an agent asks for them."""
+
+
+def stand_in_delay_s(sample_time_s: float, priority_lag_steps: int) -> float:
+    """How long a stand-in asked for now may take to count, as the controller's reach test sees it: the report comes
+    within ``TRAFFIC_INTERVAL_S`` of the request; it may arrive just after a step began and wait for the next one
+    (a step); the step that flies it comes a step after the one that asked; and the controller judges reach with
+    the priority's lag of ``priority_lag_steps`` steps."""
+    return TRAFFIC_INTERVAL_S + (2 + priority_lag_steps) * sample_time_s
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,8 @@
 
 casadi evaluates SX Functions in a virtual machine, about ten nanoseconds an instruction; one
 UAV's NLP (four neighbours' look-aheads, two obstacles, the RK4 model) takes 3,000
-instructions for its cost and 25,000 for its Gauss-Newton Hessian. The same Functions
+instructions for its cost and 25,000 for its Gauss-Newton Hessian (43,000 for sqpmethod's structured
+one, ``controller.problem``). The same Functions
 generated as C (``casadi.CodeGenerator``) and compiled with ``-O1`` solve about three times
 faster and give the same bits: the generated code does the virtual machine's operations in its
 order, and the compiler is asked for no floating-point contraction (no fused multiply-add).

@@ -2,8 +2,8 @@
 
 Single shooting over the N commands, scaled to [-1, 1]. The cost is a sum of squared
 residuals (tracking, smooth penalties) plus, in "paper" mode, the linear penalty terms of
-(3.3) and (3.6). The SQP solvers get a Hessian built from the squares (the linear terms have
-no curvature):
+(3.3) and (3.6). The SQP solvers get a Hessian built from the squares (the linear terms'
+curvature, through the distances they are linear in, is left out):
 - sqp-rti (one iteration a step) the Gauss-Newton 2 J^T J, positive semi-definite by construction;
 - sqpmethod the exact Hessian of the tracking residuals' squares plus the Gauss-Newton one of
   the rest (the penalties, with their kinks, and the command steps), its eigenvalues clipped to
@@ -149,8 +149,8 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     u_prev_scaled = (parts["u_prev"] - u_mid_dm) / u_half_dm
     g = ca.vec(ca.horzcat(z[:, 0] - u_prev_scaled, z[:, 1:] - z[:, :-1]))
     zv = ca.vec(z)
-    hessian = _gauss_newton_hessian(r, zv, p, g, n) if s.solver == "sqp-rti" else \
-        _structured_hessian(r, n_tracking, zv, p, g, n)
+    hessian = (_gauss_newton_hessian(r, zv, p, g, n) if s.solver == "sqp-rti"
+               else _structured_hessian(r, n_tracking, zv, p, g, n) if s.solver == "sqpmethod" else None)
     solver = make_solver(s.solver, {"x": zv, "p": p, "f": f, "g": g}, hessian)
     rollout = ca.Function("rollout", [zv, p], [ca.densify(X)])
     guess = ca.Function("guess", [zv, p], [ca.densify(X), ca.densify(ca.vertcat(*obstacle_raw)) if obstacle_raw
@@ -158,7 +158,7 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     library = None
     if compile_c is not None and s.compiled and s.solver in COMPILABLE:
         oracle = ca.Function("nlp", [zv, p], [f, g], ["x", "p"], ["f", "g"])
-        # sqp-rti's nlp_hess_l is ``hessian``; sqpmethod's and ipopt's the exact Hessian
+        # the SQP solvers' nlp_hess_l is ``hessian``; ipopt's its exact Hessian
         functions = [oracle, *(solver.get_function(name) for name in solver.get_function()), rollout, guess]
         library = compile_c("formation_nlp", fingerprint(functions), lambda: c_sources("formation_nlp", functions))
         if library is not None:

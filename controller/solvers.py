@@ -46,7 +46,7 @@ CONVEXIFY_OPTIONS = {
     # indefinite: its eigenvalues are clipped to make it positive definite.
     "convexify_strategy": "eigen-clip",
     # casadi's symmetric Schur iteration stops at 200 by default, and then the convexification fails and so does
-    # the solve (2 of 600 steps of the NMPC bench scene; casadi issue #2973); a 10 x 10 matrix converges well within.
+    # the solve (2 of 600 steps of the NMPC bench scene; casadi issue #2973); a 2N x 2N matrix converges well within.
     "max_iter_eig": 10_000,
 }
 """sqpmethod's options for its convexified Hessian (``make_solver``); sqp-rti's Gauss-Newton one needs none."""

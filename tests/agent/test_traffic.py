@@ -5,10 +5,11 @@ import math
 import numpy as np
 
 from agent.reach import far_neighbours
-from agent.traffic import TrafficTable
+from agent.traffic import TRAFFIC_INTERVAL_S, TrafficTable, stand_in_delay_s
 from bridge.vehicle import SimulatedPlane, VehicleLimits
 from controller.encounters import EncounterRules
 from controller.neighbours import NeighbourPrediction
+from controller.settings import NmpcSettings
 from mavlink.dialect import mavlink, new_codec
 from mission.geodetic import GeodeticOrigin
 from sim.snapshot import AircraftSnapshot
@@ -88,10 +89,14 @@ def test_traffic_is_not_needed_for_a_neighbour_out_of_reach_until_it_may_come_wi
     def at(vid, stamp_s, north_m):
         return NeighbourPrediction(vid, stamp_s, ts, np.array([[north_m, 0.0]] * 6), 5.0, False)
 
-    def beyond(t_s):  # reach 1.2 km + 2 x 200 m/s x (20 s + 2.5 s + age): 10.2 km for a fresh position
-        return lambda awaited: far_neighbours(awaited, np.zeros(2), t_s, rules, 200.0, 2.5)
+    lag = NmpcSettings().priority_lag_steps
+    delay = stand_in_delay_s(ts, lag)  # what the agent adds
+    assert delay == TRAFFIC_INTERVAL_S + (2 + lag) * ts == 3.5  # the report's interval, two steps and the lag
 
-    assert rules.reach_m(200.0, 2.5) == 10200.0
+    def beyond(t_s):  # reach 1.2 km + 2 x 200 m/s x (20 s + 3.5 s + age): 10.6 km for a fresh position
+        return lambda awaited: far_neighbours(awaited, np.zeros(2), t_s, rules, 200.0, delay)
+
+    assert rules.reach_m(200.0, delay) == 10600.0
     near, far = at(1, 9.5, 3000.0), at(2, 9.5, 15000.0)
     table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
     assert not table.needed([near, far], 10.0, ts, timeout, beyond(10.0))  # both heard, fresh
@@ -100,10 +105,17 @@ def test_traffic_is_not_needed_for_a_neighbour_out_of_reach_until_it_may_come_wi
     table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
     assert not table.needed([near, far], 10.0, ts, timeout, beyond(10.0))
     assert table.needed([near], 10.5, ts, timeout)  # the far one silent: asked when reach is not judged ...
-    assert not table.needed([near], 10.5, ts, timeout, beyond(10.5))  # ... not when it is (1 s old: 10.6 km)
-    # silent since 9.5 s at 15 km: within 1.2 + 0.4 x (22.5 s + age) km once it is 12 s old
-    assert not table.needed([at(1, 20.5, 3000.0)], 21.0, ts, timeout, beyond(21.0))
-    assert table.needed([at(1, 21.0, 3000.0)], 21.5, ts, timeout, beyond(21.5))
+    assert not table.needed([near], 10.5, ts, timeout, beyond(10.5))  # ... not when it is (1 s old: 11.0 km)
+    # silent since 9.5 s at 15 km: within 1.2 + 0.4 x (23.5 s + age) km once it is 11 s old
+    assert not table.needed([at(1, 19.5, 3000.0)], 20.0, ts, timeout, beyond(20.0))
+    assert table.needed([at(1, 20.5, 3000.0)], 21.0, ts, timeout, beyond(21.0))
+
+    table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)  # heard twice, then silent: aged from the newer
+    table.needed([near, far], 10.0, ts, timeout)
+    table.needed([near, at(2, 15.0, 15000.0)], 15.5, ts, timeout)
+    assert table.awaited([near], 16.0, ts, timeout)[2].stamp_s == 15.0
+    assert not table.needed([at(1, 25.0, 3000.0)], 25.5, ts, timeout, beyond(25.5))  # 10.5 s since 15.0 s
+    assert table.needed([at(1, 26.0, 3000.0)], 26.5, ts, timeout, beyond(26.5))
 
     table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
     late = at(2, 7.0, 15000.0)  # its heartbeat 3.5 s old at the next step: it will have timed out by then

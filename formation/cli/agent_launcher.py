@@ -35,6 +35,7 @@ The protocol (``formation.run.agent_launcher`` is the other side):
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import select
@@ -119,6 +120,13 @@ def _fork(slots: list[int], slot: int, argv: list[str], parser, problems) -> int
     """Fork the agent of ``slot``; returns its pid (in the child: runs ``argv``, never returns)."""
     sys.stdout.flush()
     sys.stderr.flush()
+    # Every object the launcher holds (modules, the controllers' problems) goes to the collector's permanent
+    # generation before the fork: a child's first collections would otherwise walk all of them, writing to each
+    # one's header, and copy the pages it shares with the launcher. That made each agent's first step with
+    # neighbours cost 8.5 ms of CPU instead of 4.5 (100 aircraft: 839 ms summed, the last answer 0.7 s after the
+    # state): four 30 s free runs of 100 at speedup 1 missed 23-77 deadlines (the 73 late answers of the one looked
+    # at all at that step); frozen, three missed none.
+    gc.freeze()
     pid = os.fork()
     if pid:
         os.close(slots[slot])  # the agent holds its end now

@@ -1,5 +1,6 @@
 """``formation agent-launcher``: agents forked from one process, each reported with its own output and status."""
 
+import gc
 import os
 import signal
 import sys
@@ -83,3 +84,33 @@ def test_a_forked_free_run_agent_is_a_group_of_its_own_in_the_launchers_session(
         launcher.close_input()
     finally:
         launcher.stop()
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="the launcher forks")
+def test_a_forked_agent_finds_what_the_launcher_held_frozen(tmp_path, monkeypatch):
+    """The launcher freezes its objects before each fork, so that a child's collections do not walk them (and copy
+    the pages it shares with the launcher): the child runs its agent with them in the permanent generation."""
+    import importlib
+
+    from formation.cli.agent_launcher import _fork
+    from formation.cli.main import build_parser
+
+    seen = tmp_path / "frozen.txt"
+
+    def agent(args) -> int:  # in the child, in place of the agent's flight
+        seen.write_text(str(gc.get_freeze_count()), encoding="utf-8")
+        return 0
+
+    monkeypatch.setattr(importlib.import_module("formation.cli.main"), "run_command", agent)
+    read_end, write_end = os.pipe()
+    before = gc.get_freeze_count()
+    try:
+        pid = _fork([write_end], 0, [FORMATION, "agent", str(SCENARIOS / "paper_arrow.toml"), "--vehicle", "1",
+                                     "--mavlink", "udpin:127.0.0.1:1"], build_parser(), None)
+        _, status = os.waitpid(pid, 0)
+        output = os.read(read_end, 65536).decode(errors="replace") if status else ""
+    finally:
+        os.close(read_end)
+        gc.unfreeze()  # this test process's objects, frozen by the fork, back to the collector
+    assert os.waitstatus_to_exitcode(status) == 0, output
+    assert int(seen.read_text(encoding="utf-8")) > max(before, 10_000)  # the launcher's objects, all of them

@@ -13,6 +13,7 @@ import contextlib
 import io
 import re
 import sys
+from types import MappingProxyType
 from typing import Iterator
 
 import casadi as ca
@@ -41,14 +42,14 @@ _QPOASES_BANNER = re.compile(
 )
 
 
-CONVEXIFY_OPTIONS = {
+CONVEXIFY_OPTIONS = MappingProxyType({
     # sqpmethod's Hessian has the exact curvature of the tracking residuals (``controller.problem``), which may be
     # indefinite: its eigenvalues are clipped to make it positive definite.
     "convexify_strategy": "eigen-clip",
     # casadi's symmetric Schur iteration stops at 200 by default, and then the convexification fails and so does
     # the solve (2 of 600 steps of the NMPC bench scene; casadi issue #2973); a 2N x 2N matrix converges well within.
     "max_iter_eig": 10_000,
-}
+})
 """sqpmethod's options for its convexified Hessian (``make_solver``); sqp-rti's Gauss-Newton one needs none."""
 
 

@@ -326,26 +326,20 @@ def _structured_hessian(r, n_tracking: int, zv, p, g, n: int) -> ca.Function:
     tracking, rest = r[:n_tracking], r[n_tracking:]
     jac_rest = ca.jacobian(rest, zv)
     exact = ca.hessian(ca.sumsqr(tracking), zv)[0]
-    lam_f = ca.SX.sym("lam_f")
-    lam_g = ca.SX.sym("lam_g", g.shape[0])
-    return ca.Function(
-        "nlp_hess_l",
-        [zv, p, lam_f, lam_g],
-        [ca.densify(lam_f * (exact + 2 * ca.mtimes(jac_rest.T, jac_rest) + 2 * _HESSIAN_RIDGE * ca.DM.eye(2 * n)))],
-        ["x", "p", "lam_f", "lam_g"],
-        ["hess_gamma_x_x"],
-    )
+    return _hess_l(zv, p, g, lambda lam_f: lam_f * (exact + 2 * ca.mtimes(jac_rest.T, jac_rest)
+                                                     + 2 * _HESSIAN_RIDGE * ca.DM.eye(2 * n)))
 
 
 def _gauss_newton_hessian(r, zv, p, g, n: int) -> ca.Function:
     """``nlp_hess_l`` replaced by 2 lam_f (J^T J + ridge I), J the Jacobian of the residuals r."""
     jac_r = ca.jacobian(r, zv)
+    return _hess_l(zv, p, g, lambda lam_f: 2 * lam_f * (ca.mtimes(jac_r.T, jac_r) + _HESSIAN_RIDGE * ca.DM.eye(2 * n)))
+
+
+def _hess_l(zv, p, g, hessian_of) -> ca.Function:
+    """casadi's ``nlp_hess_l`` signature around ``hessian_of(lam_f)`` (the Hessian, scaled by the cost's multiplier;
+    the constraints are linear, so lam_g has no part in it)."""
     lam_f = ca.SX.sym("lam_f")
     lam_g = ca.SX.sym("lam_g", g.shape[0])
-    return ca.Function(
-        "nlp_hess_l",
-        [zv, p, lam_f, lam_g],
-        [ca.densify(2 * lam_f * (ca.mtimes(jac_r.T, jac_r) + _HESSIAN_RIDGE * ca.DM.eye(2 * n)))],
-        ["x", "p", "lam_f", "lam_g"],
-        ["hess_gamma_x_x"],
-    )
+    return ca.Function("nlp_hess_l", [zv, p, lam_f, lam_g], [ca.densify(hessian_of(lam_f))],
+                       ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])

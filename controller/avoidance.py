@@ -58,14 +58,14 @@ class NeighbourAvoidance:
         self._orders.forget_all_but(heard)
         safe_mode = self.settings.penalty == "safe"
         last_miss, self._last_miss = self._last_miss, {}
-        reach_speed = self.settings.limits.speed_max_m_s + float(np.hypot(*wind))
+        wind_n, wind_e = wind.tolist()
+        reach_speed = self.settings.limits.speed_max_m_s + float(np.hypot(wind_n, wind_e))
         lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
         own_n, own_e, psi, speed = state[:4].tolist()
-        wind_n, wind_e = wind.tolist()
         own_vel = (speed * math.cos(psi) + wind_n, speed * math.sin(psi) + wind_e)
         guess_ne = guess_states[0], guess_states[1]
         ts = self.settings.sample_time_s
-        avoided = []  # (vid, positions, cpa, velocity over the first step) of the neighbours this UAV may avoid
+        avoided = []  # (vid, positions, cpa, velocity over the first step, position now) of those this UAV may avoid
         for vid, history, positions, (now_n, now_e, next_n, next_e) in self._in_reach(heard, t_s, own_n, own_e,
                                                                                      reach_speed, lag_s):
             cpa = self._current_cpa(now_n - own_n, now_e - own_e, own_vel, next_n - now_n, next_e - now_e) \
@@ -73,10 +73,10 @@ class NeighbourAvoidance:
             if cpa is not None:
                 self._last_miss[vid] = cpa[1]
             if self._yields_to(t_s, own_key, history) or self._emergency(cpa, last_miss.get(vid)):
-                avoided.append((vid, positions, cpa, ((next_n - now_n) / ts, (next_e - now_e) / ts)))
+                avoided.append((vid, positions, cpa, ((next_n - now_n) / ts, (next_e - now_e) / ts), (now_n, now_e)))
         candidates = []
-        for (vid, positions, cpa, velocity), d_now, switches in zip(avoided, *self._pair_switches(own_n, own_e,
-                                                                                                   guess_ne, avoided)):
+        for (vid, positions, cpa, velocity, _), d_now, switches in zip(avoided, *self._pair_switches(own_n, own_e,
+                                                                                                      guess_ne, avoided)):
             if any(switches):
                 candidates.append((d_now, vid, positions, switches, velocity))
         candidates.sort(key=lambda c: (c[0], c[1]))
@@ -155,22 +155,23 @@ class NeighbourAvoidance:
     def _pair_switches(self, own_n: float, own_e: float, guess_ne: tuple[np.ndarray, np.ndarray],
                        avoided: list[tuple]) -> tuple[list[float], list[tuple[bool, bool]]]:
         """(distance now, (near, look-ahead)) of each neighbour of ``avoided`` (its aligned positions second, its CPA
-        third: None outside safe mode): whether the protected-zone penalty and the pair look-ahead are on at time k
-        (``guess_ne``: the warm start's north and east rows). The distances of all at once, as one by one."""
+        third: None outside safe mode; its position now last): whether the protected-zone penalty and the pair
+        look-ahead are on at time k (``guess_ne``: the warm start's north and east rows). The distances of all at
+        once, as one by one."""
         if not avoided:
             return [], []
         two_d_d = 2 * self.settings.safety.protected_radius_m
-        d_now = distances_to(own_n, own_e, [tuple(a[1][0].tolist()) for a in avoided])
+        d_now = distances_to(own_n, own_e, [a[-1] for a in avoided])
         if self.settings.penalty == "paper":
             return d_now, [(d < two_d_d, False) for d in d_now]
         if len(avoided) < AT_ONCE_FROM:  # one by one, the plan's distances only when the neighbour is not near now
             near = [d < two_d_d or float(np.hypot(guess_ne[0] - p[:, 0], guess_ne[1] - p[:, 1]).min()) < two_d_d
-                    for d, (_, p, _, _) in zip(d_now, avoided)]
+                    for d, (_, p, _, _, _) in zip(d_now, avoided)]
         else:  # (neighbours, N + 1) distances at once: the same bits
             positions = np.stack([a[1] for a in avoided])
             guess_min = np.hypot(guess_ne[0] - positions[:, :, 0], guess_ne[1] - positions[:, :, 1]).min(axis=1).tolist()
             near = [d < two_d_d or g < two_d_d for d, g in zip(d_now, guess_min)]
-        return d_now, [(n, cpa is not None and cpa[1] < two_d_d) for n, (_, _, cpa, _) in zip(near, avoided)]
+        return d_now, [(n, cpa is not None and cpa[1] < two_d_d) for n, (_, _, cpa, _, _) in zip(near, avoided)]
 
 
 def _by_vehicle(predictions: Sequence[NeighbourPrediction], own_id: int, sample_time_s: float,

@@ -43,14 +43,18 @@ class BoundFunction:
         """Evaluate at ``args`` (arrays or scalars, one per input, broadcast into its nonzeros).
 
         Returns the output arrays themselves: the next call overwrites them (copy what is kept).
+        A Function that raises (a solver told to raise on failure, ``controller.solvers``) raises here, its outputs
+        written and ``wall_s`` set all the same.
         """
         for array, value in zip(self.inputs, args, strict=True):
             array[:] = value
         if self._clock is None:
             self._evaluate()
-        else:
-            start = self._clock()
+            return self.outputs
+        start = self._clock()
+        try:
             self._evaluate()
+        finally:
             self.wall_s = self._clock() - start
         return self.outputs
 

@@ -152,13 +152,16 @@ def aligned_positions(prediction: NeighbourPrediction, t_s: float, horizon_steps
     if needed_last < len(known):
         out = known[age : needed_last + 1]  # a view of the read-only positions
     else:
-        rows = known[age:].tolist() if age < len(known) else []
+        rows = []
         (n2, e2), (n1, e1) = known[-2:].tolist()
         for n in range(len(known), needed_last + 1):
             n2, e2, n1, e1 = n1, e1, 2.0 * n1 - n2, 2.0 * e1 - e2
             if n >= age:
                 rows.append((n1, e1))
-        out = np.array(rows)
+        out = np.empty((horizon_steps + 1, 2))
+        kept_rows = horizon_steps + 1 - len(rows)  # the points the message still covers
+        out[:kept_rows] = known[age:]
+        out[kept_rows:] = rows
     out.setflags(write=False)
     prediction._aligned[(age, horizon_steps)] = out
     return out

@@ -44,6 +44,8 @@ __all__ = ["NmpcStep", "FormationNmpc"]
 
 _SOLVER_IN = ("x0", "p", "lbx", "ubx", "lbg", "ubg", "lam_x0", "lam_g0")
 _SOLVER_OUT = ("x", "f", "g", "lam_x", "lam_g", "lam_p")
+_NOT_SUCCEEDED = "nlpsol process failed"
+"""What casadi's error says when a solver told to raise on failure (``error_on_fail``) did not succeed."""
 
 
 @dataclass(frozen=True)
@@ -69,7 +71,7 @@ class NmpcStep:
     solve_time_s: float
     """Wall time of the solver's call, by the controller's ``clock`` (NaN without one)."""
     iterations: int
-    """Solver iterations (-1 if the solver does not say)."""
+    """Solver iterations (-1 if the solver does not say, or was not asked: ``NmpcSettings.solver_stats``)."""
     desired_ne: np.ndarray
     """(2,): the slot's [north_m, east_m] now."""
     distance_error_m: float
@@ -112,6 +114,9 @@ class FormationNmpc:
         self._u_mid = np.array([(lim.speed_min_m_s + lim.speed_max_m_s) / 2, 0.0])
         self._u_half = np.array([(lim.speed_max_m_s - lim.speed_min_m_s) / 2, lim.roll_max_rad])
         self._step_max = np.array([settings.speed_step_max_m_s, settings.roll_step_max_rad])
+        self._u_bounds = ((self._u_mid - self._u_half).tolist(), (self._u_mid + self._u_half).tolist(),
+                          self._step_max.tolist())
+        """Table 1's (lowest, highest, largest step) of [v, roll] as floats, for ``_project``."""
         self._n_obs = len(mission.obstacles)
         self._n_nb = settings.max_neighbours
         self._obstacle_list = [(float(o.north_m), float(o.east_m), float(o.radius_m)) for o in mission.obstacles]
@@ -126,7 +131,8 @@ class FormationNmpc:
         self._rollout = BoundFunction(problem.rollout)
         self._guess = BoundFunction(problem.guess)
         self.library = problem.library
-        self._param_offsets = problem.param_offsets
+        self._success_status = problem.success_status
+        self._slices = {name: slice(a, b) for name, (a, b) in problem.param_offsets.items()}
         self._n_param = problem.n_param
         self._lbg = problem.lbg
         self._ubg = problem.ubg
@@ -157,22 +163,27 @@ class FormationNmpc:
     def _unscale(self, z: np.ndarray) -> np.ndarray:
         return self._u_mid + self._u_half * z
 
-    def _put(self, p: np.ndarray, name: str, values) -> None:
-        a, b = self._param_offsets[name]
-        p[a:b] = np.asarray(values, dtype=float).ravel(order="F") if np.ndim(values) > 1 else values
-
     def initial_command(self, state: StateLike) -> np.ndarray:
         """The command taken as in force before the first step: the state's speed and roll, clipped."""
         state = state_vector(state)
         return self.settings.limits.clip(state[3], state[4])
 
     def _project(self, command: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
-        """Remove round-off outside Table 1 (the solver meets the constraints to ~1e-9)."""
-        lo = np.maximum(self._u_mid - self._u_half, u_prev - self._step_max)
-        hi = np.minimum(self._u_mid + self._u_half, u_prev + self._step_max)
-        return np.clip(command, lo, hi)
+        """Remove round-off outside Table 1 (the solver meets the constraints to ~1e-9).
 
-    def _obstacle_switches(self, state: np.ndarray) -> np.ndarray:
+        numpy's ``clip(command, maximum(low, u_prev - step), minimum(high, u_prev + step))``, element by element in
+        floats (its comparisons, the same bits; numpy's calls on two numbers cost more than the rest of this).
+        """
+        out = []
+        for x, prev, low, high, step in zip(command.tolist(), u_prev.tolist(), *self._u_bounds):
+            below, above = prev - step, prev + step
+            lo = low if low >= below else below  # np.maximum(low, below)
+            hi = high if high <= above else above  # np.minimum(high, above)
+            x = x if x > lo else lo  # np.clip: min(max(x, lo), hi)
+            out.append(x if x < hi else hi)
+        return np.array(out)
+
+    def _obstacle_switches(self, state: np.ndarray) -> list[float]:
         """Which obstacles are switched on at time k (outside the optimisation, as in (3.3)).
 
         Paper mode: l^s(k) < l_D and l^sp(k) < l_M. Smooth mode: l^s(k) < l_D, or the
@@ -180,7 +191,7 @@ class FormationNmpc:
         than l_M plus the margin (the penalty then decides how much to turn).
         """
         safe = self.settings.safety
-        switches = np.zeros(self._n_obs)
+        switches = []
         north, east, psi, speed = state[:4].tolist()
         c, s_ = math.cos(psi), math.sin(psi)
         ground_speed = speed
@@ -189,7 +200,7 @@ class FormationNmpc:
             g_n, g_e = speed * c + wind_n, speed * s_ + wind_e
             ground_speed = math.hypot(g_n, g_e)
             c, s_ = g_n / ground_speed, g_e / ground_speed
-        for j, (on, oe, rad) in enumerate(self._obstacle_list):
+        for on, oe, rad in self._obstacle_list:
             l_s = math.hypot(north - on, east - oe) - rad
             along, l_sp = course_closest_approach(north, east, c, s_, on, oe, rad, sqrt=math.sqrt)
             if self.settings.penalty == "paper":
@@ -198,7 +209,7 @@ class FormationNmpc:
                 reach = ground_speed * safe.obstacle_lookahead_s
                 conflict = 0 < along < reach and l_sp < safe.obstacle_clearance_m + safe.obstacle_lookahead_margin_m
                 on_now = l_s < safe.obstacle_check_distance_m or conflict
-            switches[j] = float(on_now)
+            switches.append(float(on_now))
         return switches
 
     # ------------------------------------------------------------------ the step
@@ -272,7 +283,7 @@ class FormationNmpc:
     def _checked_state(self, state: StateLike) -> np.ndarray:
         """``state`` as the model's float64 5-vector; ValueError if it is not 5 finite numbers."""
         x = state_vector(state)
-        if x.shape != (5,) or not np.isfinite(x).all():
+        if x.shape != (5,) or not all(map(math.isfinite, x.tolist())):
             raise ValueError(f"state must be 5 finite numbers [north, east, psi, v, roll], got {x}")
         return x
 
@@ -296,21 +307,22 @@ class FormationNmpc:
                     z_guess: np.ndarray) -> tuple[np.ndarray, bool, np.ndarray]:
         """p without the neighbour block, whether an obstacle is being avoided, and the warm start's states (5, N + 1)."""
         p = np.zeros(self._n_param)
-        self._put(p, "x0", state)
-        self._put(p, "wind", self._wind)
-        self._put(p, "model", self._model_error.correction.as_parameters() if self._model_error is not None
-                  else self._nominal_model)
-        self._put(p, "u_prev", u_prev)
-        self._put(p, "track", track.T)
+        put = self._slices
+        p[put["x0"]] = state
+        p[put["wind"]] = self._wind
+        p[put["model"]] = (self._model_error.correction.as_parameters() if self._model_error is not None
+                           else self._nominal_model)
+        p[put["u_prev"]] = u_prev
+        p[put["track"]] = track.ravel()  # (N + 1, 6) row by row: the NLP's (6, N + 1) column-major
         switches = self._obstacle_switches(state)
         if self._n_obs:
             self._obstacle_block[:, 3] = switches
-            self._put(p, "obstacles", self._obstacle_block.ravel())  # (4, n_obs) column-major: its rows in a row
+            p[put["obstacles"]] = self._obstacle_block.ravel()  # (4, n_obs) column-major: its rows in a row
         guess_states, raw = self._guess(z_guess, p)
         if self.settings.penalty != "paper" and self._n_obs:
-            avoiding_obstacle = bool(np.any((switches > 0) & (raw > 1e-9)))
+            avoiding_obstacle = any(on > 0 and r > 1e-9 for on, r in zip(switches, raw.tolist()))
         else:
-            avoiding_obstacle = bool(np.any(switches > 0))
+            avoiding_obstacle = any(on > 0 for on in switches)
         return p, avoiding_obstacle, guess_states.reshape(self._n + 1, 5).T  # a view: read before the next step
 
     def _align_neighbours(self, t_s: float, state: np.ndarray, guess_states: np.ndarray, p: np.ndarray,
@@ -318,18 +330,28 @@ class FormationNmpc:
         """Fill p's neighbour block from the aligned predictions (``guess_states``: the warm start's); the ids yielded to."""
         yielding, nb_block = self._avoidance.block(t_s, state, guess_states, own_key, neighbours, self._wind)
         if self._n_nb:
-            self._put(p, "neighbours", nb_block)
+            p[self._slices["neighbours"]] = nb_block.ravel(order="F")
         return yielding
 
     def _solve(self, z_guess: np.ndarray, p: np.ndarray, u_prev: np.ndarray) -> tuple[str, str, dict]:
         """Run the solver from ``z_guess`` (and the previous multipliers); (outcome, status, stats)."""
         warm = self._lam_x is not None and self._plan_z is not None
-        z_opt, f, _, lam_x, lam_g, _ = self._solver(z_guess, p, -1.0, 1.0, self._lbg, self._ubg,
-                                                     self._lam_x if warm else 0.0, self._lam_g if warm else 0.0)
-        stats = self._solver.stats()
+        args = (z_guess, p, -1.0, 1.0, self._lbg, self._ubg, self._lam_x if warm else 0.0, self._lam_g if warm else 0.0)
+        if self._success_status is None:
+            z_opt, f, _, lam_x, lam_g, _ = self._solver(*args)
+            stats = self._solver.stats()
+        else:  # the solver raises unless it succeeded (``controller.solvers.QUIET_SUCCESS``)
+            try:
+                z_opt, f, _, lam_x, lam_g, _ = self._solver(*args)
+                stats = {"success": True, "return_status": self._success_status}
+            except RuntimeError as error:
+                if _NOT_SUCCEEDED not in str(error):  # not the failure it was told to raise: a real error
+                    raise
+                z_opt, f, _, lam_x, lam_g, _ = self._solver.outputs
+                stats = self._solver.stats()
         self.solves += 1
         status = str(stats.get("return_status", "unknown"))
-        usable = bool(np.isfinite(z_opt).all()) and math.isfinite(float(f[0]))
+        usable = all(map(math.isfinite, z_opt.tolist())) and math.isfinite(float(f[0]))
         if usable and bool(stats.get("success", False)):
             outcome = "solved"
         elif usable and status in ITERATE_STATUSES and self._feasible(z_opt, u_prev):

@@ -28,7 +28,7 @@ from controller.model import discrete_model_function
 from controller.native import CCompiler, c_sources, fingerprint
 from controller.penalties import ahead_weight, clearance, course_closest_approach, within_reach
 from controller.settings import NmpcSettings
-from controller.solvers import COMPILABLE, make_solver
+from controller.solvers import COMPILABLE, QUIET_SUCCESS, make_solver
 
 __all__ = ["TRACK_COLUMNS", "OBSTACLE_COLUMNS", "NEIGHBOUR_EXTRA", "NmpcProblem", "ProblemCache", "parameter_layout",
            "build_problem"]
@@ -60,6 +60,9 @@ class NmpcProblem:
     """Upper bounds of the scaled rate constraints."""
     library: str | None = None
     """The compiled library the Functions above come from (``controller.native``); None: interpreted."""
+    success_status: str | None = None
+    """Set when ``solver`` raises RuntimeError on every solve that does not succeed (``controller.solvers.QUIET_SUCCESS``):
+    the status of one that returns. None: it returns from every solve, and its statistics tell."""
 
 
 class ProblemCache:
@@ -151,7 +154,8 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     zv = ca.vec(z)
     hessian = (_gauss_newton_hessian(r, zv, p, g, n) if s.solver == "sqp-rti"
                else _structured_hessian(r, n_tracking, zv, p, g, n) if s.solver == "sqpmethod" else None)
-    solver = make_solver(s.solver, {"x": zv, "p": p, "f": f, "g": g}, hessian)
+    raises = s.solver in QUIET_SUCCESS and not s.solver_stats
+    solver = make_solver(s.solver, {"x": zv, "p": p, "f": f, "g": g}, hessian, raises)
     rollout = ca.Function("rollout", [zv, p], [ca.densify(X)])
     guess = ca.Function("guess", [zv, p], [ca.densify(X), ca.densify(ca.vertcat(*obstacle_raw)) if obstacle_raw
                                            else ca.DM.zeros(0)])
@@ -162,7 +166,7 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
         functions = [oracle, *(solver.get_function(name) for name in solver.get_function()), rollout, guess]
         library = compile_c("formation_nlp", fingerprint(functions), lambda: c_sources("formation_nlp", functions))
         if library is not None:
-            solver = make_solver(s.solver, library, ca.external("nlp_hess_l", library))
+            solver = make_solver(s.solver, library, ca.external("nlp_hess_l", library), raises)
             rollout = ca.external("rollout", library)
             guess = ca.external("guess", library)
     step_scaled = step_max / u_half
@@ -175,6 +179,7 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
         lbg=-np.tile(step_scaled, n),
         ubg=np.tile(step_scaled, n),
         library=library,
+        success_status=QUIET_SUCCESS[s.solver] if raises else None,
     )
 
 

@@ -206,6 +206,11 @@ class NmpcSettings:
     """Load the NLP's Functions as compiled C when the controller is given a compiler (``controller.native``;
     the agent and the runs give one when a C compiler is found): the same numbers, a solve about three times
     faster. False: casadi's interpreter."""
+    solver_stats: bool = False
+    """Read the solver's statistics after every solve (``NmpcStep.iterations``). False: sqpmethod's are read only
+    after a solve that did not succeed (one that did has the status ``Solve_Succeeded`` and iterations -1; casadi
+    raises on the others, ``controller.solvers.QUIET_SUCCESS``): turning casadi's 35 statistics into a Python dict
+    took 30-45 us, a tenth of the NMPC step. The other solvers' are always read. The same numbers either way."""
 
     def __post_init__(self) -> None:
         check_integer(self, "horizon_steps", 1, symbol="N")
@@ -227,8 +232,9 @@ class NmpcSettings:
                                    "is unstable for a faster loop (raise the substeps)", ("sample_time_s", "model_substeps"))
         check_integer(self, "reinit_after_failures", 1)
         check_integer(self, "priority_lag_steps", 1)
-        if not isinstance(self.compiled, bool):
-            raise SettingError("NmpcSettings", "compiled", self.compiled, "must be true or false")
+        for name in ("compiled", "solver_stats"):
+            if not isinstance(getattr(self, name), bool):
+                raise SettingError("NmpcSettings", name, getattr(self, name), "must be true or false")
 
     @property
     def speed_step_max_m_s(self) -> float:

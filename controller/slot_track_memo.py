@@ -29,13 +29,19 @@ class SlotTrackMemo:
         self._mission = mission
         self._steps = sample_time_s * np.arange(horizon_steps + 1)
         self._block = sample_time_s * np.arange(horizon_steps + 1 + block_steps)
-        self._rows: dict[float, np.ndarray] = {}
+        self._rows = np.empty((0, 6))
+        self._index: dict[float, int] = {}
+        """Each time of the block sampled last -> its row of ``_rows``."""
 
     def track(self, t_s: float) -> np.ndarray:
         """Rows [north, east, cos psi_d, sin psi_d, v_d, roll_d] of the slot at t_s + k Ts, k = 0..N (a new array)."""
         times = (t_s + self._steps).tolist()
-        rows = self._rows
-        if not all(t in rows for t in times):
+        index = self._index
+        if not all(t in index for t in times):
             block = t_s + self._block
-            rows = self._rows = dict(zip(block.tolist(), self._mission.slot_track(block)))
-        return np.array([rows[t] for t in times])
+            self._rows = self._mission.slot_track(block)
+            index = self._index = {t: i for i, t in enumerate(block.tolist())}
+        at = [index[t] for t in times]
+        if at[-1] - at[0] == len(at) - 1:  # consecutive rows (a time is never twice in a block): one slice
+            return self._rows[at[0]: at[-1] + 1].copy()
+        return self._rows[at]

@@ -18,7 +18,8 @@ from typing import Iterator
 
 import casadi as ca
 
-__all__ = ["SOLVERS", "COMPILABLE", "ITERATE_STATUSES", "CONVEXIFY_OPTIONS", "make_solver", "without_qpoases_banner"]
+__all__ = ["SOLVERS", "COMPILABLE", "ITERATE_STATUSES", "QUIET_SUCCESS", "CONVEXIFY_OPTIONS", "make_solver",
+           "without_qpoases_banner"]
 
 SOLVERS = ("sqpmethod", "sqp-rti", "ipopt", "uno")
 """``sqp-rti`` is the real-time iteration: one Gauss-Newton SQP step per control step, warm-started."""
@@ -34,6 +35,12 @@ ITERATE_STATUSES = frozenset({
     "Maximum_CpuTime_Exceeded",  # ipopt
 })
 """Return statuses after which the last iterate is usable if it is primal-feasible (see ``FormationNmpc``)."""
+
+QUIET_SUCCESS = MappingProxyType({"sqpmethod": "Solve_Succeeded"})
+"""The solvers that can be told to raise on every solve that does not succeed (casadi's ``error_on_fail``), with
+the status of the one that does: casadi's sqpmethod sets ``success`` only together with ``Solve_Succeeded``
+(its convergence test). A call that returns has then succeeded, without reading the statistics. Not sqp-rti:
+every step of it ends on the iteration limit; not ipopt: several of its statuses count as success."""
 
 _QPOASES_BANNER = re.compile(
     r"\n?qpOASES -- An Implementation of the Online Active Set Strategy\.\n.*?"
@@ -89,15 +96,23 @@ def _options(name: str) -> tuple[str, dict]:
     raise ValueError(f"unknown solver {name!r}; choose one of {', '.join(SOLVERS)}")
 
 
-def make_solver(name: str, nlp: dict | str, gauss_newton_hessian: ca.Function | None = None) -> ca.Function:
+def make_solver(name: str, nlp: dict | str, gauss_newton_hessian: ca.Function | None = None,
+                raise_on_failure: bool = False) -> ca.Function:
     """``nlpsol`` for ``nlp`` (its expressions, or the path of a compiled library of its Functions,
     ``controller.native``) with the project's options for solver ``name``.
+
+    ``raise_on_failure`` (only for a solver of ``QUIET_SUCCESS``; ValueError for the others): the call raises
+    RuntimeError after every solve that does not succeed, its outputs written as always.
 
     ``gauss_newton_hessian`` (signature of casadi's ``nlp_hess_l``: the project's Hessian,
     ``controller.problem``) replaces the exact Hessian of the Lagrangian in the SQP solvers;
     sqpmethod convexifies it (``CONVEXIFY_OPTIONS``); ipopt keeps its exact Hessian.
     """
     plugin, options = _options(name)
+    if raise_on_failure:
+        if name not in QUIET_SUCCESS:
+            raise ValueError(f"solver {name!r} cannot raise on failure; only {', '.join(QUIET_SUCCESS)} can")
+        options = {**options, "error_on_fail": True}
     if gauss_newton_hessian is not None and plugin == "sqpmethod":
         options = {**options, "hess_lag": gauss_newton_hessian}
     with without_qpoases_banner():

@@ -232,6 +232,7 @@ NMPC = Fields(NmpcSettings, {
     "priority_lag_steps": Key("controller.priority_lag_steps", INTEGER),
     "reinit_after_failures": Key("controller.reinit_after_failures", INTEGER),
     "compiled": Key("controller.compiled", BOOLEAN),
+    "solver_stats": Key("controller.solver_stats", BOOLEAN),
 })
 TURN = Fields(TurnSegment, {name: Key(name, required=True) for name in ("start_s", "end_s", "rate_rad_s")})
 REFERENCE = Fields(ReferenceTrajectory, {

@@ -76,8 +76,9 @@ def test_failed_solve_is_reported_and_falls_back_to_shifted_plan(monkeypatch):
     class Failing:
         wall_s = 1e-4
 
-        def __call__(self, *args):
-            return real_solver(*args)
+        def __call__(self, *args):  # as the real one, told to raise on failure (``NmpcSettings.solver_stats``)
+            self.outputs = real_solver(*args)
+            raise RuntimeError("nlpsol process failed (injected)")
 
         def stats(self):
             return {"success": False, "return_status": "Injected_Failure", "iter_count": 0, "t_wall_total": 1e-4}
@@ -148,8 +149,8 @@ def test_safe_mode_decides_at_the_common_stamp_and_yields_until_then():
 class _StatusSolver:
     """The real solver's iterate with a status and success flag of the test's choosing."""
 
-    def __init__(self, real, status, success=False, x=None):
-        self.real, self.status, self.success, self.x = real, status, success, x
+    def __init__(self, real, status, success=False, x=None, raises=True):
+        self.real, self.status, self.success, self.x, self.raises = real, status, success, x, raises
 
     wall_s = 1e-4
 
@@ -157,6 +158,9 @@ class _StatusSolver:
         out = list(self.real(*args))
         if self.x is not None:
             out[0] = np.asarray(self.x(out[0]), dtype=float)
+        self.outputs = out
+        if self.raises and not self.success:  # as sqpmethod, told to raise on failure (``NmpcSettings.solver_stats``)
+            raise RuntimeError("nlpsol process failed (injected)")
         return out
 
     def stats(self):
@@ -253,3 +257,14 @@ def test_a_prediction_of_another_sample_time_is_left_out():
     result = nmpc.step(49.0, np.array([0.0, 0.0, 0.0, 150.0, 0.0]), [fake, future])
     assert time.perf_counter() - started < 1.0
     assert result.ok and result.yielding_to == ()
+
+
+def test_reading_the_solver_stats_changes_no_number_and_tells_the_iterations():
+    x0 = np.array([-3000.0, 2000.0, math.pi, 195.0, -0.4])
+    quiet, _ = fly(FormationNmpc(NmpcSettings(max_neighbours=0), demanding_mission()), x0, 30)
+    read, _ = fly(FormationNmpc(NmpcSettings(max_neighbours=0, solver_stats=True), demanding_mission()), x0, 30)
+    for a, b in zip(quiet, read, strict=True):
+        assert np.array_equal(a.planned_commands, b.planned_commands) and (a.status, a.outcome) == (b.status, b.outcome)
+        assert a.iterations == -1 if a.status == "Solve_Succeeded" else a.iterations >= 1
+        assert b.iterations >= 1
+    assert sum(r.status == "Solve_Succeeded" for r in quiet) >= 20

@@ -4,6 +4,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from controller.solvers import SOLVERS
@@ -47,3 +48,47 @@ def test_other_text_printed_during_a_build_is_passed_on():
         "print('then')\n"
     )
     assert _stdout(code) == "kept\nthen\n"
+
+
+def _toy_sqpmethod(raise_on_failure):
+    """min (x0 - 1)^2 + 100 (x1 - x0^2)^2 with x0 + x1 between lbg and ubg, bound to numpy arrays, 1 s a call."""
+    import casadi as ca
+
+    from controller.bound_function import BoundFunction
+    from controller.solvers import make_solver, without_qpoases_banner
+    x = ca.SX.sym("x", 2)
+    nlp = {"x": x, "f": (x[0] - 1) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2, "g": x[0] + x[1]}
+    ticks = iter(range(100))
+    with without_qpoases_banner():  # the call's memory makes a qpOASES object, which prints its licence
+        return BoundFunction(make_solver("sqpmethod", nlp, raise_on_failure=raise_on_failure),
+                             clock=lambda: float(next(ticks)))
+
+
+def test_sqpmethod_told_to_raise_raises_exactly_when_it_does_not_succeed():
+    import math
+
+    from controller.nmpc import _NOT_SUCCEEDED
+    from controller.solvers import QUIET_SUCCESS
+    solver = _toy_sqpmethod(raise_on_failure=True)
+    x, *_ = solver(0.0, 0.0, -10.0, 10.0, -1e9, 1e9, 0.0, 0.0)  # x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0
+    assert solver.stats()["success"] and solver.stats()["return_status"] == QUIET_SUCCESS["sqpmethod"]
+    np.testing.assert_allclose(x, [1.0, 1.0], atol=1e-6)
+    solver.outputs[0][:] = -7.0
+    with pytest.raises(RuntimeError, match=_NOT_SUCCEEDED):  # x within [-10, -9] cannot make x0 + x1 >= 5
+        solver(0.0, 0.0, -10.0, -9.0, 5.0, 6.0, 0.0, 0.0)
+    assert not solver.stats()["success"] and solver.stats()["return_status"] != QUIET_SUCCESS["sqpmethod"]
+    assert not np.any(solver.outputs[0] == -7.0)  # its last iterate written all the same
+    assert solver.wall_s == 1.0 and not math.isnan(solver.wall_s)
+    quiet = _toy_sqpmethod(raise_on_failure=False)  # the same failure, returned
+    quiet(0.0, 0.0, -10.0, -9.0, 5.0, 6.0, 0.0, 0.0)
+    assert quiet.stats()["return_status"] == solver.stats()["return_status"]
+
+
+@pytest.mark.parametrize("solver", [s for s in SOLVERS if s != "sqpmethod"])
+def test_only_sqpmethod_can_be_told_to_raise_on_failure(solver):
+    import casadi as ca
+
+    from controller.solvers import make_solver
+    x = ca.SX.sym("x")
+    with pytest.raises(ValueError, match="cannot raise on failure"):
+        make_solver(solver, {"x": x, "f": x**2}, raise_on_failure=True)

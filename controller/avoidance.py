@@ -36,6 +36,8 @@ class NeighbourAvoidance:
             safe.encounter_radius_m, 2 * safe.protected_radius_m, safe.collision_lookahead_s))
         self._own_by_stamp: dict[float, NeighbourPrediction] = {}
         self._last_miss: dict[int, float] = {}  # neighbour id -> the current CPA's miss at the step before
+        self._lag_s = settings.priority_lag_steps * settings.sample_time_s
+        """Safe mode's common stamp lies this far back (``controller.encounters``)."""
 
     @property
     def rules(self) -> EncounterRules:
@@ -60,7 +62,7 @@ class NeighbourAvoidance:
         last_miss, self._last_miss = self._last_miss, {}
         wind_n, wind_e = wind.tolist()
         reach_speed = self.settings.limits.speed_max_m_s + float(np.hypot(wind_n, wind_e))
-        lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
+        lag_s = self._lag_s
         own_n, own_e, psi, speed = state[:4].tolist()
         own_vel = (speed * math.cos(psi) + wind_n, speed * math.sin(psi) + wind_e)
         guess_ne = guess_states[0], guess_states[1]
@@ -148,8 +150,7 @@ class NeighbourAvoidance:
         """Whether this UAV yields to the neighbour of ``history`` (its predictions, oldest first)."""
         if self.settings.penalty != "safe":  # the paper's rule: own error now against the neighbour's newest
             return not has_priority_over(own_key, history[-1].priority)
-        lag_s = self.settings.priority_lag_steps * self.settings.sample_time_s
-        decided = self._orders.yields_at(t_s - lag_s, self._own_by_stamp, history)
+        decided = self._orders.yields_at(t_s - self._lag_s, self._own_by_stamp, history)
         return True if decided is None else decided  # undecided (the first lag steps): both sides yield
 
     def _pair_switches(self, own_n: float, own_e: float, guess_ne: tuple[np.ndarray, np.ndarray],

@@ -10,7 +10,7 @@ evaluation.
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Mapping
 
 import casadi as ca
 import numpy as np
@@ -21,8 +21,14 @@ __all__ = ["BoundFunction"]
 class BoundFunction:
     """``function`` with its inputs and outputs as numpy arrays of their nonzeros (column-major)."""
 
-    def __init__(self, function: ca.Function, clock: Callable[[], float] | None = None) -> None:
-        """``clock`` (seconds, e.g. ``time.perf_counter``) times each call into ``wall_s``; without one it is NaN."""
+    def __init__(self, function: ca.Function, clock: Callable[[], float] | None = None,
+                 inputs: Mapping[int, np.ndarray] | None = None) -> None:
+        """``clock`` (seconds, e.g. ``time.perf_counter``) times each call into ``wall_s``; without one it is NaN.
+
+        ``inputs``: arrays to bind as those inputs (by index) instead of new ones, float64, contiguous, of the
+        input's size; an array shared so by several Functions is written once for all of them. A call that passes
+        an input's own array leaves it as it is.
+        """
         for i in range(function.n_out()):
             if not function.sparsity_out(i).is_dense():
                 raise ValueError(f"{function.name()}: output {function.name_out(i)} is sparse; densify it to bind it")
@@ -32,7 +38,13 @@ class BoundFunction:
         """Wall time of the last evaluation, by the clock given (a bound call records no ``t_wall_total``)."""
         self._clock = clock
         self._buffer, self._evaluate = function.buffer()
-        self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        given = dict(inputs or {})
+        for i, array in given.items():
+            if not (0 <= i < function.n_in() and isinstance(array, np.ndarray) and array.dtype == np.float64
+                    and array.flags.c_contiguous and array.shape == (function.nnz_in(i),)):
+                raise ValueError(f"{function.name()}: input {i} must be a contiguous float64 array of shape "
+                                 f"({function.nnz_in(i) if 0 <= i < function.n_in() else '?'},)")
+        self.inputs = [given.get(i, np.zeros(function.nnz_in(i))) for i in range(function.n_in())]
         self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
         for i, array in enumerate(self.inputs):
             self._buffer.set_arg(i, memoryview(array))
@@ -47,7 +59,8 @@ class BoundFunction:
         written and ``wall_s`` set all the same.
         """
         for array, value in zip(self.inputs, args, strict=True):
-            array[:] = value
+            if value is not array:
+                array[:] = value
         if self._clock is None:
             self._evaluate()
             return self.outputs

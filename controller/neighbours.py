@@ -181,16 +181,53 @@ def aligned_many(predictions: Sequence[NeighbourPrediction], t_s: float, horizon
     extended by (3.8) for all at once (one agent aligns every neighbour in reach each step; 47 at 50 aircraft).
 
     Fewer than ``AT_ONCE_FROM`` predictions (numpy's calls cost more than they save: a third more for
-    four), or predictions of different point counts, are aligned one by one.
+    four), or predictions of different point counts, are aligned one by one. Each prediction keeps its
+    alignment, as ``aligned_positions`` does: in one process, the receivers of a message align it once (at 20
+    aircraft, a fifth of the neighbour work). Read-only.
     """
     if not predictions:
         return np.empty((0, horizon_steps + 1, 2))
     if len(predictions) < AT_ONCE_FROM or len({len(p.positions_ne) for p in predictions}) > 1:
-        return np.array([aligned_positions(p, t_s, horizon_steps) for p in predictions])
-    ages = np.array([p.age_steps(t_s) for p in predictions])
-    if ages.min() < 0:
-        late = predictions[int(np.argmin(ages))]
-        raise ValueError(f"prediction of vehicle {late.vehicle_id} is stamped in the future ({ages.min()} steps)")
+        return _read_only(np.array([aligned_positions(p, t_s, horizon_steps) for p in predictions]))
+    age_list = [p.age_steps(t_s) for p in predictions]
+    if min(age_list) < 0:
+        late = predictions[age_list.index(min(age_list))]
+        raise ValueError(f"prediction of vehicle {late.vehicle_id} is stamped in the future ({min(age_list)} steps)")
+    kept = [p._aligned.get((age, horizon_steps)) for p, age in zip(predictions, age_list)]
+    missing = [i for i, k in enumerate(kept) if k is None]  # in one process, the others were aligned by another receiver
+    if len(missing) < AT_ONCE_FROM:
+        for i in missing:
+            kept[i] = aligned_positions(predictions[i], t_s, horizon_steps)
+    else:
+        rows = _extended_at([predictions[i] for i in missing], np.array([age_list[i] for i in missing]), horizon_steps)
+        for i, row in zip(missing, rows):
+            row.setflags(write=False)
+            kept[i] = predictions[i]._aligned[(age_list[i], horizon_steps)] = row  # as ``aligned_positions`` keeps it
+    return _read_only(np.array(kept))
+
+
+def _extended_at(predictions: Sequence[NeighbourPrediction], ages: np.ndarray, horizon_steps: int) -> np.ndarray:
+    """The positions of ``predictions`` (as many points each) from their ``ages`` on, N + 1 each, extended by (3.8)
+    for all at once: (predictions, N + 1, 2)."""
+    known = np.stack([p.positions_ne for p in predictions])  # (predictions, points, 2)
+    last = int(ages.max()) + horizon_steps
+    if last >= known.shape[1]:  # (3.8) on every row at once: each element 2 p(n-1) - p(n-2), as one by one
+        extended = np.empty((len(predictions), last + 1, 2))
+        extended[:, : known.shape[1]] = known
+        for n in range(known.shape[1], last + 1):
+            extended[:, n] = 2.0 * extended[:, n - 1] - extended[:, n - 2]
+        known = extended
+    return known[np.arange(len(predictions))[:, None], ages[:, None] + np.arange(horizon_steps + 1)]
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
+
+
+def _extended_at(predictions: Sequence[NeighbourPrediction], ages: np.ndarray, horizon_steps: int) -> np.ndarray:
+    """The positions of ``predictions`` (as many points each) from their ``ages`` on, N + 1 each, extended by (3.8)
+    for all at once: (predictions, N + 1, 2)."""
     known = np.stack([p.positions_ne for p in predictions])  # (predictions, points, 2)
     last = int(ages.max()) + horizon_steps
     if last >= known.shape[1]:  # (3.8) on every row at once: each element 2 p(n-1) - p(n-2), as one by one

@@ -124,16 +124,19 @@ class FormationNmpc:
         """The NLP's obstacle parameters, one row per obstacle: north, east, radius and its switch (set each step)."""
         problem = (problems or ProblemCache()).problem(settings, self._n_obs, self._u_mid, self._u_half,
                                                        self._step_max)
+        if tuple(problem.solver.name_in()) != _SOLVER_IN or tuple(problem.solver.name_out()) != _SOLVER_OUT:
+            raise RuntimeError(f"unexpected nlpsol signature {problem.solver.name_in()} -> {problem.solver.name_out()}")
+        self._p = np.zeros(problem.n_param)
+        """The parameters, bound to the three Functions' p (``_parameters`` fills every block each step)."""
+        self._z_bounds = (np.full(2 * n, -1.0), np.full(2 * n, 1.0))
         with without_qpoases_banner():  # the bound call's own solver memory makes a qpOASES object, which prints
-            self._solver = BoundFunction(problem.solver, clock)
-        if (self._solver.names_in, self._solver.names_out) != (_SOLVER_IN, _SOLVER_OUT):  # _solve's positions
-            raise RuntimeError(f"unexpected nlpsol signature {self._solver.names_in} -> {self._solver.names_out}")
-        self._rollout = BoundFunction(problem.rollout)
-        self._guess = BoundFunction(problem.guess)
+            self._solver = BoundFunction(problem.solver, clock, {1: self._p, 2: self._z_bounds[0],
+                                                                 3: self._z_bounds[1], 4: problem.lbg, 5: problem.ubg})
+        self._rollout = BoundFunction(problem.rollout, inputs={1: self._p})
+        self._guess = BoundFunction(problem.guess, inputs={1: self._p})
         self.library = problem.library
         self._success_status = problem.success_status
         self._slices = {name: slice(a, b) for name, (a, b) in problem.param_offsets.items()}
-        self._n_param = problem.n_param
         self._lbg = problem.lbg
         self._ubg = problem.ubg
         self._plan_z: np.ndarray | None = None
@@ -150,6 +153,8 @@ class FormationNmpc:
         self._nominal_model = ModelCorrection.nominal(settings.alpha_v_s).as_parameters()
         self._wind = np.zeros(2)
         self._slot_track = SlotTrackMemo(mission, settings.sample_time_s, n)
+        self._last_message: tuple[NmpcStep, float, NeighbourPrediction] | None = None
+        """(step, its time, the message made of it): ``prediction_message`` makes it once."""
 
     @property
     def encounter_rules(self) -> EncounterRules:
@@ -306,7 +311,7 @@ class FormationNmpc:
     def _parameters(self, state: np.ndarray, u_prev: np.ndarray, track: np.ndarray,
                     z_guess: np.ndarray) -> tuple[np.ndarray, bool, np.ndarray]:
         """p without the neighbour block, whether an obstacle is being avoided, and the warm start's states (5, N + 1)."""
-        p = np.zeros(self._n_param)
+        p = self._p  # every block is written below and in ``_align_neighbours``
         put = self._slices
         p[put["x0"]] = state
         p[put["wind"]] = self._wind
@@ -336,7 +341,8 @@ class FormationNmpc:
     def _solve(self, z_guess: np.ndarray, p: np.ndarray, u_prev: np.ndarray) -> tuple[str, str, dict]:
         """Run the solver from ``z_guess`` (and the previous multipliers); (outcome, status, stats)."""
         warm = self._lam_x is not None and self._plan_z is not None
-        args = (z_guess, p, -1.0, 1.0, self._lbg, self._ubg, self._lam_x if warm else 0.0, self._lam_g if warm else 0.0)
+        args = (z_guess, p, *self._z_bounds, self._lbg, self._ubg, self._lam_x if warm else 0.0,
+                self._lam_g if warm else 0.0)
         if self._success_status is None:
             z_opt, f, _, lam_x, lam_g, _ = self._solver(*args)
             stats = self._solver.stats()
@@ -399,8 +405,15 @@ class FormationNmpc:
         return np.concatenate(plan)
 
     def prediction_message(self, t_s: float, result: NmpcStep) -> NeighbourPrediction:
-        """What this UAV tells its neighbours after the step at ``t_s``."""
-        return NeighbourPrediction(
+        """What this UAV tells its neighbours after the step at ``t_s`` (``result``: that step's).
+
+        The message of the last step is the one the step kept for the priority (``NeighbourAvoidance.remember``),
+        not a second one: it is immutable.
+        """
+        last = self._last_message
+        if last is not None and last[0] is result and last[1] == t_s:
+            return last[2]
+        message = NeighbourPrediction(
             vehicle_id=self.mission.vehicle_id,
             stamp_s=t_s,
             sample_time_s=self.settings.sample_time_s,
@@ -408,3 +421,5 @@ class FormationNmpc:
             distance_error_m=result.distance_error_m,
             avoiding_obstacle=result.avoiding_obstacle,
         )
+        self._last_message = (result, t_s, message)
+        return message

@@ -61,24 +61,34 @@ def _steps(scenario: Scenario, solvers: list[str], repeats: int, stream: TextIO)
 
 
 def _inprocess_runs(scenario: Scenario, solvers: list[str], repeats: int, stream: TextIO) -> list[dict]:
-    """Whole runs in one process: kinematic with each solver (but uno: minutes a run), JSBSim with the scenario's."""
+    """Whole runs in one process: kinematic with each solver (but uno: minutes a run), JSBSim with the scenario's, and
+    JSBSim again with its aircraft in a child process (``fly_inprocess``'s ``plant_process``, as ``formation run``
+    flies it on a machine of 2 cores or more)."""
     from formation.run.inprocess import fly_inprocess
 
-    flights = [scenario.with_overrides(plant=KINEMATIC, solver=s) for s in solvers if s != "uno"]
-    flights.append(scenario.with_overrides(plant=jsbsim_plant_of(scenario)))
+    jsbsim = scenario.with_overrides(plant=jsbsim_plant_of(scenario))
+    flights = [(scenario.with_overrides(plant=KINEMATIC, solver=s), False) for s in solvers if s != "uno"]
+    flights += [(jsbsim, False), (jsbsim, True)]
     rows = []
-    for flown in flights:
+    for flown, plant_process in flights:
         runs = []
         for _ in range(repeats):
-            m = fly_inprocess(flown).metrics
-            runs.append({"plant": flown.plant_spec, "solver": flown.nmpc.solver, "wall_s": m["wall_time_s"],
-                         "simulated_s": m["sim_time_s"], "failures": m["solver"]["failures"]})
+            m = fly_inprocess(flown, plant_process=plant_process).metrics
+            runs.append({"plant": flown.plant_spec, "solver": flown.nmpc.solver, "plant_process": plant_process,
+                         "wall_s": m["wall_time_s"], "simulated_s": m["sim_time_s"], "failures": m["solver"]["failures"]})
         r = _median_of(runs, ("wall_s",))
         rows.append(r)
-        print(f"  {scenario.name} in one process, {r['plant']}, {r['solver']}: {r['wall_s']:.2f} s wall (median of "
+        print(f"  {scenario.name} {_inprocess_label(r)}: {r['wall_s']:.2f} s wall (median of "
               f"{repeats}; {r['wall_s_range'][0]:.2f}-{r['wall_s_range'][1]:.2f}) for {r['simulated_s']:.0f} s simulated",
               file=stream, flush=True)
     return rows
+
+
+def _inprocess_label(row: dict) -> str:
+    """How an in-process run of the bench was flown: its plant and solver, and where its plant flew."""
+    if row.get("plant_process"):
+        return f"in-process transport, {row['plant']}, {row['solver']}, its aircraft in a child process"
+    return f"in one process, {row['plant']}, {row['solver']}"
 
 
 def _mavlink_command(scenario: Scenario, plant: str, out_dir: Path, env: dict | None = None) -> dict:
@@ -162,7 +172,7 @@ def suite_markdown(figures: dict) -> str:
                      f"| {r['step_p99_ms']:.3f} ms |")
     lines += ["", "| whole run | wall | peak memory, all processes (PSS) | largest process (RSS) |", "| --- | --- | --- | --- |"]
     for r in figures["inprocess"]:
-        lines.append(f"| {figures['scenario']} in one process, {r['plant']}, {r['solver']} (the flight) | {r['wall_s']:.2f} s "
+        lines.append(f"| {figures['scenario']} {_inprocess_label(r)} (the flight) | {r['wall_s']:.2f} s "
                      f"({r['wall_s_range'][0]:.2f}-{r['wall_s_range'][1]:.2f}) | - | - |")
     if "mavlink" in figures:
         r = figures["mavlink"]

@@ -91,7 +91,7 @@ def cmd_run(args) -> int:
     else:
         from formation.run.inprocess import fly_inprocess
 
-        result = fly_inprocess(scenario, progress=_progress_printer(sys.stdout))
+        result = fly_inprocess(scenario, progress=_progress_printer(sys.stdout), plant_process=len(os.sched_getaffinity(0)) > 1)
         write_run_dir(out, scenario, result.record, result.metrics, parallel_plots=True)
     print(summary_table(result.metrics))
     for lost in result.lost_agents:

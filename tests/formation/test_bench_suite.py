@@ -54,11 +54,12 @@ def test_bench_without_mavlink_writes_its_figures_as_json_and_markdown(tmp_path,
                  "--out", str(out)]) == 0
     figures = json.loads(out.read_text())
     assert [r["solver"] for r in figures["step"]] == ["sqp-rti"]
-    assert [r["plant"] for r in figures["inprocess"]] == ["kinematic", "jsbsim:A4"]
+    assert [(r["plant"], r["plant_process"]) for r in figures["inprocess"]] == \
+        [("kinematic", False), ("jsbsim:A4", False), ("jsbsim:A4", True)]
     assert all(r["repeats"] == 1 and r["wall_s"] > 0 for r in figures["inprocess"])
     assert "mavlink" not in figures and "scale" not in figures
     markdown = out.with_suffix(".md").read_text()
-    assert "| sqp-rti |" in markdown and "| jsbsim:A4 |" in markdown
+    assert "| sqp-rti |" in markdown and "| jsbsim:A4 |" in markdown and "its aircraft in a child process" in markdown
 
 
 def test_bench_refuses_bad_counts(capsys):

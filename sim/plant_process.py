@@ -1,0 +1,187 @@
+"""Aircraft flown in a child process, so that the plant steps while the caller computes.
+
+JSBSim holds the GIL while it steps, and stepping five A-4s through paper_arrow took 1.2 of
+the 2.8 s of its flight in one process: the controllers and JSBSim took turns on one core of
+two. ``PlantProcess`` forks a child that builds the aircraft and flies each one on request;
+``begin`` hands it an aircraft's command and returns at once, and the aircraft's state and
+snapshots are waited for only when next read (``RemoteAircraft``). A runner that begins each
+aircraft's step as soon as its controller has its command flies it meanwhile the other
+controllers solve.
+
+The child makes the same calls on the same aircraft as a caller flying them itself
+(``advance_positions`` once for the step, or once a frame), and sends back the floats
+they give: the same numbers, bit for bit. Each aircraft's requests are answered in order.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.plant import Plant
+from sim.snapshot import AircraftSnapshot
+
+__all__ = ["PlantProcess", "RemoteAircraft", "PlantProcessError"]
+
+
+class PlantProcessError(RuntimeError):
+    """The child failed (its traceback in the message) or died."""
+
+
+@dataclass(frozen=True)
+class _Flown:
+    """The child's answer to one request: the positions of the step, and the aircraft after each of its frames."""
+
+    positions_ne: np.ndarray
+    """(fine steps + 1, 2): (north, east) from the start of the step (the first row) to its end."""
+    snapshots: tuple[AircraftSnapshot, ...]
+    """After each frame: the last one is the aircraft at the end of the step."""
+    state: np.ndarray
+    altitude_m: float
+
+
+def _serve(connection, parent_end, build: Callable[[], Sequence[Plant]]) -> None:
+    """The child: build the aircraft, say what they are, then fly requests until told to stop (None) or orphaned
+    (``parent_end``, the parent's end of the pipe that the fork copied, closed here: its end closing ends ``recv``)."""
+    parent_end.close()
+    try:
+        aircraft = list(build())
+        connection.send([(a.kind, a.state, a.snapshot(), a.altitude_m) for a in aircraft])
+        while True:
+            request = connection.recv()
+            if request is None:
+                return
+            index, command, duration_s, frames = request
+            plane = aircraft[index]
+            pieces, snapshots = [], []
+            for f in range(frames):
+                path = plane.advance_positions(command, duration_s / frames if frames > 1 else duration_s)
+                pieces.append(path if f == 0 else path[1:])
+                snapshots.append(plane.snapshot())
+            connection.send(_Flown(np.concatenate(pieces, axis=0), tuple(snapshots), plane.state, plane.altitude_m))
+    except EOFError:  # the parent is gone
+        return
+    except BaseException:
+        try:
+            connection.send(PlantProcessError(traceback.format_exc()))
+        except (OSError, EOFError):
+            pass
+
+
+class PlantProcess:
+    """A child process that builds the aircraft (``build``, called there) and flies them on request.
+
+    Use as a context manager, or ``close`` it: the child stops when told, or when this process's end of the pipe
+    closes (its parent died).
+    """
+
+    def __init__(self, build: Callable[[], Sequence[Plant]]) -> None:
+        context = multiprocessing.get_context("fork")  # the child inherits ``build`` and what it refers to
+        self._connection, child_end = context.Pipe()
+        self._process = context.Process(target=_serve, args=(child_end, self._connection, build), name="plant-process",
+                                        daemon=True)
+        self._process.start()
+        child_end.close()
+        self._pending: list[int] = []
+        """The aircraft whose requests are not answered yet, in the order sent."""
+        described = self._receive()
+        self.aircraft = [RemoteAircraft(self, i, kind, state, snapshot, altitude)
+                         for i, (kind, state, snapshot, altitude) in enumerate(described)]
+
+    def _receive(self):
+        try:
+            answer = self._connection.recv()
+        except EOFError:
+            raise PlantProcessError(f"the plant process died (exit code {self._process.exitcode})") from None
+        if isinstance(answer, PlantProcessError):
+            raise answer
+        return answer
+
+    def begin(self, index: int, command: np.ndarray, duration_s: float, frames: int = 1) -> None:
+        """Fly aircraft ``index`` ``duration_s`` under ``command`` (in ``frames`` equal calls of ``advance_positions``;
+        a snapshot after each), from now on in the child; read it (``RemoteAircraft``) to wait for the answer."""
+        if frames < 1:
+            raise ValueError(f"frames must be >= 1, got {frames}")
+        self.aircraft[index]._settle()  # its earlier step first: its requests stay in order
+        self._connection.send((index, np.asarray(command, dtype=float), float(duration_s), int(frames)))
+        self._pending.append(index)
+        self.aircraft[index]._awaiting = True
+
+    def _answer_for(self, index: int) -> None:
+        """Take in the answers up to the one for aircraft ``index``."""
+        while True:
+            answered = self._pending.pop(0)
+            self.aircraft[answered]._take(self._receive())
+            if answered == index:
+                return
+
+    def close(self) -> None:
+        """Stop the child (after the answers still due)."""
+        if self._process.is_alive():
+            try:
+                self._connection.send(None)
+            except (OSError, BrokenPipeError):
+                pass
+        self._process.join(timeout=5.0)
+        if self._process.is_alive():
+            self._process.kill()
+        self._connection.close()
+
+    def __enter__(self) -> PlantProcess:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class RemoteAircraft:
+    """One aircraft of a ``PlantProcess``, as a caller reads it: what it was after its last answered step."""
+
+    def __init__(self, process: PlantProcess, index: int, kind: str, state: np.ndarray, snapshot: AircraftSnapshot,
+                 altitude_m: float) -> None:
+        self.kind = kind
+        self._process = process
+        self._index = index
+        self._state = state
+        self._snapshot = snapshot
+        self._altitude_m = altitude_m
+        self._awaiting = False
+        self.last_flown: _Flown | None = None
+        """The answer to the last step: its positions and the snapshots after each frame."""
+
+    def _settle(self) -> None:
+        if self._awaiting:
+            self._process._answer_for(self._index)
+
+    def _take(self, flown: _Flown) -> None:
+        self._awaiting = False
+        self.last_flown = flown
+        self._state, self._snapshot, self._altitude_m = flown.state, flown.snapshots[-1], flown.altitude_m
+
+    @property
+    def state(self) -> np.ndarray:
+        """``[north_m, east_m, psi_rad, v_m_s, roll_rad]`` after the last step begun (waited for)."""
+        self._settle()
+        return self._state
+
+    @property
+    def altitude_m(self) -> float:
+        """Altitude above mean sea level after the last step begun (waited for)."""
+        self._settle()
+        return self._altitude_m
+
+    def snapshot(self) -> AircraftSnapshot:
+        """The aircraft after the last step begun (waited for)."""
+        self._settle()
+        return self._snapshot
+
+    def flown(self) -> _Flown:
+        """The answer to the last step begun (waited for)."""
+        self._settle()
+        if self.last_flown is None:
+            raise RuntimeError("no step was begun")
+        return self.last_flown

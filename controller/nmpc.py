@@ -281,7 +281,7 @@ class FormationNmpc:
         if wind_ne is None:
             return np.zeros(2)
         w = np.asarray(wind_ne, dtype=float)
-        if w.shape != (2,) or not np.all(np.isfinite(w)):
+        if w.shape != (2,) or not all(map(math.isfinite, w.tolist())):
             raise ValueError(f"wind must be 2 finite numbers [north_m_s, east_m_s], got {w}")
         return w
 
@@ -299,7 +299,8 @@ class FormationNmpc:
             track = track.copy()
             track[:, 5] = np.arctan(np.tan(track[:, 5]) / self._model_error.correction.turn_efficiency)
         desired_now = track[0, :2]
-        error_now = float(np.hypot(state[0] - desired_now[0], state[1] - desired_now[1]))
+        (north, east), (slot_north, slot_east) = state[:2].tolist(), desired_now.tolist()
+        error_now = float(np.hypot(north - slot_north, east - slot_east))  # numpy's hypot, on floats: the same bits
         return track, desired_now, error_now
 
     def _warm_start(self, u_prev: np.ndarray) -> np.ndarray:

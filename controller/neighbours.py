@@ -221,22 +221,9 @@ def _extended_at(predictions: Sequence[NeighbourPrediction], ages: np.ndarray, h
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
+    """``array``, made read-only."""
     array.setflags(write=False)
     return array
-
-
-def _extended_at(predictions: Sequence[NeighbourPrediction], ages: np.ndarray, horizon_steps: int) -> np.ndarray:
-    """The positions of ``predictions`` (as many points each) from their ``ages`` on, N + 1 each, extended by (3.8)
-    for all at once: (predictions, N + 1, 2)."""
-    known = np.stack([p.positions_ne for p in predictions])  # (predictions, points, 2)
-    last = int(ages.max()) + horizon_steps
-    if last >= known.shape[1]:  # (3.8) on every row at once: each element 2 p(n-1) - p(n-2), as one by one
-        extended = np.empty((len(predictions), last + 1, 2))
-        extended[:, : known.shape[1]] = known
-        for n in range(known.shape[1], last + 1):
-            extended[:, n] = 2.0 * extended[:, n - 1] - extended[:, n - 2]
-        known = extended
-    return known[np.arange(len(predictions))[:, None], ages[:, None] + np.arange(horizon_steps + 1)]
 
 
 class NeighbourTable:

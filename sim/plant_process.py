@@ -11,14 +11,18 @@ controllers solve.
 The child makes the same calls on the same aircraft as a caller flying them itself
 (``advance_positions`` once for the step, or once a frame), and sends back the floats
 they give: the same numbers, bit for bit. Each aircraft's requests are answered in order.
+Requests and answers go as packed float64 (pickling them cost 110 us an aircraft-step of the
+caller's time, a twentieth of paper_arrow's flight).
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import pickle
+import struct
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -30,6 +34,14 @@ __all__ = ["PlantProcess", "RemoteAircraft", "PlantProcessError"]
 
 class PlantProcessError(RuntimeError):
     """The child failed (its traceback in the message) or died."""
+
+
+_REQUEST = struct.Struct("<iiddd")
+"""aircraft, frames, duration_s, airspeed command, roll command."""
+_SNAPSHOT_FIELDS = tuple(f.name for f in fields(AircraftSnapshot))
+_FLOWN, _FAILED, _DESCRIBED = b"F", b"E", b"D"
+"""The first byte of an answer: the floats of a step (``_packed``), a pickled ``PlantProcessError``, or the pickled
+description of the aircraft built (the first answer)."""
 
 
 @dataclass(frozen=True)
@@ -44,30 +56,48 @@ class _Flown:
     altitude_m: float
 
 
+def _packed(positions_ne: np.ndarray, snapshots: list[AircraftSnapshot], state: np.ndarray, altitude_m: float) -> bytes:
+    """A step's answer as float64: the state (5), the altitude, each snapshot's fields, then the positions."""
+    head = [*state.tolist(), altitude_m]
+    for snapshot in snapshots:
+        head.extend(getattr(snapshot, name) for name in _SNAPSHOT_FIELDS)
+    return _FLOWN + np.concatenate([np.array(head, dtype=float), positions_ne.ravel()]).tobytes()
+
+
+def _unpacked(answer: bytes, frames: int) -> _Flown:
+    """``_packed``'s answer of a step of ``frames`` frames."""
+    values = np.frombuffer(answer, dtype=float, offset=1)
+    n = len(_SNAPSHOT_FIELDS)
+    head = values[: 6 + n * frames].tolist()
+    snapshots = tuple(AircraftSnapshot(*head[6 + n * f: 6 + n * (f + 1)]) for f in range(frames))
+    return _Flown(values[6 + n * frames:].reshape(-1, 2).copy(), snapshots, np.array(head[:5]), head[5])
+
+
 def _serve(connection, parent_end, build: Callable[[], Sequence[Plant]]) -> None:
     """The child: build the aircraft, say what they are, then fly requests until told to stop (None) or orphaned
     (``parent_end``, the parent's end of the pipe that the fork copied, closed here: its end closing ends ``recv``)."""
     parent_end.close()
     try:
         aircraft = list(build())
-        connection.send([(a.kind, a.state, a.snapshot(), a.altitude_m) for a in aircraft])
+        connection.send_bytes(_DESCRIBED + pickle.dumps([(a.kind, a.state, a.snapshot(), a.altitude_m) for a in aircraft]))
         while True:
-            request = connection.recv()
-            if request is None:
+            request = connection.recv_bytes()
+            if not request:
                 return
-            index, command, duration_s, frames = request
+            index, frames, duration_s, airspeed, roll = _REQUEST.unpack(request)
+            command = np.array([airspeed, roll])
             plane = aircraft[index]
             pieces, snapshots = [], []
             for f in range(frames):
                 path = plane.advance_positions(command, duration_s / frames if frames > 1 else duration_s)
                 pieces.append(path if f == 0 else path[1:])
                 snapshots.append(plane.snapshot())
-            connection.send(_Flown(np.concatenate(pieces, axis=0), tuple(snapshots), plane.state, plane.altitude_m))
+            connection.send_bytes(_packed(np.concatenate(pieces, axis=0), snapshots, plane.state, plane.altitude_m))
     except EOFError:  # the parent is gone
         return
     except BaseException:
         try:
-            connection.send(PlantProcessError(traceback.format_exc()))
+            connection.send_bytes(_FAILED + pickle.dumps(PlantProcessError(traceback.format_exc())))
         except (OSError, EOFError):
             pass
 
@@ -86,20 +116,21 @@ class PlantProcess:
                                         daemon=True)
         self._process.start()
         child_end.close()
-        self._pending: list[int] = []
-        """The aircraft whose requests are not answered yet, in the order sent."""
+        self._pending: list[tuple[int, int]] = []
+        """(aircraft, frames) of the requests not answered yet, in the order sent."""
         described = self._receive()
         self.aircraft = [RemoteAircraft(self, i, kind, state, snapshot, altitude)
                          for i, (kind, state, snapshot, altitude) in enumerate(described)]
 
-    def _receive(self):
+    def _receive(self, frames: int | None = None):
+        """The next answer: the aircraft's description (pickled, once), or a step's of ``frames`` frames."""
         try:
-            answer = self._connection.recv()
+            answer = self._connection.recv_bytes()
         except EOFError:
             raise PlantProcessError(f"the plant process died (exit code {self._process.exitcode})") from None
-        if isinstance(answer, PlantProcessError):
-            raise answer
-        return answer
+        if answer[:1] == _FAILED:
+            raise pickle.loads(answer[1:])
+        return pickle.loads(answer[1:]) if frames is None else _unpacked(answer, frames)
 
     def begin(self, index: int, command: np.ndarray, duration_s: float, frames: int = 1) -> None:
         """Fly aircraft ``index`` ``duration_s`` under ``command`` (in ``frames`` equal calls of ``advance_positions``;
@@ -107,15 +138,16 @@ class PlantProcess:
         if frames < 1:
             raise ValueError(f"frames must be >= 1, got {frames}")
         self.aircraft[index]._settle()  # its earlier step first: its requests stay in order
-        self._connection.send((index, np.asarray(command, dtype=float), float(duration_s), int(frames)))
-        self._pending.append(index)
+        airspeed, roll = np.asarray(command, dtype=float).tolist()
+        self._connection.send_bytes(_REQUEST.pack(index, frames, duration_s, airspeed, roll))
+        self._pending.append((index, frames))
         self.aircraft[index]._awaiting = True
 
     def _answer_for(self, index: int) -> None:
         """Take in the answers up to the one for aircraft ``index``."""
         while True:
-            answered = self._pending.pop(0)
-            self.aircraft[answered]._take(self._receive())
+            answered, frames = self._pending.pop(0)
+            self.aircraft[answered]._take(self._receive(frames))
             if answered == index:
                 return
 
@@ -123,7 +155,7 @@ class PlantProcess:
         """Stop the child (after the answers still due)."""
         if self._process.is_alive():
             try:
-                self._connection.send(None)
+                self._connection.send_bytes(b"")
             except (OSError, BrokenPipeError):
                 pass
         self._process.join(timeout=5.0)

@@ -184,19 +184,25 @@ def _by_vehicle(predictions: Sequence[NeighbourPrediction], own_id: int, sample_
     own guard, since aligning one with a tiny sample time would take (t - stamp) / Ts steps).
     """
     latest = t_s + 1e-9
-    taken = [p for p in predictions if p.vehicle_id != own_id and p.stamp_s <= latest
-             and abs(p.sample_time_s - sample_time_s) <= 1e-9 * sample_time_s]
+    tolerance = 1e-9 * sample_time_s
+    taken = []
     ordered: dict[int, list[NeighbourPrediction]] = {}
-    last_id, last_stamp = None, 0.0
-    for p in taken:  # as ``NeighbourTable.fresh`` gives them: by id, then by stamp, each stamp once
-        if p.vehicle_id == last_id and p.stamp_s > last_stamp:
-            ordered[last_id].append(p)
-        elif last_id is None or p.vehicle_id > last_id:
-            ordered[p.vehicle_id] = [p]
+    last_id, last_stamp, in_order = None, 0.0, True
+    for p in predictions:  # as ``NeighbourTable.fresh`` gives them: by id, then by stamp, each stamp once
+        vid, stamp = p.vehicle_id, p.stamp_s
+        if vid == own_id or not (stamp <= latest and abs(p.sample_time_s - sample_time_s) <= tolerance):
+            continue
+        taken.append(p)
+        if not in_order:
+            continue
+        if vid == last_id and stamp > last_stamp:
+            ordered[vid].append(p)
+        elif last_id is None or vid > last_id:
+            ordered[vid] = [p]
         else:
-            break
-        last_id, last_stamp = p.vehicle_id, p.stamp_s
-    else:
+            in_order = False
+        last_id, last_stamp = vid, stamp
+    if in_order:
         return ordered
     grouped: dict[int, dict[float, NeighbourPrediction]] = {}
     for p in taken:

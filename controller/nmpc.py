@@ -36,7 +36,7 @@ from controller.priority import PriorityKey, priority_key
 from controller.problem import ProblemCache
 from controller.settings import NmpcSettings
 from controller.slot_track_memo import SlotTrackMemo
-from controller.solvers import ITERATE_STATUSES, without_qpoases_banner
+from controller.solvers import ITERATE_STATUSES, NOT_SUCCEEDED, without_qpoases_banner
 from controller.state import StateLike, state_vector
 from controller.vehicle_mission import VehicleMission
 
@@ -44,8 +44,6 @@ __all__ = ["NmpcStep", "FormationNmpc"]
 
 _SOLVER_IN = ("x0", "p", "lbx", "ubx", "lbg", "ubg", "lam_x0", "lam_g0")
 _SOLVER_OUT = ("x", "f", "g", "lam_x", "lam_g", "lam_p")
-_NOT_SUCCEEDED = "nlpsol process failed"
-"""What casadi's error says when a solver told to raise on failure (``error_on_fail``) did not succeed."""
 
 
 @dataclass(frozen=True)
@@ -177,7 +175,10 @@ class FormationNmpc:
         """Remove round-off outside Table 1 (the solver meets the constraints to ~1e-9).
 
         numpy's ``clip(command, maximum(low, u_prev - step), minimum(high, u_prev + step))``, element by element in
-        floats (its comparisons, the same bits; numpy's calls on two numbers cost more than the rest of this).
+        floats (numpy's calls on two numbers cost more than the rest of this): the same bits for finite values that
+        are not signed zeros tied with a bound. The plan is finite (a failed solve's is replaced) and the bounds are
+        not zero, so that is every case here; numpy would differ for a NaN (kept, not clipped) and in which zero a
+        tie of 0.0 and -0.0 gives.
         """
         out = []
         for x, prev, low, high, step in zip(command.tolist(), u_prev.tolist(), *self._u_bounds):
@@ -352,7 +353,7 @@ class FormationNmpc:
                 z_opt, f, _, lam_x, lam_g, _ = self._solver(*args)
                 stats = {"success": True, "return_status": self._success_status}
             except RuntimeError as error:
-                if _NOT_SUCCEEDED not in str(error):  # not the failure it was told to raise: a real error
+                if NOT_SUCCEEDED not in str(error):  # not the failure it was told to raise: a real error
                     raise
                 z_opt, f, _, lam_x, lam_g, _ = self._solver.outputs
                 stats = self._solver.stats()

@@ -18,8 +18,8 @@ from typing import Iterator
 
 import casadi as ca
 
-__all__ = ["SOLVERS", "COMPILABLE", "ITERATE_STATUSES", "QUIET_SUCCESS", "CONVEXIFY_OPTIONS", "make_solver",
-           "without_qpoases_banner"]
+__all__ = ["SOLVERS", "COMPILABLE", "ITERATE_STATUSES", "QUIET_SUCCESS", "NOT_SUCCEEDED", "CONVEXIFY_OPTIONS",
+           "make_solver", "without_qpoases_banner"]
 
 SOLVERS = ("sqpmethod", "sqp-rti", "ipopt", "uno")
 """``sqp-rti`` is the real-time iteration: one Gauss-Newton SQP step per control step, warm-started."""
@@ -35,6 +35,9 @@ ITERATE_STATUSES = frozenset({
     "Maximum_CpuTime_Exceeded",  # ipopt
 })
 """Return statuses after which the last iterate is usable if it is primal-feasible (see ``FormationNmpc``)."""
+
+NOT_SUCCEEDED = "nlpsol process failed"
+"""What casadi's error says when a solver told to raise on failure (``error_on_fail``) did not succeed."""
 
 QUIET_SUCCESS = MappingProxyType({"sqpmethod": "Solve_Succeeded"})
 """The solvers that can be told to raise on every solve that does not succeed (casadi's ``error_on_fail``), with
@@ -102,7 +105,8 @@ def make_solver(name: str, nlp: dict | str, gauss_newton_hessian: ca.Function | 
     ``controller.native``) with the project's options for solver ``name``.
 
     ``raise_on_failure`` (only for a solver of ``QUIET_SUCCESS``; ValueError for the others): the call raises
-    RuntimeError after every solve that does not succeed, its outputs written as always.
+    RuntimeError (its message holding ``NOT_SUCCEEDED``) after every solve that does not succeed, its outputs
+    written as always.
 
     ``gauss_newton_hessian`` (signature of casadi's ``nlp_hess_l``: the project's Hessian,
     ``controller.problem``) replaces the exact Hessian of the Lagrangian in the SQP solvers;

@@ -39,6 +39,8 @@ class PlantProcessError(RuntimeError):
 _REQUEST = struct.Struct("<iiddd")
 """aircraft, frames, duration_s, airspeed command, roll command."""
 _SNAPSHOT_FIELDS = tuple(f.name for f in fields(AircraftSnapshot))
+_MOST_PENDING = 32
+"""Requests sent and not answered, at most: the pipe holds about 49 answers of a 0.5 s step at 120 Hz."""
 _FLOWN, _FAILED, _DESCRIBED = b"F", b"E", b"D"
 """The first byte of an answer: the floats of a step (``_packed``), a pickled ``PlantProcessError``, or the pickled
 description of the aircraft built (the first answer)."""
@@ -118,7 +120,11 @@ class PlantProcess:
         child_end.close()
         self._pending: list[tuple[int, int]] = []
         """(aircraft, frames) of the requests not answered yet, in the order sent."""
-        described = self._receive()
+        try:
+            described = self._receive()
+        except BaseException:
+            self._stop()
+            raise
         self.aircraft = [RemoteAircraft(self, i, kind, state, snapshot, altitude)
                          for i, (kind, state, snapshot, altitude) in enumerate(described)]
 
@@ -138,8 +144,15 @@ class PlantProcess:
         if frames < 1:
             raise ValueError(f"frames must be >= 1, got {frames}")
         self.aircraft[index]._settle()  # its earlier step first: its requests stay in order
+        if len(self._pending) >= _MOST_PENDING:  # the answers waiting must fit the pipe (about 49 of 60 fine steps)
+            self._answer_for(self._pending[0][0])
         airspeed, roll = np.asarray(command, dtype=float).tolist()
-        self._connection.send_bytes(_REQUEST.pack(index, frames, duration_s, airspeed, roll))
+        try:
+            self._connection.send_bytes(_REQUEST.pack(index, frames, duration_s, airspeed, roll))
+        except OSError:  # the child is gone: its own error, if it sent one, is in the answers still due
+            while self._pending:
+                self._answer_for(self._pending[0][0])
+            raise PlantProcessError(f"the plant process died (exit code {self._process.exitcode})") from None
         self._pending.append((index, frames))
         self.aircraft[index]._awaiting = True
 
@@ -152,15 +165,24 @@ class PlantProcess:
                 return
 
     def close(self) -> None:
-        """Stop the child (after the answers still due)."""
+        """Stop the child: the answers still due are read (and dropped), so that it is not blocked writing them."""
+        try:
+            while self._pending:
+                self._answer_for(self._pending[0][0])
+        except PlantProcessError:
+            pass
+        self._stop()
+
+    def _stop(self) -> None:
         if self._process.is_alive():
             try:
                 self._connection.send_bytes(b"")
-            except (OSError, BrokenPipeError):
+            except OSError:
                 pass
         self._process.join(timeout=5.0)
         if self._process.is_alive():
             self._process.kill()
+            self._process.join()
         self._connection.close()
 
     def __enter__(self) -> PlantProcess:

@@ -79,7 +79,7 @@ def _fly(scenario: Scenario, aircraft: list, plants: PlantProcess | None,
     views = [_VehicleView(SensorModel(scenario.sensors, sensor_seed(scenario, v))) for v in ids]
 
     native = NativeKinematics.load(compiler) if any(isinstance(a, KinematicAircraft) for a in aircraft) else None
-    frames = 1 if all(view.sensors.params.ideal for view in views) else max(1, int(round(ts / SENSING_FRAME_S)))
+    frames = _frames(views, ts)
     steps = scenario.steps
     rec = RunRecord.blank(ts, len(ids), steps, 0.0, initial_command=np.array(
         [c.initial_command(a.state) for c, a in zip(controllers, aircraft)]))
@@ -89,7 +89,7 @@ def _fly(scenario: Scenario, aircraft: list, plants: PlantProcess | None,
         flown = []  # with a plant process: the step before, aircraft by aircraft, as each is needed
         for v in ids:
             if plants is not None and k > 0:
-                flown.append(_flown_step(aircraft[v], views[v], t - ts, ts, frames))
+                flown.append(_flown_step(aircraft[v], views[v], (k - 1) * ts, ts, frames))  # the step's own time
             for message in exchange.deliver(k, v):
                 tables[v].receive(message)
             state = aircraft[v].state.copy()
@@ -141,9 +141,9 @@ def _fly_step(aircraft: list, commands: np.ndarray, t_s: float, ts: float, views
     """Fly one control step, all aircraft together; with real sensors frame by frame, sensing between frames.
 
     The fine positions, shape (steps + 1, n, 2)."""
-    if all(view.sensors.params.ideal for view in views):
+    frames = _frames(views, ts)
+    if frames == 1:
         return advance_positions_together(aircraft, commands, ts, native)
-    frames = max(1, int(round(ts / SENSING_FRAME_S)))
     pieces = []
     for f in range(frames):
         path = advance_positions_together(aircraft, commands, ts / frames, native)
@@ -152,6 +152,11 @@ def _fly_step(aircraft: list, commands: np.ndarray, t_s: float, ts: float, views
             for a, view in zip(aircraft, views):
                 view.sense(t_s + (f + 1) * ts / frames, a.snapshot())
     return np.concatenate(pieces, axis=0)
+
+
+def _frames(views: list["_VehicleView"], ts: float) -> int:
+    """In how many frames a control step is flown: one with ideal sensors, else frames of ``SENSING_FRAME_S``."""
+    return 1 if all(view.sensors.params.ideal for view in views) else max(1, int(round(ts / SENSING_FRAME_S)))
 
 
 def _flown_step(aircraft: RemoteAircraft, view: "_VehicleView", t_s: float, ts: float, frames: int) -> np.ndarray:

@@ -104,19 +104,36 @@ def test_from_flat_refuses_what_the_constructor_refuses(flat, error, ts, match):
             NeighbourPrediction(1, 1.0, ts, np.array(flat).reshape(-1, 2), error, False)
 
 
+def _fresh(predictions):
+    """New predictions of the same values: nothing aligned yet (each keeps its alignments)."""
+    return [NeighbourPrediction(p.vehicle_id, p.stamp_s, p.sample_time_s, p.positions_ne.copy(), p.distance_error_m,
+                                p.avoiding_obstacle) for p in predictions]
+
+
+def _one_by_one(predictions, t):
+    return [aligned_positions(p, t, 5) for p in _fresh(predictions)]
+
+
 def test_aligned_at_once_is_aligned_one_by_one():
     rng = np.random.default_rng(5)
     predictions = [message(0.5 * int(rng.integers(0, 9)), rng.normal(size=(6, 2)) * 1000.0, vid) for vid in range(30)]
     t = 4.5
     at_once = aligned_many(predictions, t, 5)
     assert at_once.shape == (30, 6, 2)
-    for p, rows in zip(predictions, at_once):
-        assert np.array_equal(rows, aligned_positions(p, t, 5))  # bit for bit, ages 0 to 9 (extended by 3.8)
+    for rows, alone in zip(at_once, _one_by_one(predictions, t)):
+        assert np.array_equal(rows, alone)  # bit for bit, ages 0 to 9 (extended by 3.8)
     assert aligned_many([], t, 5).shape == (0, 6, 2)
     mixed = predictions[:2] + [message(4.0, rng.normal(size=(3, 2)), 40)]  # another point count: one by one
-    assert all(np.array_equal(a, aligned_positions(p, t, 5)) for p, a in zip(mixed, aligned_many(mixed, t, 5)))
+    assert all(np.array_equal(a, b) for a, b in zip(aligned_many(_fresh(mixed), t, 5), _one_by_one(mixed, t)))
     mixed = predictions[:9] + [message(4.0, rng.normal(size=(3, 2)), 40)]  # many, another point count: one by one
-    assert all(np.array_equal(a, aligned_positions(p, t, 5)) for p, a in zip(mixed, aligned_many(mixed, t, 5)))
+    assert all(np.array_equal(a, b) for a, b in zip(aligned_many(_fresh(mixed), t, 5), _one_by_one(mixed, t)))
+    for aligned_before in (range(0, 30, 2), range(25)):  # 15 and 5 left to align: at once and one by one
+        partly = _fresh(predictions)
+        for i in aligned_before:
+            aligned_positions(partly[i], t, 5)
+        assert np.array_equal(aligned_many(partly, t, 5), at_once)
+        assert all(p._aligned for p in partly)  # each keeps its alignment for the next receiver
+    assert not aligned_many(predictions, t, 5).flags.writeable
     for few_or_many in (1, 12):  # one by one, and at once
         with pytest.raises(ValueError, match="future"):
             aligned_many(predictions[:few_or_many - 1] + [message(5.0, [(0, 0)] * 6, 50)], t, 5)

@@ -149,8 +149,8 @@ def test_safe_mode_decides_at_the_common_stamp_and_yields_until_then():
 class _StatusSolver:
     """The real solver's iterate with a status and success flag of the test's choosing."""
 
-    def __init__(self, real, status, success=False, x=None, raises=True):
-        self.real, self.status, self.success, self.x, self.raises = real, status, success, x, raises
+    def __init__(self, real, status, success=False, x=None):
+        self.real, self.status, self.success, self.x = real, status, success, x
 
     wall_s = 1e-4
 
@@ -159,7 +159,7 @@ class _StatusSolver:
         if self.x is not None:
             out[0] = np.asarray(self.x(out[0]), dtype=float)
         self.outputs = out
-        if self.raises and not self.success:  # as sqpmethod, told to raise on failure (``NmpcSettings.solver_stats``)
+        if not self.success:  # as sqpmethod, told to raise on failure (``NmpcSettings.solver_stats``)
             raise RuntimeError("nlpsol process failed (injected)")
         return out
 
@@ -268,3 +268,19 @@ def test_reading_the_solver_stats_changes_no_number_and_tells_the_iterations():
         assert a.iterations == -1 if a.status == "Solve_Succeeded" else a.iterations >= 1
         assert b.iterations >= 1
     assert sum(r.status == "Solve_Succeeded" for r in quiet) >= 20
+
+
+def test_a_runtime_error_other_than_the_failure_it_was_told_to_raise_is_raised(monkeypatch):
+    nmpc = FormationNmpc(NmpcSettings(max_neighbours=0), demanding_mission())
+    x = np.array([-500.0, 0.0, 0.0, 150.0, 0.0])
+    nmpc.step(0.0, x)
+
+    class Broken:
+        wall_s = 1e-4
+
+        def __call__(self, *args):
+            raise RuntimeError("the solver's library is gone")
+
+    monkeypatch.setattr(nmpc, "_solver", Broken())
+    with pytest.raises(RuntimeError, match="library is gone"):
+        nmpc.step(0.5, x)

@@ -67,14 +67,13 @@ def _toy_sqpmethod(raise_on_failure):
 def test_sqpmethod_told_to_raise_raises_exactly_when_it_does_not_succeed():
     import math
 
-    from controller.nmpc import _NOT_SUCCEEDED
-    from controller.solvers import QUIET_SUCCESS
+    from controller.solvers import NOT_SUCCEEDED, QUIET_SUCCESS
     solver = _toy_sqpmethod(raise_on_failure=True)
     x, *_ = solver(0.0, 0.0, -10.0, 10.0, -1e9, 1e9, 0.0, 0.0)  # x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0
     assert solver.stats()["success"] and solver.stats()["return_status"] == QUIET_SUCCESS["sqpmethod"]
     np.testing.assert_allclose(x, [1.0, 1.0], atol=1e-6)
     solver.outputs[0][:] = -7.0
-    with pytest.raises(RuntimeError, match=_NOT_SUCCEEDED):  # x within [-10, -9] cannot make x0 + x1 >= 5
+    with pytest.raises(RuntimeError, match=NOT_SUCCEEDED):  # x within [-10, -9] cannot make x0 + x1 >= 5
         solver(0.0, 0.0, -10.0, -9.0, 5.0, 6.0, 0.0, 0.0)
     assert not solver.stats()["success"] and solver.stats()["return_status"] != QUIET_SUCCESS["sqpmethod"]
     assert not np.any(solver.outputs[0] == -7.0)  # its last iterate written all the same
@@ -92,3 +91,28 @@ def test_only_sqpmethod_can_be_told_to_raise_on_failure(solver):
     x = ca.SX.sym("x")
     with pytest.raises(ValueError, match="cannot raise on failure"):
         make_solver(solver, {"x": x, "f": x**2}, raise_on_failure=True)
+
+
+def test_a_solver_that_raised_goes_on_as_one_that_returned():
+    """Solves in a row, one failing among them: the raising solver's outputs, warm starts and statuses are those of the
+    solver that returns, bit for bit (the failed call leaves its memory as the returning one's)."""
+    raising, returning = _toy_sqpmethod(raise_on_failure=True), _toy_sqpmethod(raise_on_failure=False)
+    feasible, infeasible = (-10.0, 10.0, -1e9, 1e9), (-10.0, -9.0, 5.0, 6.0)  # lbx, ubx, lbg, ubg
+    for k, bounds in enumerate([feasible, infeasible, feasible, infeasible, feasible]):
+        lam = (0.0, 0.0) if k == 0 else (returning.outputs[3].copy(), returning.outputs[4].copy())  # lam_x, lam_g
+        x0 = 0.3 * k if k % 2 == 0 else returning.outputs[0].copy()
+        try:
+            raising(x0, 0.0, *bounds, *lam)
+            raised = False
+        except RuntimeError:
+            raised = True
+        returning(x0, 0.0, *bounds, *lam)
+        assert raised == (bounds is infeasible) == (not returning.stats()["success"])
+        assert raising.stats()["return_status"] == returning.stats()["return_status"]
+        assert all(np.array_equal(a, b) for a, b in zip(raising.outputs, returning.outputs))
+
+
+def test_solver_stats_must_be_a_boolean():
+    from controller.settings import NmpcSettings
+    with pytest.raises(ValueError, match="solver_stats"):
+        NmpcSettings(solver_stats=1)

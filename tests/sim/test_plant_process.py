@@ -76,6 +76,30 @@ def test_a_step_begun_twice_without_reading_keeps_both_in_order():
         assert np.array_equal(plants.aircraft[0].state, local.state)
 
 
+def test_more_steps_begun_than_the_pipe_holds_are_answered_in_order():
+    many = 80  # 80 answers of 0.5 s at 100 Hz would not fit the pipe at once
+    build = partial(lambda: [KinematicAircraft(np.array([0.0, 50.0 * i, 0.0, 150.0, 0.0]), KinematicPlantParams())
+                             for i in range(many)])
+    local = build()
+    with PlantProcess(build) as plants:
+        for i in range(many):
+            plants.begin(i, np.array([150.0, 0.01 * i]), 0.5)
+        for i in (many - 1, 0, many // 2):
+            assert np.array_equal(plants.aircraft[i].flown().positions_ne,
+                                  local[i].advance_positions(np.array([150.0, 0.01 * i]), 0.5))
+
+
+def test_a_child_that_died_is_told_when_a_step_is_begun():
+    plants = PlantProcess(_gliders)
+    plants._process.kill()
+    plants._process.join()
+    with pytest.raises(PlantProcessError, match="died"):
+        for _ in range(3):  # the first request may still fit the pipe: the answer never comes
+            plants.begin(0, np.array([150.0, 0.0]), 0.5)
+            plants.aircraft[0].state
+    plants.close()
+
+
 def _failing_build():
     raise RuntimeError("no such airframe here")
 
@@ -117,10 +141,12 @@ def test_a_run_with_its_jsbsim_aircraft_in_a_child_process_is_the_same_run():
     from formation.run.inprocess import fly_inprocess
     from formation.run.weather import GPS_5HZ
     from formation.scenario import load_scenario
-    scenario = replace(load_scenario("paper_arrow").with_overrides(plant="jsbsim", wind=(10.0, 270.0)),
-                       duration_s=30.0, sensors=GPS_5HZ)  # frames of 50 ms with sensing between them
+    scenario = load_scenario("paper_arrow").with_overrides(plant="jsbsim", wind=(10.0, 270.0))
+    scenario = replace(scenario, duration_s=20.0, sensors=GPS_5HZ,  # frames of 50 ms with sensing between them
+                       nmpc=replace(scenario.nmpc, sample_time_s=0.2))  # a sample time not exact in binary
     here, there = fly_inprocess(scenario), fly_inprocess(scenario, plant_process=True)
     for name in ("state", "command", "desired_ne", "solver_ok", "priority"):
         assert np.array_equal(getattr(here.record, name), getattr(there.record, name)), name
     assert {k: v for k, v in here.metrics.items() if k not in ("wall_time_s", "solver")} == \
         {k: v for k, v in there.metrics.items() if k not in ("wall_time_s", "solver")}
+    assert here.metrics["solver"]["status_counts"] == there.metrics["solver"]["status_counts"]

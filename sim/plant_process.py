@@ -18,6 +18,7 @@ caller's time, a twentieth of paper_arrow's flight).
 from __future__ import annotations
 
 import multiprocessing
+import os
 import pickle
 import struct
 import traceback
@@ -110,6 +111,13 @@ class PlantProcess:
     Use as a context manager, or ``close`` it: the child stops when told, or when this process's end of the pipe
     closes (its parent died).
     """
+
+    @staticmethod
+    def worthwhile() -> bool:
+        """Whether a plant process can run here (the ``fork`` start method) and has a core of its own (2 or more
+        usable by this process)."""
+        usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        return usable > 1 and "fork" in multiprocessing.get_all_start_methods()
 
     def __init__(self, build: Callable[[], Sequence[Plant]]) -> None:
         context = multiprocessing.get_context("fork")  # the child inherits ``build`` and what it refers to

@@ -90,8 +90,9 @@ def cmd_run(args) -> int:
         shutil.rmtree(work, ignore_errors=True)
     else:
         from formation.run.inprocess import fly_inprocess
+        from sim.plant_process import PlantProcess
 
-        result = fly_inprocess(scenario, progress=_progress_printer(sys.stdout), plant_process=len(os.sched_getaffinity(0)) > 1)
+        result = fly_inprocess(scenario, progress=_progress_printer(sys.stdout), plant_process=PlantProcess.worthwhile())
         write_run_dir(out, scenario, result.record, result.metrics, parallel_plots=True)
     print(summary_table(result.metrics))
     for lost in result.lost_agents:

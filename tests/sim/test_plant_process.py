@@ -150,3 +150,14 @@ def test_a_run_with_its_jsbsim_aircraft_in_a_child_process_is_the_same_run():
     assert {k: v for k, v in here.metrics.items() if k not in ("wall_time_s", "solver")} == \
         {k: v for k, v in there.metrics.items() if k not in ("wall_time_s", "solver")}
     assert here.metrics["solver"]["status_counts"] == there.metrics["solver"]["status_counts"]
+
+
+def test_a_plant_process_is_worthwhile_only_with_fork_and_a_core_to_spare(monkeypatch):
+    import os
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    assert PlantProcess.worthwhile()
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
+    assert not PlantProcess.worthwhile()
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    monkeypatch.setattr("multiprocessing.get_all_start_methods", lambda: ["spawn"])
+    assert not PlantProcess.worthwhile()

@@ -77,8 +77,9 @@ def _unpacked(answer: bytes, frames: int) -> _Flown:
 
 
 def _serve(connection, parent_end, build: Callable[[], Sequence[Plant]]) -> None:
-    """The child: build the aircraft, say what they are, then fly requests until told to stop (None) or orphaned
-    (``parent_end``, the parent's end of the pipe that the fork copied, closed here: its end closing ends ``recv``)."""
+    """The child: build the aircraft, say what they are, then fly requests until told to stop (an empty request) or
+    orphaned (``parent_end``, the parent's end of the pipe that the fork copied, closed here: its end closing ends
+    ``recv``)."""
     parent_end.close()
     try:
         aircraft = list(build())

@@ -129,13 +129,21 @@ class PlantProcess:
         child_end.close()
         self._pending: list[tuple[int, int]] = []
         """(aircraft, frames) of the requests not answered yet, in the order sent."""
-        try:
-            described = self._receive()
-        except BaseException:
-            self._stop()
-            raise
-        self.aircraft = [RemoteAircraft(self, i, kind, state, snapshot, altitude)
-                         for i, (kind, state, snapshot, altitude) in enumerate(described)]
+        self._aircraft: list[RemoteAircraft] | None = None
+
+    @property
+    def aircraft(self) -> list[RemoteAircraft]:
+        """The aircraft the child built, as this process reads them. The first read waits for the child to have built
+        them (the caller can do its own set-up meanwhile: the child builds in parallel)."""
+        if self._aircraft is None:
+            try:
+                described = self._receive()
+            except BaseException:
+                self._stop()
+                raise
+            self._aircraft = [RemoteAircraft(self, i, kind, state, snapshot, altitude)
+                              for i, (kind, state, snapshot, altitude) in enumerate(described)]
+        return self._aircraft
 
     def _receive(self, frames: int | None = None):
         """The next answer: the aircraft's description (pickled, once), or a step's of ``frames`` frames."""
@@ -176,6 +184,8 @@ class PlantProcess:
     def close(self) -> None:
         """Stop the child: the answers still due are read (and dropped), so that it is not blocked writing them."""
         try:
+            if self._aircraft is None and self._process.is_alive():
+                self.aircraft  # the description first, so that the child is not blocked sending it
             while self._pending:
                 self._answer_for(self._pending[0][0])
         except PlantProcessError:

@@ -61,13 +61,14 @@ def fly_inprocess(scenario: Scenario, progress: Callable[[int, int, dict], None]
     x0 = initial_states(scenario, scenario.seed)
     if not (plant_process and scenario.plant_spec != KINEMATIC):
         return _fly(scenario, build_aircraft(scenario, x0), None, progress, wall_start)
-    with PlantProcess(partial(build_aircraft, scenario, x0)) as plants:
-        return _fly(scenario, plants.aircraft, plants, progress, wall_start)
+    with PlantProcess(partial(build_aircraft, scenario, x0)) as plants:  # the child builds them meanwhile
+        return _fly(scenario, None, plants, progress, wall_start)
 
 
-def _fly(scenario: Scenario, aircraft: list, plants: PlantProcess | None,
+def _fly(scenario: Scenario, aircraft: list | None, plants: PlantProcess | None,
          progress: Callable[[int, int, dict], None] | None, wall_start: float) -> RunResult:
-    """``fly_inprocess`` with its ``aircraft`` built (``plants``: the process that flies them, or None: here)."""
+    """``fly_inprocess`` with its ``aircraft`` built, or with ``plants``, the process that builds and flies them (read
+    once the controllers are built)."""
     ts = scenario.nmpc.sample_time_s
     ids = tuple(range(scenario.vehicles))
     compiler = CachedCCompiler()  # C compiled once per machine, when a compiler is found: the same numbers, faster
@@ -77,7 +78,8 @@ def _fly(scenario: Scenario, aircraft: list, plants: PlantProcess | None,
     exchange = DelayedExchange(ids, scenario.delay_max_steps, scenario.seed)
     truth = TruthMonitor(len(ids), scenario.obstacles, 2 * scenario.nmpc.safety.collision_radius_m)
     views = [_VehicleView(SensorModel(scenario.sensors, sensor_seed(scenario, v))) for v in ids]
-
+    if plants is not None:
+        aircraft = plants.aircraft
     native = NativeKinematics.load(compiler) if any(isinstance(a, KinematicAircraft) for a in aircraft) else None
     frames = _frames(views, ts)
     steps = scenario.steps

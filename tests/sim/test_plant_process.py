@@ -106,7 +106,7 @@ def _failing_build():
 
 def test_a_child_that_fails_to_build_says_why():
     with pytest.raises(PlantProcessError, match="no such airframe here"):
-        PlantProcess(_failing_build)
+        PlantProcess(_failing_build).aircraft  # read once the child has tried: the build runs there
 
 
 class _Brittle(KinematicAircraft):

@@ -167,11 +167,15 @@ class PlantProcess:
         try:
             self._connection.send_bytes(_REQUEST.pack(index, frames, duration_s, airspeed, roll))
         except OSError:  # the child is gone: its own error, if it sent one, is in the answers still due
-            while self._pending:
-                self._answer_for(self._pending[0][0])
+            self._answer_all()
             raise PlantProcessError(f"the plant process died (exit code {self._process.exitcode})") from None
         self._pending.append((index, frames))
         self.aircraft[index]._awaiting = True
+
+    def _answer_all(self) -> None:
+        """Take in every answer still due."""
+        while self._pending:
+            self._answer_for(self._pending[0][0])
 
     def _answer_for(self, index: int) -> None:
         """Take in the answers up to the one for aircraft ``index``."""
@@ -186,8 +190,7 @@ class PlantProcess:
         try:
             if self._aircraft is None and self._process.is_alive():
                 self.aircraft  # the description first, so that the child is not blocked sending it
-            while self._pending:
-                self._answer_for(self._pending[0][0])
+            self._answer_all()
         except PlantProcessError:
             pass
         self._stop()
@@ -219,12 +222,10 @@ class RemoteAircraft:
         self.kind = kind
         self._process = process
         self._index = index
-        self._state = state
-        self._snapshot = snapshot
-        self._altitude_m = altitude_m
+        self._flown = _Flown(np.asarray(state, dtype=float)[None, :2], (snapshot,), state, altitude_m)
+        """The answer to the last step (before the first: the aircraft as built, ``_stepped`` false)."""
+        self._stepped = False
         self._awaiting = False
-        self.last_flown: _Flown | None = None
-        """The answer to the last step: its positions and the snapshots after each frame."""
 
     def _settle(self) -> None:
         if self._awaiting:
@@ -232,29 +233,28 @@ class RemoteAircraft:
 
     def _take(self, flown: _Flown) -> None:
         self._awaiting = False
-        self.last_flown = flown
-        self._state, self._snapshot, self._altitude_m = flown.state, flown.snapshots[-1], flown.altitude_m
+        self._flown, self._stepped = flown, True
 
     @property
     def state(self) -> np.ndarray:
         """``[north_m, east_m, psi_rad, v_m_s, roll_rad]`` after the last step begun (waited for)."""
         self._settle()
-        return self._state
+        return self._flown.state
 
     @property
     def altitude_m(self) -> float:
         """Altitude above mean sea level after the last step begun (waited for)."""
         self._settle()
-        return self._altitude_m
+        return self._flown.altitude_m
 
     def snapshot(self) -> AircraftSnapshot:
         """The aircraft after the last step begun (waited for)."""
         self._settle()
-        return self._snapshot
+        return self._flown.snapshots[-1]
 
     def flown(self) -> _Flown:
         """The answer to the last step begun (waited for)."""
         self._settle()
-        if self.last_flown is None:
+        if not self._stepped:
             raise RuntimeError("no step was begun")
-        return self.last_flown
+        return self._flown

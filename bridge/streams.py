@@ -65,6 +65,8 @@ class StreamSchedule:
     def __init__(self) -> None:
         self._intervals_s = {mid: 1.0 / hz for mid, hz in DEFAULT_RATES_HZ.items()}
         self._next_due_s = {mid: 0.0 for mid in self._intervals_s}
+        self._first_due_s = 0.0
+        """The earliest of ``_next_due_s`` (inf when nothing is streamed): most frames have nothing due."""
 
     def set_interval(self, msg_id: int, interval_s: float | None, now_s: float) -> None:
         """Stream ``msg_id`` every ``interval_s`` from ``now_s`` on (None: stop streaming it)."""
@@ -74,6 +76,7 @@ class StreamSchedule:
         else:
             self._intervals_s[msg_id] = interval_s
             self._next_due_s[msg_id] = now_s
+        self._first_due_s = min(self._next_due_s.values(), default=math.inf)
 
     def interval_s(self, msg_id: int) -> float | None:
         """The streaming interval of ``msg_id``, None when it is not streamed."""
@@ -88,6 +91,8 @@ class StreamSchedule:
 
     def due(self, now_s: float, force: tuple[int, ...] = ()) -> list[int]:
         """The ids due at ``now_s`` (plus the ``force``d ones that are streamed at all); moves their schedules on."""
+        if not force and now_s + 1e-9 < self._first_due_s:
+            return []
         out = []
         for mid, interval in self._intervals_s.items():
             due = self._next_due_s[mid]
@@ -95,6 +100,8 @@ class StreamSchedule:
                 out.append(mid)
                 # keep the schedule on its grid (k * interval), so that rates divide the control period
                 self._next_due_s[mid] = (math.floor(now_s / interval + 1e-6) + 1) * interval
+        if out:
+            self._first_due_s = min(self._next_due_s.values())
         return out
 
 
@@ -102,6 +109,10 @@ def due_on_channels(schedules: Mapping[str, StreamSchedule], channels: tuple[str
                     force: tuple[int, ...] = ()) -> list[tuple[int, frozenset[str]]]:
     """(message id, the ``channels`` it is due on at ``now_s``) for every id due on any of them, each once, in the
     order the channels' schedules give them; moves those schedules on (``StreamSchedule.due``)."""
+    if len(channels) == 1:  # the usual case (no TCP client), and most frames have nothing due
+        ids = schedules[channels[0]].due(now_s, force)
+        to = frozenset(channels) if ids else None
+        return [(mid, to) for mid in ids]
     due = {channel: schedules[channel].due(now_s, force) for channel in channels}
     ids = dict.fromkeys(mid for channel in channels for mid in due[channel])
     return [(mid, frozenset(channel for channel in channels if mid in due[channel])) for mid in ids]

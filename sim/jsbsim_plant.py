@@ -173,6 +173,7 @@ class JsbsimAircraft:
         fdm["formation/limits/climb-rate-max-fps"] = m_s_to_fps(airframe.climb_rate_max_m_s)
         fdm["formation/limits/altitude-min-ft"] = m_to_ft(airframe.altitude_min_m)
         fdm["formation/limits/altitude-max-ft"] = m_to_ft(airframe.altitude_max_m)
+        self._set_altitude_ft = fdm.get_property_manager().get_node("formation/altitude-cmd-ft").set_double_value
         self.set_altitude(params.altitude_m)
         fdm["formation/airspeed-cmd-mps"] = v
         fdm["formation/trim/airspeed-mps"] = v
@@ -272,7 +273,7 @@ class JsbsimAircraft:
 
     def set_altitude(self, altitude_m: float) -> None:
         """The altitude (AMSL) the elevator holds; the inner loop clamps it to the airframe's band."""
-        self.fdm["formation/altitude-cmd-ft"] = m_to_ft(checked_altitude(altitude_m))
+        self._set_altitude_ft(m_to_ft(checked_altitude(altitude_m)))
 
     def _read_state(self, raw: np.ndarray) -> np.ndarray:
         north, east, _ = ned_from_geodetic(self.params.origin, raw[:, 0], raw[:, 1], 0.0)
@@ -327,12 +328,11 @@ class JsbsimAircraft:
         run = self._run
         lat, lon = self._state_getters[:2]
         rows = [(run(), lat(), lon()) for _ in range(steps)]  # a comprehension: the cheapest Python loop
-        out = np.empty((steps + 1, 2))
-        out[0] = self.state[:2]
-        lat_lon = np.array(rows)
-        out[1:, 0], out[1:, 1] = self._north_east(lat_lon[:, 1], lat_lon[:, 2])
-        self.state = self._current_state(out[-1])
-        return out
+        # ``_north_east`` on each row's floats: the same operations as on the column arrays (numpy's remainder is
+        # Python's %), without a dozen numpy calls on arrays of a few rows (a JSBSim frame is 6 steps)
+        north_east = [(self.state[0], self.state[1])] + [self._north_east(la, lo) for _, la, lo in rows]
+        self.state = self._current_state(north_east[-1])
+        return np.array(north_east)
 
     def step_model(self, duration_s: float) -> int:
         """Run JSBSim alone (FGFDMExec.run) ``duration_s`` under the held command; returns the JSBSim steps.

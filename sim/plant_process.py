@@ -23,7 +23,7 @@ import pickle
 import struct
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -39,7 +39,6 @@ class PlantProcessError(RuntimeError):
 
 _REQUEST = struct.Struct("<iiddd")
 """aircraft, frames, duration_s, airspeed command, roll command."""
-_SNAPSHOT_FIELDS = tuple(f.name for f in fields(AircraftSnapshot))
 _MOST_PENDING = 32
 """Requests sent and not answered, at most: the pipe holds about 49 answers of a 0.5 s step at 120 Hz."""
 _FLOWN, _FAILED, _DESCRIBED = b"F", b"E", b"D"
@@ -63,14 +62,14 @@ def _packed(positions_ne: np.ndarray, snapshots: list[AircraftSnapshot], state: 
     """A step's answer as float64: the state (5), the altitude, each snapshot's fields, then the positions."""
     head = [*state.tolist(), altitude_m]
     for snapshot in snapshots:
-        head.extend(getattr(snapshot, name) for name in _SNAPSHOT_FIELDS)
+        head.extend(snapshot)  # a named tuple: its fields in order
     return _FLOWN + np.concatenate([np.array(head, dtype=float), positions_ne.ravel()]).tobytes()
 
 
 def _unpacked(answer: bytes, frames: int) -> _Flown:
     """``_packed``'s answer of a step of ``frames`` frames."""
     values = np.frombuffer(answer, dtype=float, offset=1)
-    n = len(_SNAPSHOT_FIELDS)
+    n = len(AircraftSnapshot._fields)
     head = values[: 6 + n * frames].tolist()
     snapshots = tuple(AircraftSnapshot(*head[6 + n * f: 6 + n * (f + 1)]) for f in range(frames))
     return _Flown(values[6 + n * frames:].reshape(-1, 2).copy(), snapshots, np.array(head[:5]), head[5])

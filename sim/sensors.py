@@ -20,7 +20,8 @@ Seeded per vehicle: a lockstep run with noise is the same run twice. With ideal
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,9 +31,10 @@ from sim.snapshot import AircraftSnapshot
 __all__ = ["GpsFix", "Sensed", "SensorModel", "fix_of"]
 
 
-@dataclass(frozen=True)
-class GpsFix:
-    """One GPS fix: where the receiver measured the aircraft, and when (its own time, before the lag)."""
+class GpsFix(NamedTuple):
+    """One GPS fix: where the receiver measured the aircraft, and when (its own time, before the lag).
+
+    A named tuple, as ``sim.snapshot.AircraftSnapshot`` (for the same reason: one a frame with ideal sensors)."""
 
     time_s: float
     north_m: float
@@ -106,8 +108,8 @@ class SensorModel:
             v_n, v_e, v_d = truth.velocity_north_m_s, truth.velocity_east_m_s, truth.velocity_down_m_s
         else:
             north, east, alt, v_n, v_e, v_d = _carried_forward(fix, t_s, airspeed, yaw)
-        sensed = replace(
-            truth, north_m=north, east_m=east, altitude_m=alt,
+        sensed = truth._replace(
+            north_m=north, east_m=east, altitude_m=alt,
             velocity_north_m_s=v_n, velocity_east_m_s=v_e, velocity_down_m_s=v_d, airspeed_m_s=airspeed,
             roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
         )

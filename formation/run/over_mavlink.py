@@ -244,7 +244,7 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     if stream is not None:
         print(_timeline(processes, flown_s, time.monotonic() - reading_s, launcher is not None), file=stream, flush=True)
         for line in processes[0].lines:  # the bridge's word on how it kept the clock
-            if line.startswith("free run:"):
+            if line.startswith(("free run:", "bridge time:")):
                 print(f"  bridge, {line}", file=stream, flush=True)
     metrics = compute_metrics(
         record, truth, scenario=scenario.name, plant=scenario.plant_spec, transport="mavlink", seed=scenario.seed,

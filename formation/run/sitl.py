@@ -170,6 +170,9 @@ def run_sitl(scenario: Scenario, options: SitlOptions, stream: TextIO, until_s: 
             options.truth_path.write_text(json.dumps(truth_summary(world), indent=2) + "\n", encoding="utf-8")
     print(f"stopped at t = {world.time_s:.2f} s after {world.stats.control_steps} control steps; "
           f"missed deadlines {world.stats.missed_deadlines}", file=stream, flush=True)
+    stats = world.stats
+    print(f"bridge time: plants {stats.plant_s:.2f} s, telemetry and commands {stats.bridge_s:.2f} s (wall)",
+          file=stream, flush=True)
     if not options.lockstep:
         timeouts = sum(e.plane.counters.guided_timeouts for e in world.endpoints)
         print(f"free run: at most {world.stats.behind_max_s:.2f} s (simulated) behind the clock, {world.stats.frames_late} "

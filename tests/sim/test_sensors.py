@@ -144,7 +144,7 @@ def test_the_estimate_fuses_each_fix_once_and_the_wind_message_says_where_it_blo
     estimator = WindEstimator(time_constant_s=10.0)
     model = SensorModel(SensorParams(gps_rate_hz=5.0), seed=1)
     truth = _truth(0.0)
-    drifting = replace(truth, velocity_north_m_s=-10.0)  # 10 m/s from the north, flying east at 150 m/s airspeed
+    drifting = truth._replace(velocity_north_m_s=-10.0)  # 10 m/s from the north, flying east at 150 m/s airspeed
     first = estimator.fuse_fix(model.observe(0.0, drifting).fix)
     again = estimator.fuse_fix(model.observe(0.05, drifting).fix)  # the same fix (5 Hz): nothing new
     assert first == pytest.approx([-10.0, 0.0], abs=1e-9) and again == pytest.approx(first)

@@ -219,13 +219,14 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
         sitl = _Process("sitl", sitl_argv, work_dir / "sitl.log")
         processes.append(sitl)
         ready_by = time.monotonic() + options.startup_timeout_s
-        while not sitl.ready.wait(0.2):
-            if sitl.proc.poll() is not None or time.monotonic() > ready_by:
-                raise RunFailure(f"the bridge (formation sitl) did not start: {sitl.last_words()}")
+        if options.link == "tcp":  # an agent connects to its vehicle's server: the bridge must be listening first
+            _wait_ready(sitl, ready_by)
+        # over UDP the agents start with the bridge: each listens on its port and finds its vehicle by its heartbeat
         for v, argv in enumerate(agent_argvs):
             processes.append(_Process(f"agent {v + 1}", argv, work_dir / f"agent{v + 1}.log", launcher=launcher))
         if launcher is not None:
             launcher.close_input()
+        _wait_ready(sitl, ready_by)
         if stream is not None:
             stations = f", station tcp ports {tcp_base}..{tcp_base + 10 * (n - 1)}" if options.station_tcp else ""
             print(f"  bridge and {n} agents started (vehicle ports {base}..{base + 10 * (n - 1)}, "
@@ -252,6 +253,13 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
     metrics["weather"] = weather_of(scenario.wind, scenario.sensors)
     return RunResult(record, metrics, truth, work_dir,
                      tuple(f"{p.name} (exit status {p.proc.returncode}: {p.last_words()})" for p in lost))
+
+
+def _wait_ready(sitl: _Process, ready_by: float) -> None:
+    """Until the bridge says ``ready``; RunFailure if it exits first or the monotonic time ``ready_by`` passes."""
+    while not sitl.ready.wait(0.2):
+        if sitl.proc.poll() is not None or time.monotonic() > ready_by:
+            raise RunFailure(f"the bridge (formation sitl) did not start: {sitl.last_words()}")
 
 
 def _check_the_file_says_it(scenario: Scenario) -> None:

@@ -456,14 +456,20 @@ class SimulatedPlane:
         return [msg for msg, _ in self.telemetry_by_channel(now_s, snapshot, force, (UDP_CHANNEL,))]
 
     def telemetry_by_channel(self, now_s: float, snapshot: AircraftSnapshot, force: tuple[int, ...] = (),
-                             channels: tuple[str, ...] = (UDP_CHANNEL,)) -> list[tuple[object, frozenset | None]]:
+                             channels: tuple[str, ...] = (UDP_CHANNEL,),
+                             sense_again: bool = True) -> list[tuple[object, frozenset | None]]:
         """(message, the channels it goes to) for what ``channels`` stream at ``now_s`` (plus ``force``d ones that
         they stream at all) of the aircraft whose true state is ``snapshot``, as its sensors show it; then what is
-        queued, for every channel (None). A message due on several channels is made once."""
+        queued, for every channel (None). A message due on several channels is made once.
+
+        ``sense_again`` False: if the last telemetry was of ``now_s`` too, what was sensed then is shown again
+        rather than the sensors sampled anew (the world's start, which repeats the held t = 0: see
+        ``bridge.world``)."""
         self.last_snapshot = snapshot
-        self.sensed = sensed = self.sensors.observe(now_s, snapshot)
-        self.sensed_at_s = now_s
-        self.wind_estimator.fuse_fix(sensed.fix)
+        if sense_again or self.sensed_at_s != now_s:
+            self.sensed = self.sensors.observe(now_s, snapshot)
+            self.sensed_at_s = now_s
+            self.wind_estimator.fuse_fix(self.sensed.fix)
         out = []
         for mid, to in due_on_channels(self.channel_streams, channels, now_s, force):
             messages = encode_traffic(self.codec, self.traffic, self.origin) \

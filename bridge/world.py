@@ -154,9 +154,9 @@ class World:
         self.stats.bridge_s += time.perf_counter() - busy
         return decoded
 
-    def publish(self, boundary: bool) -> list:
+    def publish(self, boundary: bool, sense_again: bool = True) -> list:
         """Send every vehicle's due telemetry (at a ``boundary``, its state whatever the rates); returns the aircraft's
-        snapshots it was made of."""
+        snapshots it was made of. ``sense_again``: as ``SimulatedPlane.telemetry_by_channel``'s."""
         busy = time.perf_counter()
         t = self.time_s
         snapshots = [a.snapshot() for a in self.aircraft]
@@ -165,7 +165,7 @@ class World:
             if streamed_on(e.plane.channel_streams, mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, channels):  # only when asked for
                 e.plane.traffic = [(j + 1, snap) for j, snap in enumerate(snapshots) if j != i]
             e.send_streamed(e.plane.telemetry_by_channel(t, snapshots[i], _BOUNDARY_STATE if boundary else (),
-                                                         channels), t)
+                                                         channels, sense_again), t)
         self.stats.bridge_s += time.perf_counter() - busy
         return snapshots
 
@@ -293,7 +293,10 @@ class World:
         ready early has its state to answer, and its 3 s telemetry timeout does not run out while the
         last agents start (100 agents on 2 cores took 35 s to start, and the first ones gave up). It is
         the state sensed when the hold began, sent again: sampling the sensors again would make a run
-        with noisy sensors depend on how long its agents took to start.
+        with noisy sensors depend on how long its agents took to start. So is the boundary published at the
+        start: an agent in GUIDED early answers the held t = 0, one that came last may answer the start's, and
+        both must be the same sensed state (sampled anew, a run with noisy sensors flew differently from one
+        run to the next once the agents started with the bridge: which t = 0 each agent answered was a race).
         """
         self.publish(boundary=True)
         last_beat = last_state = self.clock()
@@ -309,7 +312,7 @@ class World:
                     last_state = last_beat
             if len(self.guided()) >= self.settings.start_when_guided:
                 self.started = True
-                self.publish(boundary=True)
+                self.publish(boundary=True, sense_again=False)
         return True
 
     def _run_lockstep(self, should_stop, until_s) -> None:

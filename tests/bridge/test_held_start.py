@@ -24,3 +24,37 @@ def test_a_held_world_streams_the_state_at_t0_with_its_heartbeats(tmp_path):
             assert len(states) >= 5 and set(states) == {0}  # 5 Hz, all of them the held state at t = 0
         finally:
             conn.close()
+
+
+def test_the_start_repeats_the_held_state_with_noisy_sensors(tmp_path):
+    # every t = 0 ATTITUDE (the hold's and the start's) is the one sensed when the hold began: an agent answers
+    # whichever it got first, so sampling the sensors again at the start made a run depend on that race
+    from dataclasses import replace
+
+    from formation.run.sitl import SitlOptions, build_world
+    from formation.scenario.loader import load_scenario
+    from mavlink.modes import GUIDED
+    from mavlink.tlog import read_tlog
+    from mission.sensors import SensorParams
+    from tests.bridge.bridge_harness import free_base_port
+    from tests.paths import SCENARIOS
+
+    scenario = replace(load_scenario(SCENARIOS / "paper_arrow.toml").with_overrides(plant="kinematic"),
+                       sensors=SensorParams(attitude_noise_rad=0.01))
+    world = build_world(scenario, SitlOptions(out_dir=tmp_path, base_port=free_base_port(),
+                                              start_when_guided=scenario.vehicles))
+    try:
+        for e in world.endpoints:
+            e.plane.mode = GUIDED
+        assert world._wait_for_start(lambda: False) and world.started
+        for _ in range(5):  # to t = 0.25, ATTITUDE's next time at its default 4 Hz: sensed anew (the noise is on)
+            world.step_frame()
+    finally:
+        for e in world.endpoints:
+            e.close()
+    records, _ = read_tlog(tmp_path / "vehicle1.tlog", {"ATTITUDE"})
+    rolls = [(r.message.time_boot_ms, r.message.roll) for r in records]
+    at_zero = [roll for ms, roll in rolls if ms == 0]
+    assert len(at_zero) == 2 and at_zero[0] == at_zero[1]  # the hold's and the start's: one sample
+    later = [roll for ms, roll in rolls if ms > 0]
+    assert later and later[0] != at_zero[0]

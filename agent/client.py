@@ -341,8 +341,15 @@ class _Pilot:
         """Whether state telemetry from the vehicle is waiting unread (kept if so), with the clock restarted.
 
         Checked before declaring the link lost: an agent paused (SIGSTOP, a stalled host) finds
-        its socket full when it runs again, and the vehicle did not stop sending meanwhile.
+        its socket full when it runs again, and the vehicle did not stop sending meanwhile. A
+        state already read ahead (``_ahead``, free run) and not yet handled is waiting too: at 50
+        aircraft and ``--speedup 4`` on a slow hour, an agent working through 958 messages read
+        ahead (784 of them ADSB_VEHICLE) took over 3 s to reach the 30 states among them, found its
+        socket empty, declared the link lost, and the run failed.
         """
+        if any(msg.get_type() in ("GLOBAL_POSITION_INT", "ATTITUDE") for msg in self._ahead):
+            self.last_state_wall = time.monotonic()
+            return True
         found = False
         for _ in range(most):
             msg = self.conn.recv_match(blocking=False)

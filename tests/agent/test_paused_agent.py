@@ -71,3 +71,24 @@ def test_an_agent_behind_its_vehicle_finds_the_newer_state_and_keeps_what_it_rea
     finally:
         out.close()
         conn.close()
+
+
+def test_a_state_read_ahead_and_not_yet_handled_keeps_the_link():
+    # free run: everything waiting was read ahead (the socket is empty), and handling the traffic before the next
+    # state took longer than the telemetry timeout; that state still waits in the read-ahead list
+    port = free_base_port()
+    pilot, conn = _pilot(port)
+    vehicle = new_codec(1, AUTOPILOT_COMPONENT)
+    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        out.sendto(vehicle.global_position_int_encode(500, -350000000, 1490000000, 3500000, 3000000, 15000, 0, 0,
+                                                      9000).pack(vehicle)
+                   + vehicle.attitude_encode(500, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(vehicle), ("127.0.0.1", port))
+        time.sleep(0.2)  # on loopback
+        assert not pilot._newer_state_waiting(500) and len(pilot._ahead) == 2  # read ahead: the socket is empty now
+        pilot.last_state_wall = time.monotonic() - 5.0
+        assert pilot._keep_link() is None
+        assert time.monotonic() - pilot.last_state_wall < 1.0 and len(pilot._ahead) == 2  # still to be handled, in order
+    finally:
+        out.close()
+        conn.close()

@@ -26,6 +26,13 @@ def _pilot(port):
     return _Pilot(config, nmpc, None, conn, _Log(None), io.StringIO()), conn
 
 
+def _state_frames(vehicle, t_ms: int) -> tuple[bytes, bytes]:
+    """The GLOBAL_POSITION_INT and the ATTITUDE of one state at ``t_ms``, packed by the ``vehicle``'s codec."""
+    return (vehicle.global_position_int_encode(t_ms, -350000000, 1490000000, 3500000, 3000000, 15000, 0, 0,
+                                               9000).pack(vehicle),
+            vehicle.attitude_encode(t_ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(vehicle))
+
+
 @pytest.mark.parametrize("waiting", [True, False])
 def test_a_paused_agent_takes_in_what_waited_before_it_declares_the_link_lost(waiting):
     port = free_base_port()
@@ -35,9 +42,8 @@ def test_a_paused_agent_takes_in_what_waited_before_it_declares_the_link_lost(wa
     try:
         if waiting:  # what the vehicle sent while the agent was stopped
             for k in range(20):
-                out.sendto(vehicle.global_position_int_encode(500 * k, -350000000, 1490000000, 3500000, 3000000,
-                                                              15000, 0, 0, 9000).pack(vehicle), ("127.0.0.1", port))
-                out.sendto(vehicle.attitude_encode(500 * k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(vehicle), ("127.0.0.1", port))
+                for frame in _state_frames(vehicle, 500 * k):
+                    out.sendto(frame, ("127.0.0.1", port))
             time.sleep(0.2)  # on loopback
         pilot.last_state_wall = time.monotonic() - 5.0  # the pause: 5 s without reading
         outcome = pilot._keep_link()
@@ -57,10 +63,8 @@ def test_an_agent_behind_its_vehicle_finds_the_newer_state_and_keeps_what_it_rea
     out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         for k in range(5):  # five periods queued while the agent computed
-            out.sendto(vehicle.global_position_int_encode(500 * k, -350000000, 1490000000, 3500000, 3000000,
-                                                          15000, 0, 0, 9000).pack(vehicle)
-                       + vehicle.attitude_encode(500 * k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(vehicle)
-                       + vehicle.wind_encode(90.0, 5.0, 0.0).pack(vehicle), ("127.0.0.1", port))
+            out.sendto(b"".join(_state_frames(vehicle, 500 * k)) + vehicle.wind_encode(90.0, 5.0, 0.0).pack(vehicle),
+                       ("127.0.0.1", port))
         time.sleep(0.2)  # on loopback
         assert pilot._newer_state_waiting(0)  # the state of 0 ms is stale: four newer ones wait
         kinds = [(m.get_type(), getattr(m, "time_boot_ms", None)) for m in pilot._ahead]
@@ -81,9 +85,7 @@ def test_a_state_read_ahead_and_not_yet_handled_keeps_the_link():
     vehicle = new_codec(1, AUTOPILOT_COMPONENT)
     out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
-        out.sendto(vehicle.global_position_int_encode(500, -350000000, 1490000000, 3500000, 3000000, 15000, 0, 0,
-                                                      9000).pack(vehicle)
-                   + vehicle.attitude_encode(500, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(vehicle), ("127.0.0.1", port))
+        out.sendto(b"".join(_state_frames(vehicle, 500)), ("127.0.0.1", port))
         time.sleep(0.2)  # on loopback
         assert not pilot._newer_state_waiting(500) and len(pilot._ahead) == 2  # read ahead: the socket is empty now
         pilot.last_state_wall = time.monotonic() - 5.0

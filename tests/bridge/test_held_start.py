@@ -1,10 +1,17 @@
 """While the world holds t = 0 for the last agents, the early ones keep getting their state (issue 14: 100 agents)."""
 
 import time
+from dataclasses import replace
 
 import pytest
 
-from tests.bridge.bridge_harness import client, served
+from formation.run.sitl import SitlOptions, build_world
+from formation.scenario.loader import load_scenario
+from mavlink.modes import GUIDED
+from mavlink.tlog import read_tlog
+from mission.sensors import SensorParams
+from tests.bridge.bridge_harness import client, free_base_port, served
+from tests.paths import SCENARIOS
 
 pytestmark = [pytest.mark.mavlink, pytest.mark.slow]
 
@@ -29,16 +36,6 @@ def test_a_held_world_streams_the_state_at_t0_with_its_heartbeats(tmp_path):
 def test_the_start_repeats_the_held_state_with_noisy_sensors(tmp_path):
     # every t = 0 ATTITUDE (the hold's and the start's) is the one sensed when the hold began: an agent answers
     # whichever it got first, so sampling the sensors again at the start made a run depend on that race
-    from dataclasses import replace
-
-    from formation.run.sitl import SitlOptions, build_world
-    from formation.scenario.loader import load_scenario
-    from mavlink.modes import GUIDED
-    from mavlink.tlog import read_tlog
-    from mission.sensors import SensorParams
-    from tests.bridge.bridge_harness import free_base_port
-    from tests.paths import SCENARIOS
-
     scenario = replace(load_scenario(SCENARIOS / "paper_arrow.toml").with_overrides(plant="kinematic"),
                        sensors=SensorParams(attitude_noise_rad=0.01))
     world = build_world(scenario, SitlOptions(out_dir=tmp_path, base_port=free_base_port(),

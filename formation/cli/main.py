@@ -71,7 +71,7 @@ def cmd_run(args) -> int:
 
         work = new_work_dir(out.resolve().parent)
         # the plots' matplotlib imported meanwhile: this process only waits while the others fly (0.25 s saved)
-        threading.Thread(target=_import_when_idle, args=(pyplot,), name="import-matplotlib", daemon=True).start()
+        threading.Thread(target=pyplot, name="import-matplotlib", daemon=True).start()
         try:
             result = fly_mavlink(scenario, work, MavlinkRunOptions(speedup=args.speedup, link=args.link,
                                                                    tolerate_agent_loss=args.tolerate_agent_loss, **faults),
@@ -100,21 +100,6 @@ def cmd_run(args) -> int:
     print(f"wrote {out}/ (metrics.json, trajectory.csv, trajectories.png, controls.png, distance_error.png, "
           f"separation.png{', tlogs/ with agent<i>.csv' if tlogs else ''})")
     return 0
-
-
-def _import_when_idle(importer) -> None:
-    """``importer()`` at the lowest CPU priority (nice 19, this thread only: Linux's nice is per thread).
-
-    matplotlib's import takes 0.8 s of CPU, and during a MAVLink run's flight the bridge and the
-    agents keep both cores busy most of the time: at nice 19 the import takes the idle moments
-    and leaves the flight its CPU. Elsewhere the thread keeps its priority.
-    """
-    if sys.platform == "linux":
-        try:
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
-        except OSError:
-            pass
-    importer()
 
 
 def cmd_weather(args) -> int:

@@ -97,7 +97,8 @@ def cmd_agent(args) -> int:
                                                              scenario.nmpc.sample_time_s))
         config = AgentConfig(vehicle_id=v, mavlink_url=args.mavlink, origin=scenario.origin,
                              duration_s=args.duration or scenario.duration_s, arm=args.arm,
-                             telemetry_timeout_s=args.telemetry_timeout, log_path=Path(args.log) if args.log else None,
+                             telemetry_timeout_s=args.telemetry_timeout, heartbeat_timeout_s=args.heartbeat_timeout,
+                             log_path=Path(args.log) if args.log else None,
                              signing_key=key)
     except (ValueError, OSError) as exc:
         raise ScenarioError(str(exc)) from None
@@ -207,6 +208,9 @@ def add_mavlink_commands(sub) -> None:
                        help="test: probability a prediction is held 1-2 steps longer (later ones overtake it)")
     agent.add_argument("--telemetry-timeout", type=float, default=3.0, help="stop commanding after this many "
                                                                             "seconds without telemetry (default 3)")
+    agent.add_argument("--heartbeat-timeout", type=float, default=30.0, help="give up after this many seconds "
+                                                                             "without the vehicle's first heartbeat "
+                                                                             "(default 30)")
     agent.add_argument("--duration", type=float, help="mission time to fly, s (default: the scenario's)")
     agent.add_argument("--signing-key", help="file holding the MAVLink 2 signing key")
     agent.add_argument("--log", help="CSV of every step (state, command, desired slot, priority, solve)")

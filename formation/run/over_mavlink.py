@@ -44,6 +44,10 @@ from mavlink.tlog import read_tlog
 
 __all__ = ["RunFailure", "MavlinkRunOptions", "fly_mavlink", "free_udp_base", "records_from_tlogs"]
 
+_HEARTBEAT_AFTER_READY_S = 30.0
+"""How long an agent waits for its vehicle's first heartbeat beyond the bridge's start-up budget (the agent's own
+default wait, 30 s: the agents start with the bridge, and must not give up while it may still be starting)."""
+
 
 class RunFailure(RuntimeError):
     """A part of the run died or hung; the message names which one and why."""
@@ -210,7 +214,9 @@ def fly_mavlink(scenario: Scenario, work_dir: Path, options: MavlinkRunOptions =
                     "--exchange-port", str(exchange),
                     "--seed", str(scenario.seed), "--penalty", scenario.nmpc.penalty, "--solver", scenario.nmpc.solver,
                     "--delay-max", str(scenario.delay_max_steps), "--log", str(work_dir / f"agent{v + 1}.csv"), *clock,
-                    "--loss", f"{options.loss:g}", "--duplicate", f"{options.duplicate:g}", "--reorder", f"{options.reorder:g}"]
+                    "--loss", f"{options.loss:g}", "--duplicate", f"{options.duplicate:g}", "--reorder", f"{options.reorder:g}",
+                    # started with the bridge, an agent waits for its heartbeat as long as the run waits for the bridge
+                    "--heartbeat-timeout", f"{options.startup_timeout_s + _HEARTBEAT_AFTER_READY_S:g}"]
                    for v in range(n)]
     processes: list[_Process] = []
     launcher = AgentLauncher(n, work_dir / "agent-launcher.log", warm=agent_argvs[0]) \

@@ -114,3 +114,17 @@ def test_a_forked_agent_finds_what_the_launcher_held_frozen(tmp_path, monkeypatc
         gc.unfreeze()  # this test process's objects, frozen by the fork, back to the collector
     assert os.waitstatus_to_exitcode(status) == 0, output
     assert int(seen.read_text(encoding="utf-8")) > max(before, 10_000)  # the launcher's objects, all of them
+
+
+def test_an_agent_waits_for_its_vehicles_heartbeat_as_long_as_it_is_told(tmp_path):
+    # a run starts its agents with the bridge and tells them to wait as long as it waits for the bridge
+    import subprocess
+
+    port, exchange = free_base_port(), free_base_port() + 5  # nothing answers
+    start = time.monotonic()
+    done = subprocess.run([FORMATION, "agent", str(SCENARIOS / "paper_arrow.toml"), "--vehicle", "1",
+                           "--mavlink", f"udpin:127.0.0.1:{port}", "--exchange-port", str(exchange),
+                           "--heartbeat-timeout", "1.5"], capture_output=True, text=True, timeout=60)
+    waited = time.monotonic() - start
+    assert done.returncode == 4 and "no heartbeat from system 1" in done.stdout and "in 1.5 s" in done.stdout
+    assert 1.5 <= waited < 20.0

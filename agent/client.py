@@ -331,8 +331,11 @@ class _Pilot:
             self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                          mavlink.MAV_STATE_ACTIVE)
             self.last_beat = now
-        if now - self.last_state_wall > self.config.telemetry_timeout_s and not self._telemetry_waiting():
-            self.say(f"no telemetry from the vehicle for {self.config.telemetry_timeout_s:g} s: "
+        # before the first step the world may hold t = 0 for the last agents (its vehicles in GUIDED send heartbeats
+        # only, ``bridge.world``): the first state may take as long as the vehicle's first heartbeat may
+        timeout = self.config.telemetry_timeout_s if self.next_step_ms is not None else self.config.heartbeat_timeout_s
+        if now - self.last_state_wall > timeout and not self._telemetry_waiting():
+            self.say(f"no telemetry from the vehicle for {timeout:g} s: "
                      f"stopped commanding after {self.steps} steps")
             return AgentOutcome(EXIT_TELEMETRY_LOST, self.steps, "telemetry lost")
         return None

@@ -21,7 +21,7 @@ sending heartbeats meanwhile, at 20 Hz rather than ArduPlane's 1 Hz: an agent li
 (``udpin:``) finds its vehicle by its heartbeat. At 1 Hz five agents took 2.0 s to be flying
 after the bridge was ready, at 5 Hz 1.0-1.2 s; forked from the launcher they waited for the
 next 5 Hz beat, 0.21-0.43 s (median 0.42 of 7 runs), and at 20 Hz 0.10-0.37 s (median 0.22).
-The state at t = 0 goes with every 4th heartbeat (5 Hz).
+The state at t = 0 goes with every 4th heartbeat (5 Hz) to the vehicles not yet in GUIDED.
 
 **Free run** (``speedup`` X): simulated time follows the wall clock times X. At each control
 boundary, a GUIDED vehicle that never answered the previous boundary counts a missed
@@ -170,11 +170,19 @@ class World:
         return snapshots
 
     def _repeat_held_state(self) -> None:
-        """Send every vehicle's state at t = 0 again, as it was sensed: no new sensor sample, no new estimate (the
-        hold lasts as long as the agents take to start, and a run must not depend on how long that was)."""
+        """Send the state at t = 0 again, as it was sensed (no new sensor sample, no new estimate: the hold lasts
+        as long as the agents take to start, and a run must not depend on how long that was), to every vehicle
+        not in GUIDED yet.
+
+        A vehicle in GUIDED gets heartbeats only until the world starts, so that its agent takes its first step
+        on the start's t = 0, when every agent is up. An agent that stepped on the held state published its first
+        prediction while the last agents' neighbour ports were not yet bound: lost for them, and a lockstep run
+        depended on how the start went (arrow20 at 20 over MAVLink: the neighbours heard at t = 0.5 differed
+        between two runs)."""
         t = self.time_s
         for e in self.endpoints:
-            e.send_streamed(e.plane.sensed_again(_BOUNDARY_STATE, e.channels), t)
+            if not e.plane.guided:
+                e.send_streamed(e.plane.sensed_again(_BOUNDARY_STATE, e.channels), t)
 
     def heartbeats(self) -> None:
         """Send every vehicle's HEARTBEAT, with whatever it has queued."""
@@ -289,14 +297,14 @@ class World:
         """Hold simulated time at 0, with 20 Hz heartbeats and the state at t = 0 at 5 Hz, until ``start_when_guided``
         vehicles are in GUIDED.
 
-        The state goes out with every heartbeat, as a vehicle standing still streams it: an agent that is
-        ready early has its state to answer, and its 3 s telemetry timeout does not run out while the
-        last agents start (100 agents on 2 cores took 35 s to start, and the first ones gave up). It is
-        the state sensed when the hold began, sent again: sampling the sensors again would make a run
-        with noisy sensors depend on how long its agents took to start. So is the boundary published at the
-        start: an agent in GUIDED early answers the held t = 0, one that came last may answer the start's, and
-        both must be the same sensed state (sampled anew, a run with noisy sensors flew differently from one
-        run to the next once the agents started with the bridge: which t = 0 each agent answered was a race).
+        The state goes out with the heartbeats to the vehicles not yet in GUIDED, as a vehicle standing
+        still streams it (``_repeat_held_state``; those in GUIDED wait for the start, and their agents wait
+        for the first state as long as for a heartbeat: 100 agents on 2 cores took 35 s to start, and with
+        the 3 s telemetry timeout the first ones gave up). It is the state sensed when the hold began, sent
+        again: sampling the sensors again would make a run with noisy sensors depend on how long its agents
+        took to start. So is the boundary published at the start, which repeats what was sensed then
+        (sampled anew, a run with noisy sensors flew differently from one run to the next: an agent kept a
+        held state while it switched to GUIDED, and paired it with the start's).
         """
         self.publish(boundary=True)
         last_beat = last_state = self.clock()

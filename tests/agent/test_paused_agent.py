@@ -45,6 +45,7 @@ def test_a_paused_agent_takes_in_what_waited_before_it_declares_the_link_lost(wa
                 for frame in _state_frames(vehicle, 500 * k):
                     out.sendto(frame, ("127.0.0.1", port))
             time.sleep(0.2)  # on loopback
+        pilot.next_step_ms = 500  # flying (before its first step an agent waits longer: the test below)
         pilot.last_state_wall = time.monotonic() - 5.0  # the pause: 5 s without reading
         outcome = pilot._keep_link()
         if waiting:
@@ -88,9 +89,24 @@ def test_a_state_read_ahead_and_not_yet_handled_keeps_the_link():
         out.sendto(b"".join(_state_frames(vehicle, 500)), ("127.0.0.1", port))
         time.sleep(0.2)  # on loopback
         assert not pilot._newer_state_waiting(500) and len(pilot._ahead) == 2  # read ahead: the socket is empty now
+        pilot.next_step_ms = 500
         pilot.last_state_wall = time.monotonic() - 5.0
         assert pilot._keep_link() is None
         assert time.monotonic() - pilot.last_state_wall < 1.0 and len(pilot._ahead) == 2  # still to be handled, in order
     finally:
         out.close()
+        conn.close()
+
+
+def test_before_its_first_step_an_agent_waits_for_a_state_as_long_as_for_a_heartbeat():
+    # the world holds t = 0 until the last agent is in GUIDED, and sends the vehicles in GUIDED heartbeats only
+    port = free_base_port()
+    pilot, conn = _pilot(port)
+    try:
+        pilot.last_state_wall = time.monotonic() - 5.0  # in GUIDED for 5 s, no state yet: longer than 3 s
+        assert pilot.next_step_ms is None and pilot._keep_link() is None
+        pilot.last_state_wall = time.monotonic() - pilot.config.heartbeat_timeout_s - 1.0
+        outcome = pilot._keep_link()
+        assert outcome is not None and outcome.exit_code == 3
+    finally:
         conn.close()

@@ -55,3 +55,27 @@ def test_the_start_repeats_the_held_state_with_noisy_sensors(tmp_path):
     assert len(at_zero) == 2 and at_zero[0] == at_zero[1]  # the hold's and the start's: one sample
     later = [roll for ms, roll in rolls if ms > 0]
     assert later and later[0] != at_zero[0]
+
+
+def test_a_vehicle_in_guided_gets_no_held_state_until_the_world_starts(tmp_path):
+    # its agent's first step is then on the start's t = 0, when every agent (and its neighbour port) is up
+    scenario = load_scenario(SCENARIOS / "paper_arrow.toml").with_overrides(plant="kinematic")
+    world = build_world(scenario, SitlOptions(out_dir=tmp_path, base_port=free_base_port(),
+                                              start_when_guided=scenario.vehicles))
+    waited = {"passes": 0}
+
+    def stop_after_a_while() -> bool:
+        waited["passes"] += 1
+        return waited["passes"] > 30  # about 1.5 s of the hold's 50 ms polls
+
+    try:
+        world.endpoints[0].plane.mode = GUIDED
+        assert not world._wait_for_start(stop_after_a_while)
+    finally:
+        for e in world.endpoints:
+            e.close()
+    in_guided, _ = read_tlog(tmp_path / "vehicle1.tlog", {"GLOBAL_POSITION_INT", "HEARTBEAT"})
+    waiting, _ = read_tlog(tmp_path / "vehicle2.tlog", {"GLOBAL_POSITION_INT"})
+    kinds = [r.message.get_type() for r in in_guided]
+    assert kinds.count("GLOBAL_POSITION_INT") == 1 and kinds.count("HEARTBEAT") >= 10  # the hold's first publish
+    assert len(waiting) >= 5  # the held state at 5 Hz, besides the first publish

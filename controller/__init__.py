@@ -10,22 +10,33 @@ One step::
     step.airspeed_cmd_m_s, step.roll_cmd_rad
 """
 
-from controller.neighbours import NeighbourPrediction
-from controller.nmpc import FormationNmpc, NmpcStep
-from controller.problem import ProblemCache
-from controller.settings import CommandLimits, CostWeights, NmpcSettings, SafetySettings
-from controller.state import VehicleState
-from controller.vehicle_mission import VehicleMission
+from importlib import import_module
 
-__all__ = [
-    "FormationNmpc",
-    "NmpcStep",
-    "ProblemCache",
-    "NmpcSettings",
-    "CommandLimits",
-    "CostWeights",
-    "SafetySettings",
-    "VehicleMission",
-    "VehicleState",
-    "NeighbourPrediction",
-]
+_WHERE = {
+    "FormationNmpc": "controller.nmpc",
+    "NmpcStep": "controller.nmpc",
+    "ProblemCache": "controller.problem",
+    "NmpcSettings": "controller.settings",
+    "CommandLimits": "controller.settings",
+    "CostWeights": "controller.settings",
+    "SafetySettings": "controller.settings",
+    "VehicleMission": "controller.vehicle_mission",
+    "VehicleState": "controller.state",
+    "NeighbourPrediction": "controller.neighbours",
+}
+"""Where each name of the package lives: imported on first use (PEP 562), so that a process reading only the
+settings (the bridge, a MAVLink run's command) does not import casadi (a quarter of a second of start-up)."""
+
+__all__ = list(_WHERE)
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module 'controller' has no attribute {name!r}")
+    value = getattr(import_module(_WHERE[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))

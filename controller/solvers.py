@@ -14,9 +14,10 @@ import io
 import re
 import sys
 from types import MappingProxyType
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
-import casadi as ca
+if TYPE_CHECKING:
+    import casadi as ca
 
 __all__ = ["SOLVERS", "COMPILABLE", "ITERATE_STATUSES", "QUIET_SUCCESS", "NOT_SUCCEEDED", "CONVEXIFY_OPTIONS",
            "make_solver", "without_qpoases_banner"]
@@ -112,6 +113,8 @@ def make_solver(name: str, nlp: dict | str, gauss_newton_hessian: ca.Function | 
     ``controller.problem``) replaces the exact Hessian of the Lagrangian in the SQP solvers;
     sqpmethod convexifies it (``CONVEXIFY_OPTIONS``); ipopt keeps its exact Hessian.
     """
+    import casadi as ca  # here, not at the top: the constants above are read by processes that never solve
+
     plugin, options = _options(name)
     if raise_on_failure:
         if name not in QUIET_SUCCESS:

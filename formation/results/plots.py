@@ -31,6 +31,9 @@ ARROW_PERIOD_S = 25.0
 DPI = 110
 LEGEND_INSIDE_MAX = 11  # legend entries drawn inside the axes; more go beside them
 CLOSEST_PAIRS = 8      # pairs named on separation.png when there are too many to name all
+MARGINS_IN = (0.85, 0.2, 0.55, 0.35)
+"""The figures' margins in inches (left, right, bottom, top): room for the tick labels, axis labels and title, fixed
+(matplotlib's constrained layout measured every text of a figure twice to find them: 40 % of its drawing time)."""
 
 
 def pyplot():
@@ -110,7 +113,7 @@ def _trajectories(ax: Any, record: RunRecord, obstacles: Sequence[tuple[float, f
     ax.set_xlabel("east (km)")
     ax.set_ylabel("north (km)")
     ax.grid(True, alpha=0.3)
-    _legend(ax, len(record.vehicle_ids) + 2, inside="best")
+    _legend(ax, _map_entries(len(record.vehicle_ids)), inside="best")
 
 
 def _controls(axes: Any, record: RunRecord, v: int, limits: tuple[float, float, float]) -> None:
@@ -141,7 +144,35 @@ def _legend(ax: Any, entries: int, inside: str = "upper right") -> None:
     if entries <= LEGEND_INSIDE_MAX:
         ax.legend(loc=inside, fontsize=8)
     else:
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, ncol=1 + entries // 25, borderaxespad=0.0)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, ncol=_legend_columns(entries),
+                  borderaxespad=0.0)
+
+
+def _legend_columns(entries: int) -> int:
+    """Columns of a legend of ``entries`` beside the axes: 25 entries a column."""
+    return 1 + entries // 25
+
+
+def _room_beside(entries: int) -> float:
+    """Inches a figure is widened by for its legend of ``entries`` (none when the legend goes inside the axes): the
+    separation's longest label, or 0.8 inch a column of aircraft."""
+    return 0.0 if entries <= LEGEND_INSIDE_MAX else max(2.5, 0.3 + 0.8 * _legend_columns(entries))
+
+
+def _map_entries(vehicles: int) -> int:
+    """The map's legend: each vehicle, the desired slot and the start."""
+    return vehicles + 2
+
+
+def _error_entries(vehicles: int) -> int:
+    """The distance errors' legend: each vehicle and the rendezvous threshold."""
+    return vehicles + 1
+
+
+def _separation_entries(vehicles: int) -> int:
+    """The separations' legend, as ``_legend`` counts it: the pairs (all of them up to ``LEGEND_INSIDE_MAX``, more
+    go beside) and the two thresholds."""
+    return min(vehicles * (vehicles - 1) // 2, LEGEND_INSIDE_MAX + 1) + 2
 
 
 def _distance_errors(ax: Any, record: RunRecord) -> None:
@@ -153,7 +184,7 @@ def _distance_errors(ax: Any, record: RunRecord) -> None:
     ax.set_xlabel("time (s)")
     ax.set_ylabel("distance error (m)")
     ax.grid(True, alpha=0.3)
-    _legend(ax, len(record.vehicle_ids) + 1)
+    _legend(ax, _error_entries(len(record.vehicle_ids)))
 
 
 def _separations(ax: Any, record: RunRecord, collision_distance_m: float, protected_distance_m: float) -> None:
@@ -178,7 +209,7 @@ def _separations(ax: Any, record: RunRecord, collision_distance_m: float, protec
     ax.set_xlabel("time (s)")
     ax.set_ylabel("separation (m)")
     ax.grid(True, alpha=0.3)
-    _legend(ax, min(len(pairs), LEGEND_INSIDE_MAX + 1) + 2)
+    _legend(ax, _separation_entries(len(record.vehicle_ids)))
 
 
 def _focus_index(record: RunRecord, focus_vehicle: int | None) -> int:
@@ -215,8 +246,8 @@ def write_plots(
     by default the one with the most obstacle-avoidance steps (ties: lowest index).
     ``collision_distance_m`` (2 d_M) and ``protected_distance_m`` (2 d_D) are drawn on
     separation.png. ``command_limits`` (airspeed min, max in m/s, roll max in deg) are drawn
-    on controls.png. Figures use matplotlib's constrained layout, so legends of many
-    aircraft go beside the axes instead of over them. With ``parallel``, half of the figures
+    on controls.png. Legends of many aircraft go beside the axes instead of over them (the figure
+    is wider by the legend's room). With ``parallel``, half of the figures
     are drawn in a forked process meanwhile (the same files; on 2 cores paper_arrow's 0.69 ->
     0.43-0.54 s, arrow20's 1.0-1.1 -> 0.60-0.68 s): for a
     command's main thread, not for a process whose other threads may hold locks.
@@ -226,22 +257,30 @@ def write_plots(
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / name for name in PLOT_NAMES]
-    wide = 2.5 if len(record.vehicle_ids) + 1 > LEGEND_INSIDE_MAX else 0.0  # room for a legend beside the axes
+    vehicles = len(record.vehicle_ids)
 
-    def draw(path: pathlib.Path, size: tuple[float, float], name: str, plot, rows: int = 1) -> None:
-        """One figure of ``rows`` axes (inches ``size``, wider for a legend beside), drawn by ``plot(axes)``."""
-        fig, axes = plt.subplots(rows, 1, sharex=rows > 1, figsize=(size[0] + wide, size[1]), layout="constrained")
+    def draw(path: pathlib.Path, size: tuple[float, float], name: str, plot, rows: int = 1, entries: int = 0) -> None:
+        """One figure of ``rows`` axes (inches ``size``, wider by the room of a legend of ``entries`` beside them),
+        drawn by ``plot(axes)``."""
+        wide = _room_beside(entries)
+        width, height = size[0] + wide, size[1]
+        fig, axes = plt.subplots(rows, 1, sharex=rows > 1, figsize=(width, height))
+        fig.subplots_adjust(left=MARGINS_IN[0] / width, right=1.0 - (MARGINS_IN[1] + wide) / width,
+                            bottom=MARGINS_IN[2] / height, top=1.0 - MARGINS_IN[3] / height, hspace=0.15)
         plot(axes)
         (axes[0] if rows > 1 else axes).set_title(_title(name, title))
         save_figure(fig, path)
 
     figures = [
-        lambda: draw(paths[0], (8, 7), "trajectories (arrows every 25 s)", lambda ax: _trajectories(ax, record, obstacles)),
+        lambda: draw(paths[0], (8, 7), "trajectories (arrows every 25 s)", lambda ax: _trajectories(ax, record, obstacles),
+                     entries=_map_entries(vehicles)),
         lambda: draw(paths[1], (8, 8), f"commands and tracking of {_label(record, focus)}",
                      lambda axes: _controls(axes, record, focus, command_limits), rows=3),
-        lambda: draw(paths[2], (8, 4.5), "distance error", lambda ax: _distance_errors(ax, record)),
+        lambda: draw(paths[2], (8, 4.5), "distance error", lambda ax: _distance_errors(ax, record),
+                     entries=_error_entries(vehicles)),
         lambda: draw(paths[3], (8, 4.5), "pairwise separation",
-                     lambda ax: _separations(ax, record, collision_distance_m, protected_distance_m)),
+                     lambda ax: _separations(ax, record, collision_distance_m, protected_distance_m),
+                     entries=_separation_entries(vehicles)),
     ]
     if parallel:
         _draw_in_two_processes(figures)

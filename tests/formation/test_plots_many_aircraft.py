@@ -34,3 +34,30 @@ def test_separation_names_the_closest_pairs_only():
     assert len(pairs) == CLOSEST_PAIRS
     assert set(pairs) <= {f"UAV{i}-UAV{i + 1}" for i in range(1, 12)}
     assert f"the other {66 - CLOSEST_PAIRS} pairs" in labels
+
+
+@pytest.mark.parametrize("vehicles", [5, 12, pytest.param(100, marks=pytest.mark.slow)])
+def test_every_figure_keeps_its_texts_and_legends_on_the_canvas(tmp_path, monkeypatch, vehicles):
+    """The margins are fixed (no layout engine): tick labels, axis labels, titles and legends beside the axes (columns
+    of them at 100 aircraft) must all fall within the figure, or the PNG cuts them off."""
+    from formation.results import plots
+
+    checked = []
+    save = plots.save_figure
+
+    def check_then_save(fig, path):
+        renderer = fig.canvas.get_renderer()
+        page = fig.bbox
+        for ax in fig.axes:
+            legend = ax.get_legend()
+            boxes = [ax.get_tightbbox(renderer)] + ([legend.get_window_extent(renderer)] if legend else [])
+            for box in boxes:
+                assert page.x0 - 1 <= box.x0 and box.x1 <= page.x1 + 1, (path.name, box, page)
+                assert page.y0 - 1 <= box.y0 and box.y1 <= page.y1 + 1, (path.name, box, page)
+        checked.append(path.name)
+        save(fig, path)
+
+    monkeypatch.setattr(plots, "save_figure", check_then_save)
+    record = _record(n_vehicles=vehicles, duration_s=10.0)
+    write_plots(tmp_path, record, OBSTACLES, collision_distance_m=40.0, protected_distance_m=400.0)
+    assert checked == list(PLOT_NAMES)

@@ -111,7 +111,18 @@ def test_an_agent_process_loads_no_simulator_and_no_bridge():
 
 
 def test_the_pure_controller_loads_no_mavlink_and_no_sockets():
-    code = ("import sys\nimport controller\n"
+    code = ("import sys\nfrom controller import FormationNmpc, ProblemCache, NmpcSettings, VehicleMission\n"
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('pymavlink', 'mavlink', 'socket', 'agent', 'sim')))\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
+
+
+def test_the_bridge_and_a_mavlink_run_command_load_no_casadi():
+    """The bridge (``formation sitl``) and a MAVLink run's own command read the scenario's settings but never solve:
+    they start without casadi or the NMPC (the ``controller`` package imports its names on first use)."""
+    code = ("import sys\nimport formation.cli.main, formation.run.sitl, formation.run.over_mavlink\n"
+            "from formation.scenario import load_scenario\n"
+            "load_scenario('paper_arrow').with_overrides(plant='jsbsim')\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'casadi' or m == 'controller.nmpc'))\n")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"

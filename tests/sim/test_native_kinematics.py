@@ -60,3 +60,47 @@ def test_gusts_are_left_to_numpy_and_the_fleet_flies_the_same(native):
 
 def test_without_a_compiler_there_is_no_native_integrator(tmp_path):
     assert NativeKinematics.load(CachedCCompiler(command=[], folder=tmp_path)) is None
+
+
+@needs_cc
+@pytest.mark.parametrize("duration", [0.05, 0.013])
+def test_repeats_are_the_chained_calls_bit_for_bit(native, duration):
+    """``repeats`` frames in one call: the path of as many calls, each from the last state of the one before."""
+    rng = np.random.default_rng(5)
+    params = KinematicPlantParams()
+    states, commands = _fleet(rng, 4)
+    chained, x = [states[None]], states
+    for _ in range(7):
+        piece = native.propagate_many(x, commands, duration, params)
+        chained.append(piece[1:])
+        x = piece[-1]
+    assert np.array_equal(native.propagate_many(states, commands, duration, params, repeats=7), np.concatenate(chained))
+    with pytest.raises(ValueError, match="repeats"):
+        native.propagate_many(states, commands, duration, params, repeats=0)
+
+
+@pytest.mark.parametrize("compiled", [pytest.param(True, marks=needs_cc), False])
+@pytest.mark.parametrize("wind", [None, Wind(speed_m_s=12.0, from_deg=250.0, gust_m_s=4.0)])
+def test_frames_ahead_flies_as_frame_by_frame(native, compiled, wind):
+    """A lockstep period flown ahead (``FramesAhead``): the same positions, state, clock and bookkeeping altitude as
+    frame after frame, also when the command changes within the period (integrated again from there) and in gusts
+    (frame by frame after all)."""
+    from sim.fleet import FramesAhead
+
+    params = KinematicPlantParams()
+    start = np.array([100.0, -50.0, 0.3, 150.0, 0.1])
+    commands = [(160.0, 0.2)] * 4 + [(140.0, -0.3)] * 3 + [(140.0, -0.3)] * 3  # one change, at the fifth frame
+    ahead = KinematicAircraft(start, params, altitude_m=1000.0, wind=wind or Wind())
+    alone = KinematicAircraft(start, params, altitude_m=1000.0, wind=wind or Wind())
+    flier = FramesAhead(ahead, 0.05, len(commands), native if compiled else None)
+    for k, (v, roll) in enumerate(commands):
+        for a in (ahead, alone):
+            a.set_altitude(1000.0 + 50.0 * k)
+        got = flier.advance(v, roll)
+        want = alone.advance_positions(np.array([v, roll]), 0.05)
+        assert np.array_equal(got, want)
+        assert np.array_equal(ahead.state, alone.state)
+        assert (ahead.time_s, ahead.altitude_m) == (alone.time_s, alone.altitude_m)
+        assert ahead.snapshot() == alone.snapshot()
+    with pytest.raises(ValueError, match="every frame"):
+        flier.advance(140.0, -0.3)

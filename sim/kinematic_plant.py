@@ -192,13 +192,17 @@ class KinematicAircraft:
 
     def snapshot(self) -> AircraftSnapshot:
         """The state as telemetry shows it: level flight, yaw rate and roll rate of eq. (2.1)."""
-        north, east, psi, v, roll = (float(x) for x in self.state)
+        north, east, psi, v, roll = self.state.tolist()
         wind_n, wind_e = self.wind.horizontal_ne(self.time_s)
-        rates = kinematics(0.0, self.state, self._last_command, self.params)
+        # ``kinematics``' yaw and roll rates, on floats (the same operations, the same bits: the bridge takes a
+        # snapshot of every aircraft every frame, and the numpy arrays cost two thirds of it); the speed is > 0 in
+        # every state the plant reaches (``checked_initial_state``, and it lags a command that is)
+        turn_rate = GRAVITY_M_S2 * math.tan(roll) / v if v > 0 else 0.0
+        roll_rate = (float(self._last_command[1]) - roll) / self.params.alpha_roll_s
         return AircraftSnapshot(
             north_m=north, east_m=east, altitude_m=self.altitude_m, roll_rad=roll, pitch_rad=0.0,
-            yaw_rad=psi % (2.0 * math.pi), roll_rate_rad_s=float(rates[4]), pitch_rate_rad_s=0.0,
-            yaw_rate_rad_s=float(rates[2]) * math.cos(roll), airspeed_m_s=v,
+            yaw_rad=psi % (2.0 * math.pi), roll_rate_rad_s=roll_rate, pitch_rate_rad_s=0.0,
+            yaw_rate_rad_s=turn_rate * math.cos(roll), airspeed_m_s=v,
             velocity_north_m_s=v * math.cos(psi) + wind_n, velocity_east_m_s=v * math.sin(psi) + wind_e,
             velocity_down_m_s=-self._climb_rate_m_s,
             throttle=0.0,  # no engine in eq. (2.1)

@@ -122,3 +122,17 @@ def test_fleet_integration_is_bit_equal_to_one_by_one(wind):
         assert np.array_equal(together, one_by_one)
     assert all(np.array_equal(a.state, b.state) and a.altitude_m == b.altitude_m for a, b in zip(alone, fleet))
     assert all(a.snapshot() == b.snapshot() for a, b in zip(alone, fleet))
+
+
+def test_snapshot_rates_are_the_kinematics_bit_for_bit():
+    """The snapshot's yaw and roll rates, computed on floats, are eq. (2.1)'s (``kinematics``) to the last bit."""
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        state = np.array([rng.uniform(-1e4, 1e4), rng.uniform(-1e4, 1e4), rng.uniform(-10, 10), rng.uniform(1, 300),
+                          rng.uniform(-1.5, 1.5)])
+        aircraft = KinematicAircraft(state, KinematicPlantParams(alpha_roll_s=rng.uniform(0.1, 3.0)))
+        aircraft.flown(state, np.array([rng.uniform(50, 250), rng.uniform(-1, 1)]), 0.01)
+        rates = kinematics(0.0, aircraft.state, aircraft._last_command, aircraft.params)
+        snap = aircraft.snapshot()
+        assert snap.roll_rate_rad_s == float(rates[4])
+        assert snap.yaw_rate_rad_s == float(rates[2]) * math.cos(float(state[4]))

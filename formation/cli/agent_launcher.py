@@ -19,6 +19,8 @@ clock at ``--speedup 4``. In one session the agents share one group's part and t
 keeps the clock. Lockstep needs no such thing (the world waits for the agents), and there
 the agents of one group share the CPU in slices: each solve's wall time took in the others'
 turns (arrow20 at 20 aircraft: median 12-13 ms against 0.5 ms, the run's wall time the same).
+Either way the agents' groups yield to the bridge's (``formation.run.priority``): a free-run
+agent's is the launcher's session, lowered once by the launcher; a lockstep agent lowers its own.
 
 The protocol (``formation.run.agent_launcher`` is the other side):
 
@@ -46,6 +48,7 @@ import traceback
 
 from formation.run.agent_launcher import in_own_session, is_agent_command
 from formation.run.lifetime import PARENT_PID_ENV, Terminated, die_with_parent, terminate_on_sigterm
+from formation.run.priority import yield_cpu
 
 __all__ = ["cmd_agent_launcher"]
 
@@ -127,6 +130,8 @@ def _fork(slots: list[int], slot: int, argv: list[str], parser, problems) -> int
     # state): four 30 s free runs of 100 at speedup 1 missed 23-77 deadlines (the 73 late answers of the one looked
     # at all at that step); frozen, three missed none.
     gc.freeze()
+    if not in_own_session(argv):  # a free-run agent: in this session's group, which yields to the bridge
+        yield_cpu()
     pid = os.fork()
     if pid:
         os.close(slots[slot])  # the agent holds its end now

@@ -70,8 +70,16 @@ def agent_problems(args):
 def cmd_agent(args) -> int:
     """``formation agent``: one NMPC client flying one vehicle over MAVLink; returns the agent's exit status.
 
-    Imports controller/, agent/, mission/ and mavlink/ only: never sim/ or bridge/.
+    Imports controller/, agent/, mission/ and mavlink/ only: never sim/ or bridge/. An agent of a run (its parent
+    named in ``PARENT_PID_ENV``) yields the CPU to the run's bridge (``formation.run.priority``).
     """
+    import os
+
+    from formation.run.lifetime import PARENT_PID_ENV
+    from formation.run.priority import yield_cpu
+
+    if os.environ.get(PARENT_PID_ENV):
+        yield_cpu()
     from agent.client import AgentConfig, run_agent
     from agent.neighbour_link import LinkFaults, NeighbourLink
     from agent.reach import heartbeat_steps

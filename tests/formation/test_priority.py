@@ -1,0 +1,65 @@
+"""A run's agents yield the CPU to the bridge (formation.run.priority): the nice value lands where it ranks them."""
+
+from __future__ import annotations
+
+import errno
+import os
+import subprocess
+import sys
+
+from formation.run import priority
+from tests.paths import ROOT
+
+_REPORT = ("import os\nfrom formation.run.priority import yield_cpu\nyield_cpu(7)\n"
+           "group = open('/proc/self/autogroup').read().split()[-1] if os.path.exists('/proc/self/autogroup') else '-'\n"
+           "print(os.getpriority(os.PRIO_PROCESS, 0), group)\n")
+
+
+def _run(new_session: bool) -> tuple[int, str]:
+    out = subprocess.run([sys.executable, "-c", _REPORT], cwd=ROOT, capture_output=True, text=True, check=True,
+                         start_new_session=new_session).stdout.split()
+    return int(out[0]), out[1]
+
+
+def test_a_process_in_a_shared_session_lowers_only_itself():
+    """Not the leader of its session (an agent sharing the launcher's, or a shell's): its own nice value, and the
+    session's group (the user's terminal, say) left as it was."""
+    ours = open("/proc/self/autogroup").read().split()[-1] if os.path.exists("/proc/self/autogroup") else "-"
+    nice, group = _run(new_session=False)
+    assert nice == max(7, os.getpriority(os.PRIO_PROCESS, 0))
+    assert group == ours
+
+
+def test_a_session_leader_lowers_its_sessions_group_where_there_are_groups():
+    nice, group = _run(new_session=True)
+    if priority._autogroups_on():
+        assert (nice, group) == (0, "7")
+    else:
+        assert nice == 7
+
+
+def test_a_refused_group_write_is_tried_again(monkeypatch):
+    """Unprivileged, a group's nice value may change once per 0.1 s machine-wide (EAGAIN): tried again until done."""
+    answers = [False, False, True]
+    calls = []
+
+    def write(nice):
+        calls.append(nice)
+        return answers.pop(0)
+
+    monkeypatch.setattr(priority, "_set_group_nice", write)
+    monkeypatch.setattr(priority, "_RETRY_S", 0.001)
+    priority._retry_group_nice(5)
+    assert calls == [5, 5, 5]
+
+
+def test_only_eagain_is_worth_another_try(monkeypatch, tmp_path):
+    def refusing(code):
+        def open_(*args, **kwargs):
+            raise OSError(code, "refused")
+        return open_
+
+    monkeypatch.setattr("builtins.open", refusing(errno.EAGAIN))
+    assert priority._set_group_nice(5) is False
+    monkeypatch.setattr("builtins.open", refusing(errno.EACCES))
+    assert priority._set_group_nice(5) is True  # refused for good: not tried again

@@ -1,11 +1,11 @@
 """All aircraft of a world advanced together: one array for the kinematic plant, one by one otherwise.
 
 ``advance_positions_together(aircraft, commands, duration_s)`` is what the runners call each
-frame or control step. Kinematic aircraft that share their parameters, wind and clock are
+frame or control step; ``FramesAhead`` flies one of them through a lockstep period. Kinematic aircraft that share their parameters, wind and clock are
 integrated as one (n, 5) array by ``propagate_many`` (the same numbers as one by one, bit for
 bit), in C when a ``sim.native_kinematics.NativeKinematics`` is given (the same bits again); any
 other plant (JSBSim keeps its own loop), or a kinematic aircraft whose parameters were changed
-in flight, advances alone. ``FramesAhead`` flies one aircraft through a lockstep period.
+in flight, advances alone.
 """
 
 from __future__ import annotations

@@ -46,7 +46,7 @@ import numpy as np
 from bridge.endpoint import UdpEndpoint
 from bridge.streams import streamed_on
 from mavlink.dialect import mavlink
-from sim.fleet import FramesAhead, advance_positions_together, integrated_together
+from sim.fleet import advance_positions_together, integrated_together
 from sim.native_kinematics import NativeKinematics
 from sim.plant import Plant
 from sim.truth import TruthMonitor
@@ -220,21 +220,18 @@ class World:
         """Fly one control period (lockstep: from one boundary to the next, no command comes in between).
 
         Each endpoint holds what it sends until its vehicle reaches the boundary, and then sends
-        the period's frames in as few datagrams as they fill. The aircraft fly the period one after
-        the other, each vehicle's boundary sent as soon as it is flown: its agent computes while
-        the next aircraft flies. That is the same flight as frame by frame, vehicle by vehicle,
-        since nothing passes between vehicles within a period; except traffic, so the period goes
-        frame by frame while any vehicle streams ADSB_VEHICLE. So it does for kinematic aircraft
-        without the compiled integrator (numpy integrates them as one array, and one by one would
-        cost more); with it, each kinematic aircraft is integrated alone in C (the same bits).
-        Flown all together, 20 kinematic aircraft's telemetry (8.8 ms a period for the world alone)
-        came before any agent could start: one core idle while it was made.
+        the period's frames in as few datagrams as they fill. Aircraft that advance alone (JSBSim:
+        ``sim.fleet.integrated_together`` is false) fly the period one after the other, each
+        vehicle's boundary sent as soon as it is flown: its agent computes while the next aircraft
+        flies. That is the same flight as frame by frame, vehicle by vehicle, since nothing
+        passes between vehicles within a period; except traffic, so the period goes frame by frame
+        while any vehicle streams ADSB_VEHICLE.
         """
         for e in self.endpoints:
             e.hold()
-        together = integrated_together(self.aircraft, self.native) and self.native is None  # numpy: all at once
-        if together or any(streamed_on(e.plane.channel_streams, mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, e.channels)
-                           for e in self.endpoints):
+        if integrated_together(self.aircraft, self.native) or any(
+                streamed_on(e.plane.channel_streams, mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, e.channels)
+                for e in self.endpoints):
             snapshots = None
             for _ in range(self.settings.frames_per_period):
                 snapshots = self.step_frame(snapshots)
@@ -253,13 +250,12 @@ class World:
             plane = e.plane
             snapshot = a.snapshot()
             path = []
-            ahead = FramesAhead(a, s.frame_s, frames, self.native)
             for k in range(frames):
                 busy = time.perf_counter()
                 airspeed, roll, altitude = plane.flight_command((first + k) * s.frame_s, snapshot)
                 plant_start = time.perf_counter()
                 a.set_altitude(altitude)
-                frame = ahead.advance(airspeed, roll)
+                frame = a.advance_positions(np.array([airspeed, roll]), s.frame_s)
                 path.append(frame if not path else frame[1:])
                 sent = time.perf_counter()
                 self.stats.plant_s += sent - plant_start

@@ -89,19 +89,12 @@ class NativeKinematics:
         return cls(path) if path is not None else None
 
     def propagate_many(self, states: np.ndarray, commands: np.ndarray, duration_s: float,
-                       params: KinematicPlantParams, wind: Wind | None = None, repeats: int = 1) -> np.ndarray | None:
-        """``sim.kinematic_plant.propagate_many`` (shape (steps + 1, n, 5)), or None in a wind that is not steady.
-
-        ``repeats``: ``duration_s`` flown that many times in a row, in one call: the fine steps of each
-        repeat are those of ``duration_s`` alone (the same h), so the path is bit for bit what as many calls
-        give, each from the last state of the one before (shape (repeats * steps + 1, n, 5))."""
+                       params: KinematicPlantParams, wind: Wind | None = None) -> np.ndarray | None:
+        """``sim.kinematic_plant.propagate_many`` (shape (steps + 1, n, 5)), or None in a wind that is not steady."""
         if wind is not None and not (wind.gust_m_s == 0 and wind.turbulence == "none"):
             return None
-        if repeats < 1:
-            raise ValueError(f"repeats must be >= 1, got {repeats}")
         steps = max(1, int(round(duration_s / params.step_s)))
         h = duration_s / steps
-        steps *= repeats
         x = np.ascontiguousarray(states, dtype=float)
         u = np.ascontiguousarray(commands, dtype=float)
         if x.ndim != 2 or x.shape[1] != 5 or u.shape != (len(x), 2):

@@ -40,8 +40,21 @@ def _autogroups_on() -> bool:
         return False
 
 
+def _group_nice() -> int | None:
+    """This session's group's nice value (``/proc/self/autogroup`` reads "/autogroup-N nice V"), None if unreadable."""
+    try:
+        with open(_AUTOGROUP, encoding="ascii") as fh:
+            return int(fh.read().split()[-1])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 def _set_group_nice(nice: int) -> bool:
-    """Write this session's group's nice value; False if refused for now (EAGAIN), True otherwise (done, or for good)."""
+    """Give this session's group the nice value ``nice`` (if it has less); False if refused for now (EAGAIN), True
+    otherwise (done, or refused for good)."""
+    current = _group_nice()
+    if current is not None and current >= nice:
+        return True
     try:
         with open(_AUTOGROUP, "w", encoding="ascii") as fh:
             fh.write(str(nice))

@@ -59,7 +59,21 @@ def test_only_eagain_is_worth_another_try(monkeypatch, tmp_path):
             raise OSError(code, "refused")
         return open_
 
+    monkeypatch.setattr(priority, "_group_nice", lambda: 0)
     monkeypatch.setattr("builtins.open", refusing(errno.EAGAIN))
     assert priority._set_group_nice(5) is False
     monkeypatch.setattr("builtins.open", refusing(errno.EACCES))
     assert priority._set_group_nice(5) is True  # refused for good: not tried again
+
+
+def test_a_group_already_low_enough_is_not_written_again(monkeypatch):
+    """The launcher lowers its session's group before each free-run agent it forks: written once, not 50 times (each
+    write past the first within 0.1 s would be refused and retried, unprivileged)."""
+    monkeypatch.setattr(priority, "_group_nice", lambda: 10)
+
+    def no_write(*args, **kwargs):
+        raise AssertionError("written again")
+
+    monkeypatch.setattr("builtins.open", no_write)
+    assert priority._set_group_nice(10) is True
+    assert priority._set_group_nice(5) is True

@@ -21,11 +21,14 @@ own Functions, but the cache missed).
 from __future__ import annotations
 
 import hashlib
+import importlib
+from pathlib import Path
 from typing import Callable, Protocol, Sequence
 
 import casadi as ca
+import numpy as np
 
-__all__ = ["CCompiler", "fingerprint", "c_sources"]
+__all__ = ["CCompiler", "fingerprint", "problem_hint", "c_sources"]
 
 
 class CCompiler(Protocol):
@@ -34,6 +37,12 @@ class CCompiler(Protocol):
     ``sources`` is called only if the library of ``key`` is not at hand; it returns
     ``{file stem: C source}``, each exporting the Function of that name. None: no library (the
     controller stays interpreted).
+
+    A compiler may also remember keys (``native.c_compiler.CachedCCompiler`` does):
+    ``note(name, hint, key)`` pairs a key with a ``hint``, a digest of what the Functions are
+    built from (``problem_hint``), and ``recall(name, hint)`` answers the kept library of that
+    key, or None. The controller then loads the library without building the Functions it
+    compiles (0.2 s of a process's start: the key is the Functions' serialised graphs).
     """
 
     def __call__(self, name: str, key: str, sources: Callable[[], dict[str, str]]) -> str | None:
@@ -46,6 +55,22 @@ def fingerprint(functions: Sequence[ca.Function]) -> str:
     for function in functions:
         digest.update(b"\0" + function.serialize().encode())
     return digest.hexdigest()[:24]
+
+
+def problem_hint(*parts: object) -> str:
+    """A digest of everything an NLP's Functions are built from: ``parts`` (the settings and the numbers given to
+    the build, by their ``repr``; arrays by their bytes), casadi's version, and the source of every module of the
+    ``controller`` and ``mission`` packages (an edit to any gives a new hint, and so a build). Equal hints, equal
+    Functions: a hint is paired with the key of the Functions once built (``CCompiler``'s ``note``)."""
+    digest = hashlib.sha256(ca.__version__.encode())
+    for part in parts:
+        digest.update(b"\0" + (part.tobytes() + repr(part.dtype).encode() + repr(part.shape).encode()
+                                if isinstance(part, np.ndarray) else repr(part).encode()))
+    for package in ("controller", "mission"):
+        folder = Path(importlib.import_module(package).__file__).parent
+        for source in sorted(folder.glob("*.py")):
+            digest.update(b"\0" + source.name.encode() + b"\0" + source.read_bytes())
+    return digest.hexdigest()[:32]
 
 
 def c_sources(name: str, functions: Sequence[ca.Function]) -> dict[str, str]:

@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 
 from controller.model import discrete_model_function
-from controller.native import CCompiler, c_sources, fingerprint
+from controller.native import CCompiler, c_sources, fingerprint, problem_hint
 from controller.penalties import ahead_weight, clearance, course_closest_approach, within_reach
 from controller.settings import NmpcSettings
 from controller.solvers import COMPILABLE, QUIET_SUCCESS, make_solver
@@ -123,13 +123,28 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     """
     s = settings
     n = s.horizon_steps
-    z = ca.SX.sym("z", 2, n)
+    raises = s.solver in QUIET_SUCCESS and not s.solver_stats
     sizes = parameter_layout(n, n_obstacles, s.max_neighbours)
-    p = ca.SX.sym("p", sum(k for _, k in sizes))
     param_offsets, offset = {}, 0
     for name, size in sizes:
         param_offsets[name] = (offset, offset + size)
         offset += size
+    step_scaled = step_max / u_half
+
+    def problem(solver, rollout, guess, library) -> NmpcProblem:
+        return NmpcProblem(solver=solver, rollout=rollout, guess=guess, param_offsets=param_offsets, n_param=offset,
+                           lbg=-np.tile(step_scaled, n), ubg=np.tile(step_scaled, n), library=library,
+                           success_status=QUIET_SUCCESS[s.solver] if raises else None)
+
+    compiling = compile_c is not None and s.compiled and s.solver in COMPILABLE
+    remembers = compiling and callable(getattr(compile_c, "recall", None)) and callable(getattr(compile_c, "note", None))
+    hint = problem_hint(settings, n_obstacles, u_mid, u_half, step_max) if remembers else None
+    library = compile_c.recall(_LIBRARY, hint) if remembers else None
+    if library is not None:  # built by an earlier process: loaded without building the Functions again
+        return problem(*_loaded(s.solver, library, raises), library)
+
+    z = ca.SX.sym("z", 2, n)
+    p = ca.SX.sym("p", offset)
     parts = {name: p[a:b] for name, (a, b) in param_offsets.items()}
 
     u_mid_dm = ca.DM(u_mid)
@@ -154,33 +169,31 @@ def build_problem(settings: NmpcSettings, n_obstacles: int, u_mid: np.ndarray, u
     zv = ca.vec(z)
     hessian = (_gauss_newton_hessian(r, zv, p, g, n) if s.solver == "sqp-rti"
                else _structured_hessian(r, n_tracking, zv, p, g, n) if s.solver == "sqpmethod" else None)
-    raises = s.solver in QUIET_SUCCESS and not s.solver_stats
     solver = make_solver(s.solver, {"x": zv, "p": p, "f": f, "g": g}, hessian, raises)
     rollout = ca.Function("rollout", [zv, p], [ca.densify(X)])
     guess = ca.Function("guess", [zv, p], [ca.densify(X), ca.densify(ca.vertcat(*obstacle_raw)) if obstacle_raw
                                            else ca.DM.zeros(0)])
-    library = None
-    if compile_c is not None and s.compiled and s.solver in COMPILABLE:
+    if compiling:
         oracle = ca.Function("nlp", [zv, p], [f, g], ["x", "p"], ["f", "g"])
         # the SQP solvers' nlp_hess_l is ``hessian``; ipopt's its exact Hessian
         functions = [oracle, *(solver.get_function(name) for name in solver.get_function()), rollout, guess]
-        library = compile_c("formation_nlp", fingerprint(functions), lambda: c_sources("formation_nlp", functions))
+        key = fingerprint(functions)
+        library = compile_c(_LIBRARY, key, lambda: c_sources(_LIBRARY, functions))
         if library is not None:
-            solver = make_solver(s.solver, library, ca.external("nlp_hess_l", library), raises)
-            rollout = ca.external("rollout", library)
-            guess = ca.external("guess", library)
-    step_scaled = step_max / u_half
-    return NmpcProblem(
-        solver=solver,
-        rollout=rollout,
-        guess=guess,
-        param_offsets=param_offsets,
-        n_param=offset,
-        lbg=-np.tile(step_scaled, n),
-        ubg=np.tile(step_scaled, n),
-        library=library,
-        success_status=QUIET_SUCCESS[s.solver] if raises else None,
-    )
+            if remembers:
+                compile_c.note(_LIBRARY, hint, key)
+            return problem(*_loaded(s.solver, library, raises), library)
+    return problem(solver, rollout, guess, None)
+
+
+_LIBRARY = "formation_nlp"
+"""The compiled library's name (``controller.native``)."""
+
+
+def _loaded(solver_name: str, library: str, raises: bool) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """(solver, rollout, guess) from the compiled ``library`` of the NLP's Functions."""
+    solver = make_solver(solver_name, library, ca.external("nlp_hess_l", library), raises)
+    return solver, ca.external("rollout", library), ca.external("guess", library)
 
 
 def _rollout_states(s: NmpcSettings, x0, u, wind, correction=None):

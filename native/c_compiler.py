@@ -72,19 +72,46 @@ class CachedCCompiler:
         """The library of ``key`` (built from ``sources()`` unless kept), or None without a working compiler."""
         if not self.command:
             return None
-        tag = hashlib.sha256("\0".join([key, *self.command, *FLAGS]).encode()).hexdigest()[:24]
-        library = self.folder / f"{name}-{tag}.so"
+        library = self._library(name, key)
         if library.exists():
             return str(library)
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
-            with _locked(self.folder / f"{name}-{tag}.lock"):
+            with _locked(library.with_suffix(".lock")):
                 if not library.exists():  # else another process built it while this one waited
                     self._build(name, sources(), library)
         except (CompileError, OSError) as error:
             warnings.warn(f"{error}; {name} is not compiled (the same numbers, slower)", stacklevel=2)
             return None
         return str(library)
+
+    def recall(self, name: str, hint: str) -> str | None:
+        """The kept library of the key that ``note`` paired with ``hint``, or None (never paired, or not kept)."""
+        if not self.command:
+            return None
+        try:
+            key = (self.folder / f"{name}-hints" / hint).read_text(encoding="ascii").strip()
+        except (OSError, UnicodeDecodeError):
+            return None
+        library = self._library(name, key) if key else None
+        return str(library) if library is not None and library.exists() else None
+
+    def note(self, name: str, hint: str, key: str) -> None:
+        """Pair ``hint`` (a digest of what a library's Functions are built from) with the library's ``key``, for
+        ``recall``: a process that asks by the hint need not build the Functions to learn their key. Atomic; a
+        failure to write is no error (the next process builds and asks again)."""
+        folder = self.folder / f"{name}-hints"
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile("w", dir=folder, delete=False, encoding="ascii") as handle:
+                handle.write(key)
+            os.replace(handle.name, folder / hint)
+        except OSError:
+            pass
+
+    def _library(self, name: str, key: str) -> Path:
+        tag = hashlib.sha256("\0".join([key, *self.command, *FLAGS]).encode()).hexdigest()[:24]
+        return self.folder / f"{name}-{tag}.so"
 
     def _build(self, name: str, sources: dict[str, str], library: Path) -> None:
         start = time.perf_counter()

@@ -116,3 +116,50 @@ def test_no_compiler_and_compiled_false_stay_interpreted(tmp_path):
     nmpc = FormationNmpc(NmpcSettings(max_neighbours=0, solver="uno"), _mission(), ProblemCache(lambda *a: asked.append(a)))
     assert nmpc.library is None and not asked  # uno cannot load a compiled NLP
     assert CachedCCompiler(command=[], folder=tmp_path)("x", "k", dict) is None
+
+
+def test_a_hint_recalls_only_a_key_it_was_paired_with_and_a_kept_library(tmp_path):
+    compiler = CachedCCompiler(command=["cc"], folder=tmp_path, quiet=True)
+    assert compiler.recall("lib", "h1") is None  # never paired
+    compiler.note("lib", "h1", "key-1")
+    assert compiler.recall("lib", "h1") is None  # paired, but no library of that key is kept
+    library = compiler._library("lib", "key-1")
+    library.write_bytes(b"")
+    assert compiler.recall("lib", "h1") == str(library)
+    assert compiler.recall("lib", "h2") is None
+    assert CachedCCompiler(command=["clang"], folder=tmp_path).recall("lib", "h1") is None  # another compiler's
+    assert CachedCCompiler(command=[], folder=tmp_path).recall("lib", "h1") is None
+
+
+def test_the_hint_follows_every_input_of_the_build():
+    from controller.native import problem_hint
+
+    base = (NmpcSettings(max_neighbours=2), 2, np.array([150.0, 0.0]), np.array([50.0, 0.5]), np.array([10.0, 0.1]))
+    hint = problem_hint(*base)
+    assert problem_hint(*base) == hint
+    assert problem_hint(NmpcSettings(max_neighbours=3), *base[1:]) != hint
+    assert problem_hint(base[0], 1, *base[2:]) != hint
+    assert problem_hint(*base[:2], np.array([150.0, 1e-12]), *base[3:]) != hint
+    assert problem_hint(*base[:4], np.array([10.0, 0.1], dtype=np.float32)) != hint
+
+
+@needs_cc
+@pytest.mark.slow
+def test_a_recalled_library_is_loaded_without_building_the_nlp(tmp_path, monkeypatch):
+    """The second process of a machine (a new compiler object on the same cache) loads the library by the hint: no
+    graph built, no key computed, and the same flight bit for bit."""
+    import controller.problem as problem
+
+    settings = NmpcSettings(max_neighbours=2)
+    built, first = _flight(settings, ProblemCache(CachedCCompiler(folder=tmp_path, quiet=True)), steps=10)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the NLP was built again")
+
+    monkeypatch.setattr(problem, "fingerprint", refuse)
+    monkeypatch.setattr(problem, "_rollout_states", refuse)
+    recalled, second = _flight(settings, ProblemCache(CachedCCompiler(folder=tmp_path, quiet=True)), steps=10)
+    assert second.library == first.library
+    for a, b in zip(built, recalled):
+        assert np.array_equal(a.command, b.command)
+        assert np.array_equal(a.predicted_states, b.predicted_states)

@@ -6,7 +6,8 @@ folder (``formation.cli.main`` does it) and writes ``<command>-<pid>.prof`` ther
 the functions that did it (their own time, ``tottime``, so nothing is counted twice):
 
 - **solves**: casadi's compiled code (the NLP solver and the model's Functions), called from
-  ``controller/``;
+  ``controller/`` (through ``controller.bound_function``, whose own time is the evaluation: cProfile
+  does not see the bound buffers' C call as a function of its own);
 - **casadi set-up**: building the NLP (``controller.problem.build_problem``, cumulative);
 - **MAVLink encode/decode**: pymavlink's packing, parsing and CRC, and the project's codecs;
 - **world step**: the plants (``sim/``, JSBSim's own code);
@@ -64,8 +65,8 @@ def _kind(filename: str, function: str) -> str:
         return "other Python"
     if "/pymavlink/" in path or path.endswith(("/mavlink/dialect.py", "/mavlink/signing.py", "/agent/prediction_message.py")):
         return "MAVLink encode/decode"
-    if "/casadi/" in path:
-        return "solves"
+    if "/casadi/" in path or path.endswith("/controller/bound_function.py"):  # its own time is casadi's evaluation:
+        return "solves"  # the bound buffers' call is a C function that cProfile does not see on its own
     if "/sim/" in path or "/jsbsim/" in path:
         return "world step"
     return "other Python"

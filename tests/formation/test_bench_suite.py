@@ -66,3 +66,24 @@ def test_bench_refuses_bad_counts(capsys):
     assert main(["bench", str(SCENARIOS / "paper_arrow.toml"), "--repeats", "0"]) == 2
     assert main(["bench", str(SCENARIOS / "paper_arrow.toml"), "--scale", "0"]) == 2
     assert "--scale" in capsys.readouterr().err
+
+
+def test_a_bound_functions_evaluation_counts_as_solves(tmp_path):
+    """The controller calls its Functions through bound buffers (``controller.bound_function``), a C call cProfile
+    does not list on its own: its time is the caller's own, and that is the solve's."""
+    from controller.bound_function import BoundFunction
+
+    x = ca.SX.sym("x", 200)
+    y = x
+    for _ in range(60):
+        y = ca.sin(y) * 1.0001 + ca.cos(y)
+    bound = BoundFunction(ca.Function("f", [x], [ca.sum1(y)]))
+
+    def work() -> int:
+        for _ in range(300):
+            bound(1.0)
+        return 0
+
+    profiled(work, tmp_path, "agent")
+    agents = summarise_profiles(tmp_path)["agents"]
+    assert agents["solves"] > 4 * agents["other Python"]

@@ -4,6 +4,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -41,10 +42,18 @@ NEEDS_PROC = pytest.mark.skipif(not Path("/proc/self/environ").exists(), reason=
 
 @contextmanager
 def free_run(tmp_path):
-    """A ``formation run`` over MAVLink in free run, yielded once its bridge and 5 agents are up; nothing outlives it."""
+    """A ``formation run`` over MAVLink in free run, yielded once its bridge is ready (the run says so) and its 5 agents
+    are up; nothing outlives it. (Counting the processes alone was not enough: with the agents' controllers loaded
+    from the compile cache in 0.015 s, the agents were up before the bridge had started, and killing it then is
+    another case, "did not start".)"""
     run = subprocess.Popen([FORMATION, "run", "paper_arrow", "--transport", "mavlink", "--speedup", "1",
-                            "--out", str(tmp_path / "run")], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            "--out", str(tmp_path / "run")], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    said: list[bytes] = []
+    reader = threading.Thread(target=lambda: said.extend(iter(run.stdout.readline, b"")), daemon=True)
+    reader.start()
     try:
+        wait_until(lambda: any(b"agents started" in line for line in said), 60.0, interval_s=0.1,
+                   what="the run saying its bridge is ready")
         wait_until(lambda: len(children_of(run.pid)) >= 6, 60.0, interval_s=0.2, what="the bridge and 5 agents")
         yield run
     finally:

@@ -195,8 +195,8 @@ class KinematicAircraft:
         north, east, psi, v, roll = self.state.tolist()
         wind_n, wind_e = self.wind.horizontal_ne(self.time_s)
         # ``kinematics``' yaw and roll rates, on floats (the same operations, the same bits: the bridge takes a
-        # snapshot of every aircraft every frame, and the numpy arrays cost two thirds of it); the speed is > 0 in
-        # every state the plant reaches (``checked_initial_state``, and it lags a command that is)
+        # snapshot of every aircraft every frame, and the arrays were 13.8 % of a 20-aircraft world's instructions);
+        # the speed is > 0 in every state the plant reaches (``checked_initial_state``, and it lags a command that is)
         turn_rate = GRAVITY_M_S2 * math.tan(roll) / v if v > 0 else 0.0
         roll_rate = (float(self._last_command[1]) - roll) / self.params.alpha_roll_s
         return AircraftSnapshot(

@@ -9,7 +9,8 @@ JSBSim flight over MAVLink took 5.16-5.96 s with the agents at the bridge's prio
 Linux schedules each session as one group when ``sched_autogroup`` is on (Debian and Ubuntu,
 for processes in the root CPU cgroup), and a process's own nice value ranks it only within its
 group; so a process that leads its session lowers the group's (``/proc/self/autogroup``), and
-otherwise, or without autogroups, its own. Raising a nice value needs no privilege; an
+otherwise, or without autogroups (off, or the process in a cgroup of its own, where that file
+reads empty), its own. Raising a nice value needs no privilege; an
 unprivileged process may change a group's only once per 0.1 s machine-wide, so a refused write
 is tried again from a thread for a few seconds (the agents of a run start together). Best
 effort: nothing here raises.
@@ -33,11 +34,16 @@ _RETRY_FOR_S = 10.0
 
 
 def _autogroups_on() -> bool:
+    """True where this process is scheduled in an autogroup: the feature on, and this process in one (a process in a
+    CPU cgroup of its own, a container's say, reads an empty ``/proc/self/autogroup``; its group's value ranks
+    nothing)."""
     try:
         with open(_AUTOGROUP_ENABLED, encoding="ascii") as fh:
-            return fh.read().strip() == "1" and os.path.exists(_AUTOGROUP)
+            if fh.read().strip() != "1":
+                return False
     except OSError:
         return False
+    return _group_nice() is not None
 
 
 def _group_nice() -> int | None:

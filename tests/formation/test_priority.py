@@ -10,9 +10,8 @@ import sys
 from formation.run import priority
 from tests.paths import ROOT
 
-_REPORT = ("import os\nfrom formation.run.priority import yield_cpu\nyield_cpu(7)\n"
-           "group = open('/proc/self/autogroup').read().split()[-1] if os.path.exists('/proc/self/autogroup') else '-'\n"
-           "print(os.getpriority(os.PRIO_PROCESS, 0), group)\n")
+_REPORT = ("import os\nfrom formation.run.priority import _group_nice, yield_cpu\nyield_cpu(7)\n"
+           "print(os.getpriority(os.PRIO_PROCESS, 0), _group_nice())\n")
 
 
 def _run(new_session: bool) -> tuple[int, str]:
@@ -24,7 +23,7 @@ def _run(new_session: bool) -> tuple[int, str]:
 def test_a_process_in_a_shared_session_lowers_only_itself():
     """Not the leader of its session (an agent sharing the launcher's, or a shell's): its own nice value, and the
     session's group (the user's terminal, say) left as it was."""
-    ours = open("/proc/self/autogroup").read().split()[-1] if os.path.exists("/proc/self/autogroup") else "-"
+    ours = str(priority._group_nice())
     nice, group = _run(new_session=False)
     assert nice == max(7, os.getpriority(os.PRIO_PROCESS, 0))
     assert group == ours
@@ -36,6 +35,24 @@ def test_a_session_leader_lowers_its_sessions_group_where_there_are_groups():
         assert (nice, group) == (0, "7")
     else:
         assert nice == 7
+
+
+def test_a_leader_outside_any_autogroup_lowers_itself(monkeypatch, tmp_path):
+    """In a CPU cgroup of its own (a container's, CI's), ``/proc/self/autogroup`` reads empty: the group's value would
+    rank nothing, so the process's own is set."""
+    empty = tmp_path / "autogroup"
+    empty.write_text("")
+    enabled = tmp_path / "enabled"
+    enabled.write_text("1\n")
+    monkeypatch.setattr(priority, "_AUTOGROUP", str(empty))
+    monkeypatch.setattr(priority, "_AUTOGROUP_ENABLED", str(enabled))
+    monkeypatch.setattr(os, "getsid", lambda pid: os.getpid())
+    set_to = []
+    monkeypatch.setattr(os, "getpriority", lambda which, who: 0)
+    monkeypatch.setattr(os, "setpriority", lambda which, who, nice: set_to.append(nice))
+    assert priority._group_nice() is None and not priority._autogroups_on()
+    priority.yield_cpu(7)
+    assert set_to == [7] and empty.read_text() == ""
 
 
 def test_a_refused_group_write_is_tried_again(monkeypatch):

@@ -61,7 +61,7 @@ class NeighbourAvoidance:
         safe_mode = self.settings.penalty == "safe"
         last_miss, self._last_miss = self._last_miss, {}
         wind_n, wind_e = wind.tolist()
-        reach_speed = self.settings.limits.speed_max_m_s + float(np.hypot(wind_n, wind_e))
+        reach_speed = self.settings.limits.speed_max_m_s + math.hypot(wind_n, wind_e)
         lag_s = self._lag_s
         own_n, own_e, psi, speed = state[:4].tolist()
         own_vel = (speed * math.cos(psi) + wind_n, speed * math.sin(psi) + wind_e)
@@ -92,8 +92,8 @@ class NeighbourAvoidance:
     def _in_reach(self, heard: dict[int, list[NeighbourPrediction]], t_s: float, own_n: float, own_e: float,
                   reach_speed: float, lag_s: float) -> list[tuple]:
         """(id, history, aligned positions, [north, east now, north, east next]) of each neighbour of ``heard`` within
-        reach (``EncounterRules.reach_m``); those beyond it are forgotten. The distances and alignments go one by one
-        for few neighbours and all at once for many (``distances_to``, ``aligned_many``: the same numbers)."""
+        reach (``EncounterRules.reach_m``); those beyond it are forgotten. The alignments go one by one for few
+        neighbours and all at once for many (``aligned_many``: the same numbers)."""
         n = self.settings.horizon_steps
         reach_m = self._orders.rules.reach_m
         newest = [history[-1] for history in heard.values()]
@@ -157,8 +157,7 @@ class NeighbourAvoidance:
                        avoided: list[tuple]) -> tuple[list[float], list[tuple[bool, bool]]]:
         """(distance now, (near, look-ahead)) of each neighbour of ``avoided`` (its aligned positions second, its CPA
         third: None outside safe mode; its position now last): whether the protected-zone penalty and the pair
-        look-ahead are on at time k (``guess_ne``: the warm start's north and east rows). The distances of all at
-        once, as one by one."""
+        look-ahead are on at time k (``guess_ne``: the warm start's north and east rows)."""
         if not avoided:
             return [], []
         two_d_d = 2 * self.settings.safety.protected_radius_m

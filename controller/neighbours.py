@@ -21,7 +21,7 @@ from controller.priority import PriorityKey, priority_key
 __all__ = ["NeighbourPrediction", "aligned_positions", "aligned_many", "distances_to", "NeighbourTable"]
 
 AT_ONCE_FROM = 8
-"""Predictions or points; fewer are aligned (``aligned_many``) or measured (``distances_to``) one by one."""
+"""Predictions; fewer are aligned (``aligned_many``) one by one."""
 
 
 @dataclass(frozen=True)
@@ -168,12 +168,11 @@ def aligned_positions(prediction: NeighbourPrediction, t_s: float, horizon_steps
 
 
 def distances_to(north_m: float, east_m: float, points_ne: Sequence[tuple[float, float]]) -> list[float]:
-    """``np.hypot`` of each point's offset from (``north_m``, ``east_m``), the same bits whether computed one by one
-    (fewer than ``AT_ONCE_FROM`` points: numpy's array calls cost more there) or all at once."""
-    if len(points_ne) < AT_ONCE_FROM:
-        return [float(np.hypot(north_m - n, east_m - e)) for n, e in points_ne]
-    points = np.array(points_ne, dtype=float).reshape(-1, 2)
-    return np.hypot(north_m - points[:, 0], east_m - points[:, 1]).tolist()
+    """The distance of each point from (``north_m``, ``east_m``): ``math.hypot`` of its offset, point by point
+    (within an ulp of ``np.hypot``; a fifth of its cost on floats: 0.9 against 4.2-4.8 us for four points, 5.4
+    against 13 us for 49 at once)."""
+    hypot = math.hypot
+    return [hypot(north_m - n, east_m - e) for n, e in points_ne]
 
 
 def aligned_many(predictions: Sequence[NeighbourPrediction], t_s: float, horizon_steps: int) -> np.ndarray:

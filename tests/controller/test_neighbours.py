@@ -139,8 +139,12 @@ def test_aligned_at_once_is_aligned_one_by_one():
             aligned_many(predictions[:few_or_many - 1] + [message(5.0, [(0, 0)] * 6, 50)], t, 5)
 
 
-def test_distances_at_once_are_the_distances_one_by_one():
-    points = [tuple(p) for p in (np.random.default_rng(6).normal(size=(40, 2)) * 3000.0).tolist()]
-    one_by_one = [float(np.hypot(12.5 - n, -7.25 - e)) for n, e in points]
-    for count in (3, 40):  # below and above AT_ONCE_FROM
-        assert distances_to(12.5, -7.25, points[:count]) == one_by_one[:count]
+def test_distances_are_hypot_of_the_offsets():
+    """Exact on Pythagorean triples; within an ulp of numpy's hypot elsewhere (few points and many)."""
+    assert distances_to(0.0, 0.0, [(3.0, 4.0), (-5.0, 12.0), (0.0, -7.5)]) == [5.0, 13.0, 7.5]
+    assert distances_to(100.0, -50.0, [(103.0, -46.0), (94.0, -58.0)]) == [5.0, 10.0]
+    points = np.random.default_rng(6).normal(size=(400, 2)) * 3000.0
+    for count in (3, 400):
+        got = np.array(distances_to(12.5, -7.25, [tuple(p) for p in points[:count].tolist()]))
+        want = np.hypot(12.5 - points[:count, 0], -7.25 - points[:count, 1])
+        assert np.all(np.abs(got - want) <= np.spacing(want))

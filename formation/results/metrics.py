@@ -97,6 +97,7 @@ def compute_metrics(record: RunRecord, truth: TruthSummary, *, scenario: str, pl
     k_r = rendezvous_index((err < RENDEZVOUS_ERROR_M).all(axis=1), hold)
     after = err[k_r:] if k_r is not None else np.empty((0, err.shape[1]))
     solve = record.solve_time_ms[np.isfinite(record.solve_time_ms)]
+    solved = _solved(record)
     per_vehicle = []
     for v, vid in enumerate(record.vehicle_ids):
         kv = rendezvous_index(err[:, v] < RENDEZVOUS_ERROR_M, hold)
@@ -130,13 +131,13 @@ def compute_metrics(record: RunRecord, truth: TruthSummary, *, scenario: str, pl
         "collision_avoidance_steps": int(record.collision_avoidance.sum()),
         "solver": {
             "name": solver_name,
-            "solves": int(record.solver_ok.size),
-            "failures": int((~record.solver_ok).sum()),
+            "solves": int(solved.sum()),
+            "failures": int((solved & ~record.solver_ok).sum()),
             "median_ms": float(np.median(solve)) if solve.size else None,
             "p99_ms": float(np.percentile(solve, 99)) if solve.size else None,
             "max_ms": _max_or_none(solve),
             "status_counts": _status_counts(record),
-            "max_failures_in_row": _max_failures_in_row(record.solver_ok),
+            "max_failures_in_row": _max_failures_in_row(record.solver_ok, solved),
         },
         "missed_deadlines": int(sum(truth.missed_deadlines)),
         "per_vehicle": per_vehicle,
@@ -151,12 +152,21 @@ def _status_counts(record: RunRecord) -> dict[str, int]:
     return {str(n): int(c) for n, c in zip(names, counts) if n}
 
 
-def _max_failures_in_row(solver_ok: np.ndarray) -> int:
-    """The longest run of failed solves of any one vehicle."""
+def _solved(record: RunRecord) -> np.ndarray:
+    """(K, V) bool: the steps a vehicle solved. Every step of a record without statuses; else those with one: a
+    MAVLink run's agent that was late skips a state (a newer one was waiting, ``missed_deadlines`` counts it) and
+    logs no solve for it, which is neither a solve nor a failure."""
+    if record.solver_status is None:
+        return np.ones(record.solver_ok.shape, dtype=bool)
+    return np.asarray(record.solver_status, dtype=str) != ""
+
+
+def _max_failures_in_row(solver_ok: np.ndarray, solved: np.ndarray) -> int:
+    """The longest run of failed solves of any one vehicle (its steps without a solve skipped)."""
     longest = 0
-    for column in np.asarray(solver_ok, dtype=bool).T:
+    for column, taken in zip(np.asarray(solver_ok, dtype=bool).T, np.asarray(solved, dtype=bool).T):
         run = 0
-        for ok in column:
+        for ok in column[taken]:
             run = 0 if ok else run + 1
             longest = max(longest, run)
     return longest

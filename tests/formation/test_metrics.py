@@ -147,3 +147,32 @@ def test_vehicles_are_counted_separately() -> None:
     rec.command = np.concatenate([rec.command, second], axis=1)
     rec.initial_command = np.array([[150.0, 0.0], [195.0, 0.0]])
     assert command_violations(rec, LIMITS, TS) == 1
+
+
+# --------------------------------------------------------------------------- the solver's counts
+
+
+def test_a_step_without_a_solve_is_neither_a_solve_nor_a_failure() -> None:
+    """A late MAVLink agent skips a state (``missed_deadlines`` counts it) and logs no solve for that step: the
+    solver block counts the steps solved, and a failure run is of failed solves."""
+    from formation.results.metrics import compute_metrics
+    from formation.results.truth import TruthSummary
+
+    steps = 8
+    rec = RunRecord.blank(TS, 2, steps, 0.0, initial_command=np.full((2, 2), 150.0))
+    rec.command[:] = (150.0, 0.0)
+    rec.solve_time_ms[:] = 0.2
+    rec.solver_ok[:] = True
+    rec.solver_status[:] = "Solve_Succeeded"
+    skipped = [(2, 0), (3, 0), (5, 1)]  # no solve logged
+    for k, v in skipped:
+        rec.solve_time_ms[k, v], rec.solver_ok[k, v], rec.solver_status[k, v] = math.nan, False, ""
+    for k in (1, 4, 6):  # vehicle 0's failed solves, one skipped step between the first two
+        rec.solver_ok[k, 0], rec.solver_status[k, 0] = False, "Infeasible_Problem_Detected"
+    truth = TruthSummary(500.0, 300.0, (300.0, 300.0), 0, 0, (2, 1))
+    solver = compute_metrics(rec, truth, scenario="s", plant="kinematic", transport="mavlink", seed=1, limits=LIMITS,
+                             solver_name="sqpmethod", wall_time_s=1.0)["solver"]
+    assert solver["solves"] == 2 * steps - len(skipped)
+    assert solver["failures"] == 3
+    assert solver["max_failures_in_row"] == 2  # steps 1 and 4: the skipped 2 and 3 between them are no solves
+    assert solver["status_counts"] == {"Solve_Succeeded": 2 * steps - len(skipped) - 3, "Infeasible_Problem_Detected": 3}

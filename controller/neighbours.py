@@ -179,14 +179,15 @@ def aligned_many(predictions: Sequence[NeighbourPrediction], t_s: float, horizon
     """``aligned_positions`` of each of ``predictions`` at ``t_s``, shape (predictions, N + 1, 2): the same numbers,
     extended by (3.8) for all at once (one agent aligns every neighbour in reach each step; 47 at 50 aircraft).
 
-    Fewer than ``AT_ONCE_FROM`` predictions (numpy's calls cost more than they save: a third more for
-    four), or predictions of different point counts, are aligned one by one. Each prediction keeps its
-    alignment, as ``aligned_positions`` does: in one process, the receivers of a message align it once (at 20
-    aircraft, a fifth of the neighbour work). Read-only.
+    Predictions of one age, none aligned yet (a step's fresh messages, delayed alike), are aligned together
+    whatever their number (four: 11 against 19.5 us one by one). Otherwise fewer than ``AT_ONCE_FROM`` left to
+    align (numpy's fancy indexing costs more than it saves there), or predictions of different point counts,
+    are aligned one by one. Each prediction keeps its alignment, as ``aligned_positions`` does: in one process,
+    the receivers of a message align it once (at 20 aircraft, a fifth of the neighbour work). Read-only.
     """
     if not predictions:
         return np.empty((0, horizon_steps + 1, 2))
-    if len(predictions) < AT_ONCE_FROM or len({len(p.positions_ne) for p in predictions}) > 1:
+    if len({len(p.positions_ne) for p in predictions}) > 1:
         return _read_only(np.array([aligned_positions(p, t_s, horizon_steps) for p in predictions]))
     age_list = [p.age_steps(t_s) for p in predictions]
     if min(age_list) < 0:
@@ -194,6 +195,8 @@ def aligned_many(predictions: Sequence[NeighbourPrediction], t_s: float, horizon
         raise ValueError(f"prediction of vehicle {late.vehicle_id} is stamped in the future ({min(age_list)} steps)")
     kept = [p._aligned.get((age, horizon_steps)) for p, age in zip(predictions, age_list)]
     missing = [i for i, k in enumerate(kept) if k is None]  # in one process, the others were aligned by another receiver
+    if len(missing) == len(predictions) and min(age_list) == max(age_list):
+        return _aligned_alike(predictions, age_list[0], horizon_steps)
     if len(missing) < AT_ONCE_FROM:
         for i in missing:
             kept[i] = aligned_positions(predictions[i], t_s, horizon_steps)
@@ -203,6 +206,30 @@ def aligned_many(predictions: Sequence[NeighbourPrediction], t_s: float, horizon
             row.setflags(write=False)
             kept[i] = predictions[i]._aligned[(age_list[i], horizon_steps)] = row  # as ``aligned_positions`` keeps it
     return _read_only(np.array(kept))
+
+
+def _aligned_alike(predictions: Sequence[NeighbourPrediction], age: int, horizon_steps: int) -> np.ndarray:
+    """``aligned_positions`` of ``predictions`` (as many points each, all ``age`` steps old) at once, read-only, each
+    one's row kept as its alignment (a read-only view): (3.8) on every row at once, each element
+    2 p(n-1) - p(n-2) from the last two points, as one by one."""
+    known = np.array([p.positions_ne for p in predictions])  # (predictions, points, 2)
+    size = known.shape[1]
+    last = age + horizon_steps
+    if last < size:
+        out = known[:, age:last + 1]
+    else:
+        out = np.empty((len(predictions), horizon_steps + 1, 2))
+        covered = max(size - age, 0)  # the points the messages still cover
+        out[:, :covered] = known[:, age:]
+        before, newest = known[:, -2], known[:, -1]
+        for n in range(size, last + 1):
+            before, newest = newest, 2.0 * newest - before
+            if n >= age:
+                out[:, n - age] = newest
+    out.setflags(write=False)
+    for p, row in zip(predictions, out):
+        p._aligned[(age, horizon_steps)] = row
+    return out
 
 
 def _extended_at(predictions: Sequence[NeighbourPrediction], ages: np.ndarray, horizon_steps: int) -> np.ndarray:

@@ -134,6 +134,14 @@ def test_aligned_at_once_is_aligned_one_by_one():
         assert np.array_equal(aligned_many(partly, t, 5), at_once)
         assert all(p._aligned for p in partly)  # each keeps its alignment for the next receiver
     assert not aligned_many(predictions, t, 5).flags.writeable
+    for count in (1, 4, 12):  # of one age, none aligned: together (ages 0 to 11: inside the message and beyond it)
+        for age in range(12):
+            alike = [message(0.0, rng.normal(size=(6, 2)) * 1000.0, vid) for vid in range(count)]
+            together = aligned_many(alike, 0.5 * age, 5)
+            assert together.shape == (count, 6, 2) and not together.flags.writeable
+            assert all(np.array_equal(a, b) for a, b in zip(together, _one_by_one(alike, 0.5 * age)))
+            assert all(not p._aligned[(age, 5)].flags.writeable for p in alike)  # kept for the next receiver
+            assert np.array_equal(aligned_many(alike, 0.5 * age, 5), together)
     for few_or_many in (1, 12):  # one by one, and at once
         with pytest.raises(ValueError, match="future"):
             aligned_many(predictions[:few_or_many - 1] + [message(5.0, [(0, 0)] * 6, 50)], t, 5)

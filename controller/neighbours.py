@@ -21,7 +21,7 @@ from controller.priority import PriorityKey, priority_key
 __all__ = ["NeighbourPrediction", "aligned_positions", "aligned_many", "distances_to", "NeighbourTable"]
 
 AT_ONCE_FROM = 8
-"""Predictions; fewer are aligned (``aligned_many``) one by one."""
+"""Predictions of several ages left to align; fewer are aligned (``aligned_many``) one by one."""
 
 
 @dataclass(frozen=True)

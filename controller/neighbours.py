@@ -180,10 +180,11 @@ def aligned_many(predictions: Sequence[NeighbourPrediction], t_s: float, horizon
     extended by (3.8) for all at once (one agent aligns every neighbour in reach each step; 47 at 50 aircraft).
 
     Predictions of one age, none aligned yet (a step's fresh messages, delayed alike), are aligned together
-    whatever their number (four: 11 against 19.5 us one by one). Otherwise fewer than ``AT_ONCE_FROM`` left to
-    align (numpy's fancy indexing costs more than it saves there), or predictions of different point counts,
-    are aligned one by one. Each prediction keeps its alignment, as ``aligned_positions`` does: in one process,
-    the receivers of a message align it once (at 20 aircraft, a fifth of the neighbour work). Read-only.
+    whatever their number (four: 11 against 19.5 us one by one); of several ages, each age's together from
+    ``AT_ONCE_FROM`` left to align on (49 of three ages: 133-144 against 167 us by fancy indexing), one by one
+    below that. Predictions of different point counts are aligned one by one. Each prediction keeps its
+    alignment, as ``aligned_positions`` does: in one process, the receivers of a message align it once (at 20
+    aircraft, a fifth of the neighbour work). Read-only.
     """
     if not predictions:
         return np.empty((0, horizon_steps + 1, 2))
@@ -200,11 +201,13 @@ def aligned_many(predictions: Sequence[NeighbourPrediction], t_s: float, horizon
     if len(missing) < AT_ONCE_FROM:
         for i in missing:
             kept[i] = aligned_positions(predictions[i], t_s, horizon_steps)
-    else:
-        rows = _extended_at([predictions[i] for i in missing], np.array([age_list[i] for i in missing]), horizon_steps)
-        for i, row in zip(missing, rows):
-            row.setflags(write=False)
-            kept[i] = predictions[i]._aligned[(age_list[i], horizon_steps)] = row  # as ``aligned_positions`` keeps it
+    else:  # each age's together
+        by_age: dict[int, list[int]] = {}
+        for i in missing:
+            by_age.setdefault(age_list[i], []).append(i)
+        for age, rows in by_age.items():
+            for i, aligned in zip(rows, _aligned_alike([predictions[i] for i in rows], age, horizon_steps)):
+                kept[i] = aligned
     return _read_only(np.array(kept))
 
 
@@ -230,20 +233,6 @@ def _aligned_alike(predictions: Sequence[NeighbourPrediction], age: int, horizon
     for p, row in zip(predictions, out):
         p._aligned[(age, horizon_steps)] = row
     return out
-
-
-def _extended_at(predictions: Sequence[NeighbourPrediction], ages: np.ndarray, horizon_steps: int) -> np.ndarray:
-    """The positions of ``predictions`` (as many points each) from their ``ages`` on, N + 1 each, extended by (3.8)
-    for all at once: (predictions, N + 1, 2)."""
-    known = np.stack([p.positions_ne for p in predictions])  # (predictions, points, 2)
-    last = int(ages.max()) + horizon_steps
-    if last >= known.shape[1]:  # (3.8) on every row at once: each element 2 p(n-1) - p(n-2), as one by one
-        extended = np.empty((len(predictions), last + 1, 2))
-        extended[:, : known.shape[1]] = known
-        for n in range(known.shape[1], last + 1):
-            extended[:, n] = 2.0 * extended[:, n - 1] - extended[:, n - 2]
-        known = extended
-    return known[np.arange(len(predictions))[:, None], ages[:, None] + np.arange(horizon_steps + 1)]
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:

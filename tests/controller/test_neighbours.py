@@ -156,3 +156,27 @@ def test_distances_are_hypot_of_the_offsets():
         got = np.array(distances_to(12.5, -7.25, [tuple(p) for p in points[:count].tolist()]))
         want = np.hypot(12.5 - points[:count, 0], -7.25 - points[:count, 1])
         assert np.all(np.abs(got - want) <= np.spacing(want))
+
+
+def test_the_predictions_by_vehicle_are_grouped_filtered_and_in_stamp_order():
+    """``controller.avoidance._by_vehicle`` against a plain sort, in the table's order and in any other: by id, each
+    id's stamps ascending (of a stamp given twice, the last), without the own id, other sample times or stamps
+    after t."""
+    import random
+
+    from controller.avoidance import _by_vehicle
+
+    rng = random.Random(3)
+    for trial in range(500):
+        predictions = [message(0.5 * rng.randint(0, 12), [(0.0, 0.0)] * 6, rng.randint(0, 6)) for _ in range(rng.randint(0, 30))]
+        if rng.random() < 0.3:
+            predictions.append(NeighbourPrediction(1, 1.0, 0.25, np.zeros((6, 2)), 1.0, False))  # another sample time
+        if rng.random() < 0.5:  # the table's order
+            predictions.sort(key=lambda p: (p.vehicle_id, p.stamp_s))
+        want: dict = {}
+        for p in predictions:
+            if p.vehicle_id != 2 and p.stamp_s <= 4.0 and p.sample_time_s == 0.5:
+                want.setdefault(p.vehicle_id, {})[p.stamp_s] = p
+        want = {vid: [by[s] for s in sorted(by)] for vid, by in sorted(want.items())}
+        got = _by_vehicle(predictions, 2, 0.5, 4.0)
+        assert list(got) == list(want) and all(list(map(id, got[v])) == list(map(id, want[v])) for v in want), trial

@@ -150,8 +150,6 @@ class FormationNmpc:
         self._last_seen: tuple[float, np.ndarray] | None = None  # (t, state) of the step before
         self._nominal_model = ModelCorrection.nominal(settings.alpha_v_s).as_parameters()
         self._wind = np.zeros(2)
-        self._wind_ne = (0.0, 0.0)
-        """``_wind`` as floats."""
         self._slot_track = SlotTrackMemo(mission, settings.sample_time_s, n)
         self._last_message: tuple[NmpcStep, float, NeighbourPrediction] | None = None
         """(step, its time, the message made of it): ``prediction_message`` makes it once."""
@@ -203,7 +201,7 @@ class FormationNmpc:
         north, east, psi, speed = state[:4].tolist()
         c, s_ = math.cos(psi), math.sin(psi)
         ground_speed = speed
-        wind_n, wind_e = self._wind_ne
+        wind_n, wind_e = self._wind.tolist()
         if wind_n or wind_e:  # the course line is the ground track
             g_n, g_e = speed * c + wind_n, speed * s_ + wind_e
             ground_speed = math.hypot(g_n, g_e)
@@ -234,7 +232,6 @@ class FormationNmpc:
         """
         state = self._checked_state(state)
         self._wind = self._checked_wind(wind_ne)
-        self._wind_ne = tuple(self._wind.tolist())
         u_prev = self.last_command if self.last_command is not None else self.initial_command(state)
         correction = self._learn_model_error(t_s, state)
         track, desired_now, error_now = self._sample_reference(t_s, state)

@@ -8,12 +8,14 @@ JSBSim flight over MAVLink took 5.16-5.96 s with the agents at the bridge's prio
 
 Linux schedules each session as one group when ``sched_autogroup`` is on (Debian and Ubuntu,
 for processes in the root CPU cgroup), and a process's own nice value ranks it only within its
-group; so a process that leads its session lowers the group's (``/proc/self/autogroup``), and
-otherwise, or without autogroups (off, or the process in a cgroup of its own, where that file
-reads empty), its own. Raising a nice value needs no privilege; an
-unprivileged process may change a group's only once per 0.1 s machine-wide, so a refused write
-is tried again from a thread for a few seconds (the agents of a run start together). Best
-effort: nothing here raises.
+group; so a process that leads its session lowers the group's (``/proc/self/autogroup``) as
+well as its own. Its own is what ranks it where the group does not: autogroups off, the
+process in a CPU cgroup of its own (a container's, where the group is kept but not used), or
+in no autogroup (the file reads empty for a process whose session was never made by
+``setsid``); within a group of its own it changes nothing. Raising a nice value needs no
+privilege; an unprivileged process may change a group's only once per 0.1 s machine-wide, so
+a refused write is tried again from a thread for a few seconds (the agents of a run start
+together). Best effort: nothing here raises.
 """
 
 from __future__ import annotations
@@ -28,22 +30,8 @@ __all__ = ["AGENT_NICE", "yield_cpu"]
 AGENT_NICE = 10
 """The nice value of a run's agents (the bridge keeps 0)."""
 _AUTOGROUP = "/proc/self/autogroup"
-_AUTOGROUP_ENABLED = "/proc/sys/kernel/sched_autogroup_enabled"
 _RETRY_S = 0.1
 _RETRY_FOR_S = 10.0
-
-
-def _autogroups_on() -> bool:
-    """True where this process is scheduled in an autogroup: the feature on, and this process in one (a process in a
-    CPU cgroup of its own, a container's say, reads an empty ``/proc/self/autogroup``; its group's value ranks
-    nothing)."""
-    try:
-        with open(_AUTOGROUP_ENABLED, encoding="ascii") as fh:
-            if fh.read().strip() != "1":
-                return False
-    except OSError:
-        return False
-    return _group_nice() is not None
 
 
 def _group_nice() -> int | None:
@@ -79,14 +67,11 @@ def yield_cpu(nice: int = AGENT_NICE) -> None:
     """Give this process (and, if it leads its session, the session's group) the nice value ``nice`` or more."""
     if nice <= 0:
         return
-    leader = os.getsid(0) == os.getpid()
-    if leader and _autogroups_on():
-        if not _set_group_nice(nice):
-            threading.Thread(target=_retry_group_nice, args=(nice,), name="yield-cpu", daemon=True).start()
-        return
     try:
         current = os.getpriority(os.PRIO_PROCESS, 0)
         if current < nice:
             os.setpriority(os.PRIO_PROCESS, 0, nice)
     except OSError:
         pass
+    if os.getsid(0) == os.getpid() and _group_nice() is not None and not _set_group_nice(nice):
+        threading.Thread(target=_retry_group_nice, args=(nice,), name="yield-cpu", daemon=True).start()

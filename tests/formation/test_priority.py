@@ -10,49 +10,62 @@ import sys
 from formation.run import priority
 from tests.paths import ROOT
 
-_REPORT = ("import os\nfrom formation.run.priority import _group_nice, yield_cpu\nyield_cpu(7)\n"
-           "print(os.getpriority(os.PRIO_PROCESS, 0), _group_nice())\n")
+_REPORT = ("import os\nfrom formation.run.priority import _group_nice, yield_cpu\nbefore = _group_nice()\n"
+           "yield_cpu(7)\nprint(os.getpriority(os.PRIO_PROCESS, 0), before, _group_nice())\n")
 
 
-def _run(new_session: bool) -> tuple[int, str]:
+def _run(new_session: bool) -> tuple[int, str, str]:
+    """The child's nice value after ``yield_cpu(7)``, and its session's group's nice value before and after."""
     out = subprocess.run([sys.executable, "-c", _REPORT], cwd=ROOT, capture_output=True, text=True, check=True,
                          start_new_session=new_session).stdout.split()
-    return int(out[0]), out[1]
+    return int(out[0]), out[1], out[2]
 
 
 def test_a_process_in_a_shared_session_lowers_only_itself():
     """Not the leader of its session (an agent sharing the launcher's, or a shell's): its own nice value, and the
     session's group (the user's terminal, say) left as it was."""
     ours = str(priority._group_nice())
-    nice, group = _run(new_session=False)
+    nice, before, after = _run(new_session=False)
     assert nice == max(7, os.getpriority(os.PRIO_PROCESS, 0))
-    assert group == ours
+    assert before == after == ours
 
 
-def test_a_session_leader_lowers_its_sessions_group_where_there_are_groups():
-    nice, group = _run(new_session=True)
-    if priority._autogroups_on():
-        assert (nice, group) == (0, "7")
-    else:
-        assert nice == 7
+def test_a_session_leader_lowers_itself_and_its_sessions_group_where_it_has_one():
+    """Its own value ranks it where the group does not (a CPU cgroup of its own, autogroups off); the group's where
+    it does. A new session has a group of its own where autogroups are on, and none (the file reads empty) where
+    they are off."""
+    nice, before, after = _run(new_session=True)
+    assert nice == 7
+    assert after == ("None" if before == "None" else "7")
 
 
-def test_a_leader_outside_any_autogroup_lowers_itself(monkeypatch, tmp_path):
-    """In a CPU cgroup of its own (a container's, CI's), ``/proc/self/autogroup`` reads empty: the group's value would
-    rank nothing, so the process's own is set."""
-    empty = tmp_path / "autogroup"
-    empty.write_text("")
-    enabled = tmp_path / "enabled"
-    enabled.write_text("1\n")
-    monkeypatch.setattr(priority, "_AUTOGROUP", str(empty))
-    monkeypatch.setattr(priority, "_AUTOGROUP_ENABLED", str(enabled))
+def _leader(monkeypatch, tmp_path, autogroup: str) -> tuple[list[int], object]:
+    """A faked session leader whose ``/proc/self/autogroup`` reads ``autogroup``: the nice values it sets itself."""
+    group = tmp_path / "autogroup"
+    group.write_text(autogroup)
+    monkeypatch.setattr(priority, "_AUTOGROUP", str(group))
     monkeypatch.setattr(os, "getsid", lambda pid: os.getpid())
     set_to = []
     monkeypatch.setattr(os, "getpriority", lambda which, who: 0)
     monkeypatch.setattr(os, "setpriority", lambda which, who, nice: set_to.append(nice))
-    assert priority._group_nice() is None and not priority._autogroups_on()
+    return set_to, group
+
+
+def test_a_leader_outside_any_autogroup_lowers_itself(monkeypatch, tmp_path):
+    """Where ``/proc/self/autogroup`` reads empty (no autogroup: CI's machine) the process's own value is set and no
+    group is written."""
+    set_to, group = _leader(monkeypatch, tmp_path, "")
+    assert priority._group_nice() is None
     priority.yield_cpu(7)
-    assert set_to == [7] and empty.read_text() == ""
+    assert set_to == [7] and group.read_text() == ""
+
+
+def test_a_leader_in_an_autogroup_lowers_itself_and_the_group(monkeypatch, tmp_path):
+    """In a container with a CPU cgroup of its own the file still names a group, which then ranks nothing: the
+    process's own value is set as well as the group's."""
+    set_to, group = _leader(monkeypatch, tmp_path, "/autogroup-12 nice 0\n")
+    priority.yield_cpu(7)
+    assert set_to == [7] and group.read_text() == "7"
 
 
 def test_a_refused_group_write_is_tried_again(monkeypatch):

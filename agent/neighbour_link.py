@@ -46,6 +46,8 @@ FUTURE_STEPS = 2
 """A neighbour may be this many steps ahead of the receiver (its step came first); more is refused."""
 MAX_POSITION_M = 1.0e7
 """Farther from the formation's origin than this (10,000 km) is no aircraft of the scenario."""
+PLAUSIBLE_AT_ONCE_FROM = 8
+"""Predictions of a step judged plausible together; fewer are judged one by one."""
 
 
 @dataclass(frozen=True)
@@ -208,18 +210,36 @@ class NeighbourLink:
             rows = []
             candidates.extend(self._parsed(data))
         candidates.extend(predictions_from_rows(rows))
-        out = []
+        others = []
         for prediction in candidates:
             if prediction is None or prediction.vehicle_id < 0:  # system id 0 is no vehicle
                 self.stats.bad += 1
-                continue
-            if prediction.vehicle_id == self.vehicle_id:
-                continue
-            if not self._plausible(prediction, sample_time_s, now_s):
-                self.stats.implausible += 1
-                continue
-            out.append(prediction)
+            elif prediction.vehicle_id != self.vehicle_id:
+                others.append(prediction)
+        out = [p for p, ok in zip(others, self._plausible_all(others, sample_time_s, now_s)) if ok]
+        self.stats.implausible += len(others) - len(out)
         return out
+
+    def _plausible_all(self, predictions: list[NeighbourPrediction], sample_time_s: float, now_s: float) -> list[bool]:
+        """``_plausible`` of each of ``predictions``: the same answers, all at once from ``PLAUSIBLE_AT_ONCE_FROM`` on
+        (46 predictions of a 50-aircraft formation's step: 55 against 147 us one by one)."""
+        if len(predictions) < PLAUSIBLE_AT_ONCE_FROM:
+            return [self._plausible(p, sample_time_s, now_s) for p in predictions]
+        counts = [len(p.positions_ne) for p in predictions]
+        ids = np.array([p.vehicle_id for p in predictions])
+        stamps = np.array([p.stamp_s for p in predictions])
+        steps = stamps / sample_time_s
+        refused = (np.abs(np.array([p.sample_time_s for p in predictions]) - sample_time_s) > 1e-9 * sample_time_s) \
+            | (np.abs(steps - np.round(steps)) > 1e-3) | (stamps > now_s + FUTURE_STEPS * sample_time_s + 1e-9)
+        if self.points is not None:
+            refused |= np.array(counts) != self.points
+        if self.vehicles is not None:
+            refused |= (ids < 0) | (ids >= self.vehicles)
+        if min(counts) == max(counts):
+            farthest = np.abs(np.array([p.positions_ne for p in predictions])).max(axis=(1, 2))
+        else:
+            farthest = np.array([np.abs(p.positions_ne).max() for p in predictions])
+        return (~refused & (farthest <= MAX_POSITION_M)).tolist()
 
     def _parsed(self, data: bytes) -> list[NeighbourPrediction | None]:
         """What pymavlink parses of one datagram, as predictions (None: a message that is none); bad data and refused

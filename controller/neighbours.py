@@ -85,30 +85,26 @@ class NeighbourPrediction:
             wire = pos[:, :2].astype(np.float32).astype(float).reshape(-1, 4)  # n0, e0, n1, e1 as the wire has them
             wire[:, 2] = (wire[:, 2] - wire[:, 0]) / sample_times
             wire[:, 3] = (wire[:, 3] - wire[:, 1]) / sample_times
-        wire = wire.tolist()
-        out: list[NeighbourPrediction | None] = []
-        for i, good in enumerate(ok.tolist()):
-            if not good:
-                out.append(None)
-                continue
-            made = cls._built(vehicle_ids[i], stamps_s[i], sample_times_s[i], pos[i], distance_errors_m[i],
-                              avoiding_obstacle[i], tuple(starts[i]))
-            made.__dict__["_wire_start"] = tuple(wire[i])  # as ``wire_start`` computes it, for all rows at once
-            out.append(made)
-        return out
+        built = cls._built
+        return [built(vid, stamp, ts, row, error, avoiding, tuple(start), tuple(wire_start)) if good else None
+                for vid, stamp, ts, row, error, avoiding, start, wire_start, good
+                in zip(vehicle_ids, stamps_s, sample_times_s, pos, distance_errors_m, avoiding_obstacle, starts,
+                       wire.tolist(), ok.tolist())]  # each wire start as ``wire_start`` computes it, all rows at once
 
     @classmethod
     def _built(cls, vehicle_id: int, stamp_s: float, sample_time_s: float, pos: np.ndarray, distance_error_m: float,
-               avoiding_obstacle: bool, start_ne: tuple[float, float] | None = None) -> NeighbourPrediction:
+               avoiding_obstacle: bool, start_ne: tuple[float, float] | None = None,
+               wire_start: tuple[float, float, float, float] | None = None) -> NeighbourPrediction:
         """The prediction of values already checked (``pos``: read-only, shape (n >= 2, 2); ``start_ne``: its first
-        row, if known), every field set as the constructor sets it (``tests/controller/test_neighbours.py`` compares
-        them field by field)."""
+        row, if known; ``wire_start``: as the property computes it, if known), every field set as the constructor sets
+        it (``tests/controller/test_neighbours.py`` compares them field by field)."""
         out = object.__new__(cls)
-        out.__dict__.update(vehicle_id=vehicle_id, stamp_s=stamp_s, sample_time_s=sample_time_s, positions_ne=pos,
-                            distance_error_m=distance_error_m, avoiding_obstacle=avoiding_obstacle,
-                            start_ne=tuple(pos[0].tolist()) if start_ne is None else start_ne,
-                            priority=priority_key(vehicle_id, distance_error_m, avoiding_obstacle), _wire_start=None,
-                            _aligned={})
+        object.__setattr__(out, "__dict__", {
+            "vehicle_id": vehicle_id, "stamp_s": stamp_s, "sample_time_s": sample_time_s, "positions_ne": pos,
+            "distance_error_m": distance_error_m, "avoiding_obstacle": avoiding_obstacle,
+            "start_ne": tuple(pos[0].tolist()) if start_ne is None else start_ne,
+            "priority": priority_key(vehicle_id, distance_error_m, avoiding_obstacle), "_wire_start": wire_start,
+            "_aligned": {}})
         return out
 
     @property

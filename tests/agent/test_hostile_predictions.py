@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from agent.neighbour_link import NeighbourLink
+from agent.neighbour_link import PLAUSIBLE_AT_ONCE_FROM, NeighbourLink
 from controller.neighbours import NeighbourPrediction
 from tests.bridge.bridge_harness import free_base_port
 from tests.waiting import wait_until
@@ -49,3 +49,29 @@ def test_an_implausible_prediction_is_refused_and_counted(case, sender_id, bad):
     finally:
         for link in (sender, stranger, receiver):
             link.close()
+
+
+
+def test_many_predictions_are_judged_as_one_by_one():
+    """A step's predictions judged together (``_plausible_all``, from ``PLAUSIBLE_AT_ONCE_FROM`` on) get the same answers
+    as one by one, whatever is wrong with them: random mixes of good and implausible ones (at and just past each
+    limit), of one point count or several."""
+    rng = np.random.default_rng(5)
+    link = NeighbourLink(1, listen_port=free_base_port(), peers=[], seed=1, max_delay_steps=0, timeout_s=3.0, points=6,
+                         vehicles=5)
+    spoilers = [{"ts": TS * (1 + 1e-6)}, {"ts": TS * (1 + 1e-10)}, {"vid": 5}, {"stamp": 3.5}, {"stamp": 3.0},
+                {"stamp": 1.0 + 2e-3 * TS}, {"stamp": 1.0 + 5e-4 * TS}, {"stamp": -3.5}, {"scale": 2.0001e4},
+                {"scale": 2e4}, {"points": 3}]
+    answers = set()
+    try:
+        for trial in range(200):
+            allowed = spoilers if trial % 2 else spoilers[:-1]  # every other trial: one point count only
+            predictions = [prediction(**({"vid": int(rng.integers(0, 5))}
+                                         | (allowed[int(rng.integers(len(allowed)))] if rng.random() < 0.6 else {})))
+                           for _ in range(int(rng.integers(PLAUSIBLE_AT_ONCE_FROM, 40)))]
+            one_by_one = [link._plausible(p, TS, 2.0) for p in predictions]
+            assert link._plausible_all(predictions, TS, 2.0) == one_by_one
+            answers.update(one_by_one)
+    finally:
+        link.close()
+    assert answers == {True, False}

@@ -23,6 +23,7 @@ import math
 import struct
 
 import numpy as np
+from fastcrc import crc16
 
 from controller.neighbours import NeighbourPrediction
 from controller.priority import ERROR_RESOLUTION_M
@@ -79,6 +80,8 @@ _MSG = mavlink.MAVLink_debug_float_array_message
 _PAYLOAD = struct.Struct(_MSG.unpacker.format)  # the wire order: time_usec, array_id, name, data
 _FRAME_HEADER = struct.Struct("<BBBBBBBHB")  # STX, length, incompat and compat flags, seq, system, component, id
 _CRC_EXTRA = bytes([_MSG.crc_extra])
+_CRC_FIELD = struct.Struct("<H")
+_mcrf4xx = crc16.mcrf4xx  # MAVLink's CRC (CRC-16/MCRF4XX), as pymavlink computes it with fastcrc
 _NAME_FIELD = PREDICTION_NAME.encode("ascii").ljust(10, b"\0")
 _NAME_AT = 10  # after time_usec (8 bytes) and array_id (2)
 _BATCH_FROM = 12  # rows; fewer are read one by one (``predictions_from_rows``)
@@ -95,21 +98,23 @@ def plain_prediction_rows(data: bytes) -> list[tuple[int, bytes]] | None:
     CRC, its zero-filled truncated tail) at a fifth of the cost: each agent reads every neighbour's
     prediction every step.
     """
-    out, at = [], 0
-    while at < len(data):
-        if len(data) - at < _FRAME_HEADER.size + 2:
+    out, at, size = [], 0, len(data)
+    view = memoryview(data)
+    while at < size:
+        if size - at < _FRAME_HEADER.size + 2:
             return None
         stx, length, incompat, _, _, system, _, msg_low, msg_high = _FRAME_HEADER.unpack_from(data, at)
         end = at + _FRAME_HEADER.size + length + 2
-        if stx != mavlink.PROTOCOL_MARKER_V2 or incompat or msg_low | (msg_high << 16) != _MSG.id or end > len(data) \
+        if stx != mavlink.PROTOCOL_MARKER_V2 or incompat or msg_low | (msg_high << 16) != _MSG.id or end > size \
                 or length > _PAYLOAD.size:
             return None
-        crc = mavlink.x25crc(data[at + 1:end - 2] + _CRC_EXTRA)
-        if crc.crc != int.from_bytes(data[end - 2:end], "little"):
+        if _mcrf4xx(_CRC_EXTRA, _mcrf4xx(view[at + 1:end - 2])) != _CRC_FIELD.unpack_from(data, end - 2)[0]:
             return None
-        payload = data[at + _FRAME_HEADER.size:end - 2] + bytes(_PAYLOAD.size - length)
-        if payload[_NAME_AT:_NAME_AT + len(_NAME_FIELD)] != _NAME_FIELD:  # another array, or a name pymavlink might
-            return None                                                     # read otherwise: its parser decides
+        payload = data[at + _FRAME_HEADER.size:end - 2]
+        if length < _PAYLOAD.size:
+            payload += bytes(_PAYLOAD.size - length)
+        if not payload.startswith(_NAME_FIELD, _NAME_AT):  # another array, or a name pymavlink might read otherwise:
+            return None                                      # its parser decides
         out.append((system, payload))
         at = end
     return out

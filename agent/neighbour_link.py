@@ -34,7 +34,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agent.prediction_message import decode_prediction, encode_prediction, plain_prediction_rows, predictions_from_rows
+from agent.prediction_message import (
+    decode_prediction,
+    encode_prediction,
+    plain_prediction_rows,
+    plain_predictions,
+    predictions_from_rows,
+)
 from controller.neighbours import NeighbourPrediction, NeighbourTable
 from mavlink.dialect import ONBOARD_COMPONENT, mavlink, new_codec, reset_parser
 from mavlink.signing import enable_signing
@@ -196,20 +202,23 @@ class NeighbourLink:
 
     def _decoded(self, datagrams: list[bytes], sample_time_s: float, now_s: float) -> list[NeighbourPrediction]:
         """The plausible predictions of the datagrams from the neighbours, in order (the rest counted as refused, bad
-        or implausible). Unsigned predictions and nothing else in a datagram take the fast path, all such datagrams'
-        frames read at once (``predictions_from_rows``: the same predictions); any other datagram pymavlink's."""
-        candidates: list[NeighbourPrediction | None] = []
-        rows: list[tuple[int, bytes]] = []
+        or implausible). Unsigned predictions and nothing else in a datagram take the fast path: a step's datagrams
+        read as one table when each is one full prediction frame (``plain_predictions``), else all such datagrams'
+        frames read at once (``predictions_from_rows``), the same predictions either way; any other datagram
+        pymavlink's."""
         fast = self.codec.signing.secret_key is None
-        for data in datagrams:
-            plain = plain_prediction_rows(data) if fast else None
-            if plain is not None:
-                rows.extend(plain)
-                continue
-            candidates.extend(predictions_from_rows(rows))  # those before this datagram first: the order kept
-            rows = []
-            candidates.extend(self._parsed(data))
-        candidates.extend(predictions_from_rows(rows))
+        candidates = plain_predictions(datagrams) if fast else None
+        if candidates is None:
+            candidates, rows = [], []
+            for data in datagrams:
+                plain = plain_prediction_rows(data) if fast else None
+                if plain is not None:
+                    rows.extend(plain)
+                    continue
+                candidates.extend(predictions_from_rows(rows))  # those before this datagram first: the order kept
+                rows = []
+                candidates.extend(self._parsed(data))
+            candidates.extend(predictions_from_rows(rows))
         others = []
         for prediction in candidates:
             if prediction is None or prediction.vehicle_id < 0:  # system id 0 is no vehicle

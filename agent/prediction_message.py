@@ -31,7 +31,7 @@ from mavlink.dialect import mavlink, message_name
 
 __all__ = ["PREDICTION_NAME", "FORMAT_VERSION", "MAX_POINTS", "encode_prediction", "decode_prediction",
            "prediction_from_fields", "plain_prediction_fields",
-           "plain_prediction_rows", "predictions_from_rows"]
+           "plain_prediction_rows", "predictions_from_rows", "plain_predictions"]
 
 PREDICTION_NAME = "FMLPRED"
 FORMAT_VERSION = 1
@@ -87,6 +87,13 @@ _NAME_AT = 10  # after time_usec (8 bytes) and array_id (2)
 _BATCH_FROM = 12  # rows; fewer are read one by one (``predictions_from_rows``)
 _ROW = np.dtype([("time_usec", "<u8"), ("array_id", "<u2"), ("name", "S10"), ("data", "<f4", (_SLOTS,))])
 """A payload as numpy reads it: the wire's fields in the wire's order (``_PAYLOAD``; a test holds them equal)."""
+_FRAME = np.dtype([("head", "V5"), ("system", "u1"), ("component", "u1"), ("msg_id", "V3"), ("payload", _ROW),
+                   ("crc", "<u2")])
+"""A whole unsigned MAVLink 2 frame of a full-length payload (``_FRAME_HEADER``, the payload, the CRC)."""
+_FULL_HEAD = np.array([mavlink.PROTOCOL_MARKER_V2, _PAYLOAD.size, 0], dtype=np.uint8)  # STX, length, no incompat flags
+_MSG_ID_BYTES = np.frombuffer(_MSG.id.to_bytes(3, "little"), dtype=np.uint8)
+_NAME_IN_FRAME = slice(_FRAME_HEADER.size + _NAME_AT, _FRAME_HEADER.size + _NAME_AT + len(_NAME_FIELD))
+_NAME_BYTES = np.frombuffer(_NAME_FIELD, dtype=np.uint8)
 
 
 def plain_prediction_rows(data: bytes) -> list[tuple[int, bytes]] | None:
@@ -142,12 +149,40 @@ def predictions_from_rows(rows: list[tuple[int, bytes]]) -> list[NeighbourPredic
     """
     if len(rows) < _BATCH_FROM:
         return [prediction_from_fields(system, *_unpacked(payload)) for system, payload in rows]
-    table = np.frombuffer(b"".join(payload for _, payload in rows), dtype=_ROW)
+    return _from_table([system for system, _ in rows], np.frombuffer(b"".join(payload for _, payload in rows),
+                                                                     dtype=_ROW))
+
+
+def plain_predictions(datagrams: list[bytes]) -> list[NeighbourPrediction | None] | None:
+    """``predictions_from_rows`` of the rows of all ``datagrams``, read as one table, when each datagram is one
+    intact, unsigned, full-length DEBUG_FLOAT_ARRAY frame named FMLPRED (what a neighbour sends) and there are
+    ``_BATCH_FROM`` or more; None otherwise (then each is read by ``plain_prediction_rows``).
+
+    A step of a 50-aircraft formation brings 46-49 such datagrams to each agent: their frames are checked
+    together (the CRC frame by frame) instead of one by one.
+    """
+    if len(datagrams) < _BATCH_FROM or any(len(d) != _FRAME.itemsize for d in datagrams):
+        return None
+    joined = b"".join(datagrams)
+    raw = np.frombuffer(joined, dtype=np.uint8).reshape(len(datagrams), _FRAME.itemsize)
+    if not ((raw[:, :3] == _FULL_HEAD).all() and (raw[:, 7:10] == _MSG_ID_BYTES).all()
+            and (raw[:, _NAME_IN_FRAME] == _NAME_BYTES).all()):
+        return None
+    view, size = memoryview(joined), _FRAME.itemsize
+    crcs = [_mcrf4xx(_CRC_EXTRA, _mcrf4xx(view[at + 1:at + size - 2])) for at in range(0, len(joined), size)]
+    frames = np.frombuffer(joined, dtype=_FRAME)
+    if crcs != frames["crc"].tolist():
+        return None
+    return _from_table(frames["system"].tolist(), frames["payload"])
+
+
+def _from_table(systems: list[int], table: np.ndarray) -> list[NeighbourPrediction | None]:
+    """``prediction_from_fields`` of each payload of ``table`` (``_ROW``s), its sender's system id in ``systems``."""
     data = table["data"].astype(float)  # float32 -> float64, exactly as struct unpacks them
     n = data[:, 1]  # (comparisons with NaN and inf warn of nothing)
     wellformed = (table["array_id"] == FORMAT_VERSION) & np.isfinite(n) & (n == np.trunc(n)) & (n >= 2) \
         & (n <= MAX_POINTS)
-    out: list[NeighbourPrediction | None] = [None] * len(rows)
+    out: list[NeighbourPrediction | None] = [None] * len(systems)
     counts = n[wellformed]
     groups = [] if not counts.size else [int(counts[0])] if (counts == counts[0]).all() \
         else np.unique(counts).astype(int).tolist()  # one point count in a scenario: one group
@@ -155,7 +190,7 @@ def predictions_from_rows(rows: list[tuple[int, bytes]]) -> list[NeighbourPredic
         at = np.flatnonzero(wellformed & (n == points))
         group = data[at]
         stamps = [t * 1e-6 for t in table["time_usec"][at].tolist()]
-        made = NeighbourPrediction.many([rows[i][0] - 1 for i in at.tolist()], stamps, group[:, 0].tolist(),
+        made = NeighbourPrediction.many([systems[i] - 1 for i in at.tolist()], stamps, group[:, 0].tolist(),
                                         group[:, _HEADER:_HEADER + 2 * points].reshape(len(at), points, 2),
                                         [e * ERROR_RESOLUTION_M for e in group[:, 2].tolist()],
                                         (group[:, 3] == 1.0).tolist())

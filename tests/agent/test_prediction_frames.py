@@ -9,6 +9,7 @@ from agent.prediction_message import (
     encode_prediction,
     plain_prediction_fields,
     plain_prediction_rows,
+    plain_predictions,
     prediction_from_fields,
     predictions_from_rows,
 )
@@ -110,3 +111,42 @@ def test_rows_read_at_once_are_the_fields_read_one_by_one():
             assert _same(a, b) and (a is None or (type(a.vehicle_id), type(a.stamp_s), type(a.avoiding_obstacle))
                                     == (int, float, bool))
     assert predictions_from_rows([]) == []
+
+
+def test_a_steps_datagrams_read_as_one_table_are_the_rows_read_one_by_one():
+    """``plain_predictions``: what the rows give, for a step's datagrams of one full frame each (a 50-aircraft
+    step); None, and so the rows' way, when one of them is anything else: a truncated payload, a damaged byte, two
+    frames, another message, too few datagrams."""
+    rng = np.random.default_rng(17)
+    heartbeat = new_codec(3, ONBOARD_COMPONENT).heartbeat_encode(0, 0, 0, 0, 0).pack(new_codec(3, ONBOARD_COMPONENT))
+    read = 0
+    for trial in range(60):
+        datagrams = [_odd_frame(rng) if rng.random() < 0.3 else _frame(int(rng.integers(1, 60)), 6, rng)
+                     for _ in range(int(rng.integers(12, 50)))]
+        spoil = trial % 6
+        at = int(rng.integers(len(datagrams)))
+        if spoil == 1:  # a frame whose payload MAVLink 2 truncated (its last floats 0): valid, but not full length
+            codec = new_codec(5, ONBOARD_COMPONENT)
+            data = [0.5, 6.0, 120.0, 0.0] + rng.normal(size=12).tolist() + [0.0] * 42
+            datagrams[at] = codec.debug_float_array_encode(1_000_000, b"FMLPRED", 1, data).pack(codec)
+        elif spoil == 2:
+            damaged = bytearray(datagrams[at])
+            damaged[int(rng.integers(1, len(damaged)))] ^= 0x10
+            datagrams[at] = bytes(damaged)
+        elif spoil == 3:
+            datagrams[at] = datagrams[at] + datagrams[(at + 1) % len(datagrams)]
+        elif spoil == 4:
+            datagrams[at] = heartbeat
+        elif spoil == 5:
+            datagrams = datagrams[:11]
+        table = plain_predictions(datagrams)
+        each = [plain_prediction_rows(d) for d in datagrams]
+        if spoil:
+            assert table is None, spoil
+            assert spoil != 1 or all(rows is not None for rows in each)  # the rows read it
+            continue
+        by_rows = predictions_from_rows([row for rows in each for row in rows])
+        assert table is not None and len(table) == len(by_rows) == len(datagrams)
+        assert all(_same(a, b) for a, b in zip(table, by_rows))
+        read += 1
+    assert read >= 5

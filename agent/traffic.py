@@ -14,21 +14,21 @@ within reach is silent (``awaited``). From its timeout until a report asked for 
 (``flown_on_s``), a silent neighbour without one is flown on from its last prediction heard
 (extended by (3.8), as a late prediction is), so no report is asked for ahead of the timeout.
 
-Until the fourteenth session the reports were asked for ahead: for a neighbour about to time out
-too, so that its report would be there when it did. On a machine short of CPU every neighbour is
-late by seconds, so some were always about to time out, and every agent took every other
-aircraft's report each second, more work on a machine that had none to spare: 100 aircraft at
-speedup 1 on 2 cores (a slow hour) missed 26,434-27,818 deadlines in three runs, with 639-1,070
-GUIDED timeouts and 0-4 collisions; with no reports asked for at all the same run missed 10,849,
-with no GUIDED timeout and no collision. With this rule the reports began at 23.5 s instead of
-3.6 s, when a neighbour did fall silent for the timeout on that overloaded machine, and the run
-still went the same way (23,977 missed, 607 GUIDED timeouts, no collision): it delays the
-amplifier, it does not remove it. One provably out of reach would be skipped by the controller
-anyway, and asking for it made the reports an amplifier too (a free run short of CPU delivers
-the heartbeats of far neighbours, ``agent.reach``, a little late: at 100 aircraft about 2
-million reports in 200 s). A silent neighbour's position is known less well as time passes (its
-age is added to the reach), so a dead agent's aircraft, however far, is asked for again once it
-may have come within reach, and from then on for good.
+Until the fourteenth session the reports were asked for ahead: for a neighbour about to time
+out too, so that its report would be there when it did. On a machine short of CPU every
+neighbour is late by seconds, so some were always about to time out, and every agent took
+every other aircraft's report each second, more work on a machine that had none to spare:
+100 aircraft at speedup 1 on 2 cores (a slow hour) missed 26,434 and 27,818 deadlines in two
+runs, with 639 and 1,070 GUIDED timeouts and 4 and 0 collisions; with no reports asked for at
+all the same run missed 10,849, with no GUIDED timeout and no collision. With this rule the
+reports began at 23.5 s instead of 3.6 s, when a neighbour did fall silent for the timeout on
+that overloaded machine, and the run still went the same way (23,977 missed, 607 GUIDED
+timeouts, no collision): it delays the amplifier, it does not remove it. One provably out of
+reach would be skipped by the controller anyway, and asking for it made the reports an
+amplifier too (a free run short of CPU delivers the heartbeats of far neighbours,
+``agent.reach``, a little late: at 100 aircraft about 2 million reports in 200 s). A silent neighbour's position is known less well as time passes (its age is
+added to the reach), so a dead agent's aircraft, however far, is asked for again once it may
+have come within reach, and from then on for good.
 """
 
 from __future__ import annotations

@@ -23,8 +23,8 @@ runs, with 639 and 1,070 GUIDED timeouts and 4 and 0 collisions; with no reports
 all the same run missed 10,849, with no GUIDED timeout and no collision. With this rule the
 reports began at 23.5 s instead of 3.6 s, when a neighbour did fall silent for the timeout on
 that overloaded machine, and the run still went the same way (23,977 missed, 607 GUIDED
-timeouts, no collision): it delays the amplifier, it does not remove it. One provably out of
-reach would be skipped by the controller anyway, and asking for it made the reports an amplifier too (a free run short of CPU delivers the
+timeouts, no collision): it delays the amplifier, it does not remove it. One provably out of reach would be skipped by the controller anyway,
+and asking for it made the reports an amplifier too (a free run short of CPU delivers the
 heartbeats of far neighbours, ``agent.reach``, a little late: at 100 aircraft about 2 million
 reports in 200 s). A silent neighbour's position is known less well as time passes (its age is
 added to the reach), so a dead agent's aircraft, however far, is asked for again once it may

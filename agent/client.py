@@ -176,10 +176,7 @@ class _Pilot:
         self.own_wind = WindEstimator()
         """The agent's estimate from ground velocity, airspeed and heading, while no WIND comes."""
         self.airspeed_m_s: float | None = None
-        settings = nmpc.settings
-        self.traffic = TrafficTable(config.vehicle_id, getattr(link, "vehicles", None) or 0, config.origin,
-                                    flown_on_s=settings.neighbour_timeout_s
-                                    + stand_in_delay_s(settings.sample_time_s, settings.priority_lag_steps))
+        self.traffic = TrafficTable(config.vehicle_id, getattr(link, "vehicles", None) or 0, config.origin)
         """The other aircraft as the vehicle's ADS-B receiver reports them: stand-ins for silent neighbours."""
         self.last_vehicle_ms: int | None = None
         self.traffic_wanted = False
@@ -225,7 +222,7 @@ class _Pilot:
 
     def _want_traffic(self, wanted: bool) -> None:
         """ADSB_VEHICLE (the others' positions: N - 1 messages each time) at 1 Hz while the stand-ins need it (a
-        neighbour that may come within reach silent: ``TrafficTable.needed``), off otherwise.
+        neighbour that may come within reach silent, or about to time out: ``TrafficTable.needed``), off otherwise.
         Every agent taking every other aircraft's report each second was N squared messages that the world encoded
         and the agents parsed, for nothing while all are heard (20 aircraft over MAVLink: a flight of 7.2-8.3 s took
         6.7 s without them)."""
@@ -403,7 +400,8 @@ class _Pilot:
         state = state_from_telemetry(config.origin, gpi, attitude, self.psi, wind)
         self.psi = state[2]
         heard = self.link.poll(t, self.ts)
-        self._want_traffic(self.traffic.needed(heard, lambda awaited: self._beyond_traffic_reach(awaited, t, state, wind)))
+        self._want_traffic(self.traffic.needed(heard, t, self.ts, self.link.table.timeout_s,
+                                               lambda awaited: self._beyond_traffic_reach(awaited, t, state, wind)))
         heard = heard + self.traffic.stand_ins(heard, t, self.ts, self.nmpc.settings.horizon_steps)
         result = self.nmpc.step(t, state, heard, wind)
         self.link.publish(self.nmpc.prediction_message(t, result), self._far_neighbours(t, state, wind))
@@ -430,7 +428,7 @@ class _Pilot:
                               self._ground_speed_bound(wind), 2 * steps * settings.sample_time_s)
 
     def _beyond_traffic_reach(self, awaited: dict, t: float, state: np.ndarray, wind) -> frozenset[int]:
-        """The neighbours of ``awaited`` (silent) that stay out of reach until a stand-in asked
+        """The neighbours of ``awaited`` (silent, or about to time out) that stay out of reach until a stand-in asked
         for now could count (``stand_in_delay_s``); the age of what was last heard of each is added."""
         settings = self.nmpc.settings
         return far_neighbours(awaited, state[:2], t, self.nmpc.encounter_rules, self._ground_speed_bound(wind),

@@ -10,25 +10,13 @@ aircraft without a controller cannot yield, the others must. Only a neighbour on
 the exchange and silent since gets a stand-in: before the first predictions arrive (the
 first steps of a run) traffic changes nothing. ``needed`` says when the agent must ask for
 the reports (only then: N - 1 of them a second for each agent): while a neighbour that may come
-within reach is silent (``awaited``). From its timeout until a report asked for then can count
-(``flown_on_s``), a silent neighbour without one is flown on from its last prediction heard
-(extended by (3.8), as a late prediction is), so no report is asked for ahead of the timeout.
-
-Until the fourteenth session the reports were asked for ahead: for a neighbour about to time
-out too, so that its report would be there when it did. On a machine short of CPU every
-neighbour is late by seconds, so some were always about to time out, and every agent took
-every other aircraft's report each second, more work on a machine that had none to spare:
-100 aircraft at speedup 1 on 2 cores (a slow hour) missed 26,434 and 27,818 deadlines in two
-runs, with 639 and 1,070 GUIDED timeouts and 4 and 0 collisions; with no reports asked for at
-all the same run missed 10,849, with no GUIDED timeout and no collision. With this rule the
-reports began at 23.5 s instead of 3.6 s, when a neighbour did fall silent for the timeout on
-that overloaded machine, and the run still went the same way (23,977 missed, 607 GUIDED
-timeouts, no collision): it delays the amplifier, it does not remove it. One provably out of reach would be skipped by the controller anyway,
-and asking for it made the reports an amplifier too (a free run short of CPU delivers the
-heartbeats of far neighbours, ``agent.reach``, a little late: at 100 aircraft about 2 million
-reports in 200 s). A silent neighbour's position is known less well as time passes (its age is
-added to the reach), so a dead agent's aircraft, however far, is asked for again once it may
-have come within reach, and from then on for good.
+within reach is silent or about to time out (``awaited``). One provably out of reach would be
+skipped by the controller anyway; asking for it too made the reports an overload's amplifier. A
+free run short of CPU delivers the heartbeats of far neighbours (``agent.reach``) a little late,
+so some far neighbour was always about to time out, and every agent took N - 1 reports a second:
+at 100 aircraft about 2 million in 200 s. A silent neighbour's position is known less well as
+time passes (its age is added to the reach), so a dead agent's aircraft, however far, is
+asked for again once it may have come within reach, and from then on for good.
 """
 
 from __future__ import annotations
@@ -39,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.neighbours import NeighbourPrediction, aligned_positions
+from controller.neighbours import NeighbourPrediction
 from mavlink.dialect import mavlink
 from mission.geodetic import GeodeticOrigin, ned_from_geodetic
 
@@ -73,15 +61,11 @@ class TrafficReport:
 class TrafficTable:
     """The newest ADSB_VEHICLE of each other aircraft; stand-in predictions for the silent ones."""
 
-    def __init__(self, own_id: int, vehicles: int, origin: GeodeticOrigin, max_age_s: float = 2.0,
-                 flown_on_s: float = 0.0) -> None:
+    def __init__(self, own_id: int, vehicles: int, origin: GeodeticOrigin, max_age_s: float = 2.0) -> None:
         self.own_id = own_id
         self.vehicles = vehicles
         self.origin = origin
         self.max_age_s = max_age_s
-        self.flown_on_s = flown_on_s
-        """A silent neighbour without a report is flown on from its last prediction while that is no older than this
-        (the exchange's timeout plus ``stand_in_delay_s``: until a report asked for at the timeout can count)."""
         self._reports: dict[int, TrafficReport] = {}
         self._last_heard: dict[int, NeighbourPrediction] = {}
         """The newest prediction heard on the exchange of each neighbour ever heard."""
@@ -120,37 +104,35 @@ class TrafficTable:
                 last[vid] = p
         return newest
 
-    def awaited(self, heard: list[NeighbourPrediction]) -> dict[int, NeighbourPrediction]:
-        """The neighbours whose stand-in may be wanted (``silent``), each with the newest prediction heard of it."""
+    def awaited(self, heard: list[NeighbourPrediction], t_s: float, sample_time_s: float,
+                timeout_s: float) -> dict[int, NeighbourPrediction]:
+        """The neighbours whose stand-in the next step may want, each with the newest prediction heard of it: those
+        silent (``silent``), and those heard now that will have timed out by then unless a newer prediction comes
+        (their report must be there when they do)."""
         newest = self._remember(heard)
         last = self._last_heard
-        return {vid: last[vid] for vid in last.keys() - newest.keys()}
+        out = {vid: p for vid, p in newest.items() if t_s + sample_time_s - p.stamp_s > timeout_s + 1e-9}
+        out.update((vid, last[vid]) for vid in last.keys() - newest.keys())
+        return out
 
-    def needed(self, heard: list[NeighbourPrediction],
+    def needed(self, heard: list[NeighbourPrediction], t_s: float, sample_time_s: float, timeout_s: float,
                out_of_reach: Callable[[dict[int, NeighbourPrediction]], frozenset[int]] | None = None) -> bool:
-        """Whether traffic reports are needed: a neighbour is ``awaited`` that ``out_of_reach`` (given the awaited ones,
-        it returns the ids of those provably out of reach) does not exclude."""
-        awaited = self.awaited(heard)
+        """Whether traffic reports are needed by the next step: a neighbour is ``awaited`` that ``out_of_reach``
+        (given the awaited ones, it returns the ids of those provably out of reach) does not exclude."""
+        awaited = self.awaited(heard, t_s, sample_time_s, timeout_s)
         return bool(awaited) and (out_of_reach is None or bool(awaited.keys() - out_of_reach(awaited)))
 
     def stand_ins(self, heard: list[NeighbourPrediction], t_s: float, sample_time_s: float,
                   horizon_steps: int) -> list[NeighbourPrediction]:
-        """A prediction stamped ``t_s`` for each neighbour heard on the exchange before that ``heard`` lacks now: from
-        its traffic report (newer than ``max_age_s``), else flown on from its last prediction heard (while that is no
-        older than ``flown_on_s``), else none."""
+        """A prediction stamped ``t_s`` for each aircraft in traffic (newer than ``max_age_s``) that was heard on the
+        exchange before and that ``heard`` lacks now."""
+        silent = self.silent(heard)
         out = []
-        for vid in sorted(self.silent(heard)):
-            r = self._reports.get(vid)
-            age = None if r is None else t_s - r.time_s
-            if age is not None and 0 <= age <= self.max_age_s:
-                steps = np.arange(horizon_steps + 1) * sample_time_s + age  # flown on from the report to each step
-                positions = np.column_stack([r.north_m + r.velocity_north_m_s * steps,
-                                             r.east_m + r.velocity_east_m_s * steps])
-            else:
-                last = self._last_heard[vid]
-                if not (last.stamp_s <= t_s + 1e-9 and t_s - last.stamp_s <= self.flown_on_s + 1e-9
-                        and abs(last.sample_time_s - sample_time_s) <= 1e-9 * sample_time_s):
-                    continue
-                positions = aligned_positions(last, t_s, horizon_steps)
+        for vid, r in sorted(self._reports.items()):
+            age = t_s - r.time_s
+            if vid not in silent or not 0 <= age <= self.max_age_s:
+                continue
+            steps = np.arange(horizon_steps + 1) * sample_time_s + age  # flown on from the report to each step
+            positions = np.column_stack([r.north_m + r.velocity_north_m_s * steps, r.east_m + r.velocity_east_m_s * steps])
             out.append(NeighbourPrediction(vid, t_s, sample_time_s, positions, 0.0, True))
         return out

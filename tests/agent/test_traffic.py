@@ -66,46 +66,25 @@ def test_traffic_of_ourselves_or_outside_the_formation_is_ignored():
     assert table.take(reports[1], 0.0) is False  # ICAO 3: not one of the 2 vehicles
 
 
-def test_traffic_is_needed_only_for_a_silent_neighbour():
-    """Not for one about to time out: on a machine short of CPU every neighbour is late by seconds, and asking for the
-    reports then made every agent take every other aircraft's each second (see ``agent.traffic``)."""
+def test_traffic_is_needed_only_for_a_silent_neighbour_or_one_about_to_time_out():
     table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
-    ts = 0.5
+    ts, timeout = 0.5, 3.0
 
     def heard(*stamps):
         return [NeighbourPrediction(v, s, ts, np.zeros((6, 2)), 5.0, False) for v, s in stamps]
 
-    assert not table.needed([])  # nobody heard yet: no stand-in could be flown
-    assert not table.needed(heard((1, 9.0), (2, 8.5), (2, 9.5)))
-    assert not table.needed(heard((1, 7.0), (2, 9.5)))  # 3 s old at 10 s, 3.5 s at the next step: still heard now
-    assert table.needed(heard((2, 10.0)))  # 1 is silent
-    assert {v: p.stamp_s for v, p in table.awaited(heard((2, 10.0))).items()} == {1: 9.0}  # the newest heard of it
-
-
-def test_a_silent_neighbour_without_a_report_is_flown_on_from_its_last_prediction_until_one_can_come():
-    """From its timeout until a report asked for then can count (``flown_on_s``): its last prediction extended by
-    (3.8), stamped now, with priority; a report once there replaces it; after ``flown_on_s``, none without one."""
-    ts = 0.5
-    table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN, flown_on_s=6.5)
-    last = NeighbourPrediction(1, 10.0, ts, np.array([[100.0 * k, -40.0 * k] for k in range(6)]), 5.0, False)
-    table.stand_ins([last], 10.0, ts, 5)
-    (flown,) = table.stand_ins([], 13.5, ts, 5)  # timed out (3.5 s old), no report
-    assert flown.vehicle_id == 1 and flown.stamp_s == 13.5 and flown.avoiding_obstacle and flown.distance_error_m == 0.0
-    np.testing.assert_array_equal(flown.positions_ne, [[100.0 * k, -40.0 * k] for k in range(7, 13)])  # 7 steps on
-    assert [p.stamp_s for p in table.stand_ins([], 16.5, ts, 5)] == [16.5]  # 6.5 s old: the last step flown on
-    assert table.stand_ins([], 17.0, ts, 5) == []
-    for m in _traffic_from_a_plane():  # ICAO 2 = vehicle 1 reported at 16.0 s: its stand-in from the report
-        table.take(m, 16.0)
-    (reported,) = table.stand_ins([], 17.0, ts, 5)
-    np.testing.assert_allclose(reported.positions_ne[0], [1000.0 + 100.0, 2000.0 - 120.0], atol=0.05)
-    assert TrafficTable(own_id=0, vehicles=5, origin=ORIGIN).flown_on_s == 0.0  # by default: reports only
+    assert not table.needed([], 0.0, ts, timeout)  # nobody heard yet: no stand-in could be flown
+    assert not table.needed(heard((1, 9.0), (2, 8.5), (2, 9.5)), 10.0, ts, timeout)
+    assert not table.needed(heard((1, 7.5), (2, 9.5)), 10.0, ts, timeout)  # 1 is 2.5 s old: kept at the next step
+    assert table.needed(heard((1, 7.0), (2, 9.5)), 10.0, ts, timeout)  # 3.5 s old at the next step: dropped then
+    assert table.needed(heard((2, 10.0)), 10.5, ts, timeout)  # 1 is silent
 
 
 def test_traffic_is_not_needed_for_a_neighbour_out_of_reach_until_it_may_come_within_it():
-    """A silent neighbour far away needs no stand-in yet: the controller would skip it. Once it may be within reach
-    (its last known position aging), the reports are asked."""
+    """A silent neighbour far away, or a far one whose heartbeat is about to time out, needs no stand-in yet: the
+    controller would skip it. Once it may be within reach (its last known position aging), the reports are asked."""
     rules = EncounterRules(encounter_radius_m=1200.0, conflict_miss_m=400.0, lookahead_s=20.0)
-    ts = 0.5
+    ts, timeout = 0.5, 3.0
 
     def at(vid, stamp_s, north_m):
         return NeighbourPrediction(vid, stamp_s, ts, np.array([[north_m, 0.0]] * 6), 5.0, False)
@@ -120,25 +99,26 @@ def test_traffic_is_not_needed_for_a_neighbour_out_of_reach_until_it_may_come_wi
     assert rules.reach_m(200.0, delay) == 10600.0
     near, far = at(1, 9.5, 3000.0), at(2, 9.5, 15000.0)
     table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
-    assert not table.needed([near, far], beyond(10.0))  # both heard, fresh
-    assert table.needed([far], beyond(10.5))  # the near one silent: asked at once
+    assert not table.needed([near, far], 10.0, ts, timeout, beyond(10.0))  # both heard, fresh
+    assert table.needed([far], 10.5, ts, timeout, beyond(10.5))  # the near one silent: asked at once
 
     table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
-    assert not table.needed([near, far], beyond(10.0))
-    assert table.needed([near])  # the far one silent: asked when reach is not judged ...
-    assert not table.needed([near], beyond(10.5))  # ... not when it is (1 s old: 11.0 km)
+    assert not table.needed([near, far], 10.0, ts, timeout, beyond(10.0))
+    assert table.needed([near], 10.5, ts, timeout)  # the far one silent: asked when reach is not judged ...
+    assert not table.needed([near], 10.5, ts, timeout, beyond(10.5))  # ... not when it is (1 s old: 11.0 km)
     # silent since 9.5 s at 15 km: within 1.2 + 0.4 x (23.5 s + age) km once it is 11 s old
-    assert not table.needed([at(1, 19.5, 3000.0)], beyond(20.0))
-    assert table.needed([at(1, 20.5, 3000.0)], beyond(21.0))
+    assert not table.needed([at(1, 19.5, 3000.0)], 20.0, ts, timeout, beyond(20.0))
+    assert table.needed([at(1, 20.5, 3000.0)], 21.0, ts, timeout, beyond(21.0))
 
     table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)  # heard twice, then silent: aged from the newer
-    table.needed([near, far])
-    table.needed([near, at(2, 15.0, 15000.0)])
-    assert table.awaited([near])[2].stamp_s == 15.0
-    assert not table.needed([at(1, 25.0, 3000.0)], beyond(25.5))  # 10.5 s since 15.0 s
-    assert table.needed([at(1, 26.0, 3000.0)], beyond(26.5))
+    table.needed([near, far], 10.0, ts, timeout)
+    table.needed([near, at(2, 15.0, 15000.0)], 15.5, ts, timeout)
+    assert table.awaited([near], 16.0, ts, timeout)[2].stamp_s == 15.0
+    assert not table.needed([at(1, 25.0, 3000.0)], 25.5, ts, timeout, beyond(25.5))  # 10.5 s since 15.0 s
+    assert table.needed([at(1, 26.0, 3000.0)], 26.5, ts, timeout, beyond(26.5))
 
     table = TrafficTable(own_id=0, vehicles=5, origin=ORIGIN)
-    late = at(2, 7.0, 15000.0)  # its heartbeat 3.5 s old at the next step: late, not silent
-    assert not table.needed([near, late]) and not table.needed([near, at(2, 7.0, 9000.0)])
-    assert table.needed([near], beyond(10.5)) is False and table.needed([near]) is True  # silent now: as above
+    late = at(2, 7.0, 15000.0)  # its heartbeat 3.5 s old at the next step: it will have timed out by then
+    assert table.needed([near, late], 10.0, ts, timeout)
+    assert not table.needed([near, late], 10.0, ts, timeout, beyond(10.0))
+    assert table.needed([near, at(2, 7.0, 9000.0)], 10.0, ts, timeout, beyond(10.0))  # one within reach is asked

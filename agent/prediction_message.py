@@ -23,11 +23,10 @@ import math
 import struct
 
 import numpy as np
-from fastcrc import crc16
 
 from controller.neighbours import NeighbourPrediction
 from controller.priority import ERROR_RESOLUTION_M
-from mavlink.dialect import mavlink, message_name
+from mavlink.dialect import frame_crc, mavlink, message_name
 
 __all__ = ["PREDICTION_NAME", "FORMAT_VERSION", "MAX_POINTS", "encode_prediction", "decode_prediction",
            "prediction_from_fields", "plain_prediction_fields",
@@ -81,7 +80,6 @@ _PAYLOAD = struct.Struct(_MSG.unpacker.format)  # the wire order: time_usec, arr
 _FRAME_HEADER = struct.Struct("<BBBBBBBHB")  # STX, length, incompat and compat flags, seq, system, component, id
 _CRC_EXTRA = bytes([_MSG.crc_extra])
 _CRC_FIELD = struct.Struct("<H")
-_mcrf4xx = crc16.mcrf4xx  # MAVLink's CRC (CRC-16/MCRF4XX), as pymavlink computes it with fastcrc
 _NAME_FIELD = PREDICTION_NAME.encode("ascii").ljust(10, b"\0")
 _NAME_AT = 10  # after time_usec (8 bytes) and array_id (2)
 _BATCH_FROM = 12  # rows; fewer are read one by one (``predictions_from_rows``)
@@ -115,7 +113,7 @@ def plain_prediction_rows(data: bytes) -> list[tuple[int, bytes]] | None:
         if stx != mavlink.PROTOCOL_MARKER_V2 or incompat or msg_low | (msg_high << 16) != _MSG.id or end > size \
                 or length > _PAYLOAD.size:
             return None
-        if _mcrf4xx(_CRC_EXTRA, _mcrf4xx(view[at + 1:end - 2])) != _CRC_FIELD.unpack_from(data, end - 2)[0]:
+        if frame_crc(view[at + 1:end - 2], _CRC_EXTRA) != _CRC_FIELD.unpack_from(data, end - 2)[0]:
             return None
         payload = data[at + _FRAME_HEADER.size:end - 2]
         if length < _PAYLOAD.size:
@@ -169,7 +167,7 @@ def plain_predictions(datagrams: list[bytes]) -> list[NeighbourPrediction | None
             and (raw[:, _NAME_IN_FRAME] == _NAME_BYTES).all()):
         return None
     view, size = memoryview(joined), _FRAME.itemsize
-    crcs = [_mcrf4xx(_CRC_EXTRA, _mcrf4xx(view[at + 1:at + size - 2])) for at in range(0, len(joined), size)]
+    crcs = [frame_crc(view[at + 1:at + size - 2], _CRC_EXTRA) for at in range(0, len(joined), size)]
     frames = np.frombuffer(joined, dtype=_FRAME)
     if crcs != frames["crc"].tolist():
         return None

@@ -9,9 +9,10 @@ with its own signing state, whatever ``mavutil`` does elsewhere in the process.
 from __future__ import annotations
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from pymavlink.generator import mavcrc
 
 __all__ = ["mavlink", "AUTOPILOT_COMPONENT", "ONBOARD_COMPONENT", "GCS_SYSTEM", "GCS_COMPONENT", "new_codec",
-           "reset_parser", "message_name"]
+           "reset_parser", "message_name", "frame_crc"]
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
 """The simulated vehicle speaks as its autopilot: component 1."""
@@ -33,6 +34,15 @@ def new_codec(system_id: int, component_id: int) -> "mavlink.MAVLink":
     codec = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
     codec.robust_parsing = True
     return codec
+
+
+def frame_crc(frame, crc_extra: bytes) -> int:
+    """The CRC a MAVLink frame carries: CRC-16/MCRF4XX of ``frame`` (any bytes-like object: the frame after its
+    start byte, up to its CRC) and then of its message's ``crc_extra`` byte, as pymavlink computes it (with
+    fastcrc, pymavlink's own speed-up, on a view without copying; else its ``x25crc``)."""
+    if mavcrc.mcrf4xx is not None:
+        return mavcrc.mcrf4xx(crc_extra, mavcrc.mcrf4xx(frame))
+    return mavlink.x25crc(bytes(frame) + crc_extra).crc
 
 
 def reset_parser(codec: "mavlink.MAVLink") -> None:

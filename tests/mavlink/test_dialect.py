@@ -3,10 +3,12 @@
 import hashlib
 import math
 
+import numpy as np
 import pytest
+from pymavlink.generator import mavcrc
 
 from mavlink.attitude import euler_to_quaternion, quaternion_to_euler
-from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, message_name, new_codec, reset_parser
+from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, frame_crc, message_name, new_codec, reset_parser
 from mavlink.dialect import mavlink as dialect
 from mavlink.modes import ARDUPLANE_MODE_NAMES, FBWA, FIXED_WING_AUTO_MODES, GUIDED, MANUAL, mode_name
 from mavlink.signing import enable_signing, refusal_reason
@@ -62,3 +64,18 @@ def test_signing_keys_and_refusal_reasons():
     assert refusal_reason(plain.heartbeat_encode(6, 8, 0, 0, 0).pack(plain), key) == "unsigned"
     with pytest.raises(ValueError, match="32 bytes"):
         enable_signing(new_codec(1, 1), b"short")
+
+
+def test_frame_crc_is_the_crc_pymavlink_packs(monkeypatch):
+    """On a frame's bytes after its start byte, any bytes-like object, with fastcrc and without (pymavlink's x25crc)."""
+    rng = np.random.default_rng(3)
+    codec = new_codec(7, 191)
+    for _ in range(50):
+        frame = codec.debug_float_array_encode(int(rng.integers(0, 10**9)), b"FMLPRED", 1,
+                                               rng.normal(size=58).tolist()).pack(codec)
+        extra = bytes([dialect.MAVLink_debug_float_array_message.crc_extra])
+        packed = int.from_bytes(frame[-2:], "little")
+        assert frame_crc(memoryview(frame)[1:-2], extra) == frame_crc(frame[1:-2], extra) == packed
+        with monkeypatch.context() as m:
+            m.setattr(mavcrc, "mcrf4xx", None)
+            assert frame_crc(memoryview(frame)[1:-2], extra) == packed

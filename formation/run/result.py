@@ -1,4 +1,4 @@
-"""The result of flying a scenario, whatever the transport."""
+"""The result of flying a scenario, whatever the transport, or why it failed."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 from formation.results.record import RunRecord
 from formation.results.truth import TruthSummary
 
-__all__ = ["RunResult"]
+__all__ = ["RunResult", "RunFailure"]
 
 
 @dataclass(frozen=True)
@@ -25,3 +25,7 @@ class RunResult:
     """Over MAVLink: where the tlogs, truth.json and the processes' logs were written."""
     lost_agents: tuple[str, ...] = ()
     """Over MAVLink with ``tolerate_agent_loss``: each agent that died, as "agent 2 (exit status -9: ...)"."""
+
+
+class RunFailure(RuntimeError):
+    """A part of the run died or hung, or its logs are incomplete; the message names which one and why."""

@@ -105,6 +105,8 @@ class UdpEndpoint:
         self._held = False
         self._udp_out: list[bytes] = []
         self._tcp_out: list[bytes] = []
+        self._next_seq = {UDP_CHANNEL: 0, TCP_CHANNEL: 0}
+        """The sequence number of each channel's next frame (``_framed``)."""
 
     @property
     def address(self) -> str:
@@ -129,19 +131,34 @@ class UdpEndpoint:
         """Pack ``messages`` (None entries skipped) for ``channels`` (None: every one), log each frame to the tlog at
         simulated ``now_s``, and send them, gathered into datagrams, unless the endpoint is held (``hold``)."""
         udp, tcp = self._udp_out, self._tcp_out
+        tcp_on = self.tcp is not None and bool(self.tcp.clients)
         for msg in messages:
             if msg is None:
                 continue
-            frame = msg.pack(self.codec)
+            frame = None
             if channels is None or UDP_CHANNEL in channels:
+                frame = self._framed(msg, UDP_CHANNEL)
                 udp.append(frame)
-            if self.tcp is not None and (channels is None or TCP_CHANNEL in channels):
-                tcp.append(frame)
+            if tcp_on and (channels is None or TCP_CHANNEL in channels):
+                tcp_frame = self._framed(msg, TCP_CHANNEL)
+                tcp.append(tcp_frame)
+                frame = frame or tcp_frame
+            if frame is None:
+                continue
             self.counters.frames_out += 1
             if self.tlog is not None:
                 self.tlog.write(sim_unix_us(now_s), frame)
         if not self._held:
             self.flush()
+
+    def _framed(self, msg, channel: str) -> bytes:
+        """``msg`` packed as the next frame of ``channel``: each channel numbers its frames 0..255 and round again,
+        as ArduPilot's MAVLink channels do (a receiver counts the gaps as lost frames)."""
+        codec = self.codec
+        codec.seq = self._next_seq[channel]
+        frame = msg.pack(codec)
+        self._next_seq[channel] = (codec.seq + 1) % 256
+        return frame
 
     def send_streamed(self, pairs: list, now_s: float) -> None:
         """Send each (message, channels) of ``pairs`` (``SimulatedPlane.telemetry_by_channel``) on its channels."""

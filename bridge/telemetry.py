@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from mavlink.dialect import mavlink
+from mavlink.shared_message import SharedMessage
 from mission.geodetic import GeodeticOrigin, geodetic_from_ned
 from mission.physics import wrap_pi
 from sim.sensors import GpsFix, fix_of
@@ -84,9 +85,11 @@ def encode_telemetry(codec: "mavlink.MAVLink", msg_id: int, snapshot: AircraftSn
     return None
 
 
-def encode_traffic(codec: "mavlink.MAVLink", traffic: list[tuple[int, AircraftSnapshot]], origin: GeodeticOrigin) -> list:
+def encode_traffic(traffic: list[tuple[int, AircraftSnapshot]], origin: GeodeticOrigin) -> list[SharedMessage]:
     """ADSB_VEHICLE for each (system id, snapshot) of ``traffic`` (ICAO address = the system id), as an ADS-B In
-    receiver reports it: geometric altitude, heading = course over ground, horizontal and vertical speed."""
+    receiver reports it: geometric altitude, heading = course over ground, horizontal and vertical speed. Every
+    vehicle's receiver hears the same report of an aircraft: each is made once, for any vehicle to send
+    (``SharedMessage``)."""
     flags = (mavlink.ADSB_FLAGS_VALID_COORDS | mavlink.ADSB_FLAGS_VALID_ALTITUDE | mavlink.ADSB_FLAGS_VALID_HEADING
              | mavlink.ADSB_FLAGS_VALID_VELOCITY | mavlink.ADSB_FLAGS_VALID_CALLSIGN)
     out = []
@@ -94,11 +97,11 @@ def encode_traffic(codec: "mavlink.MAVLink", traffic: list[tuple[int, AircraftSn
         lat, lon, _ = geodetic_from_ned(origin, snap.north_m, snap.east_m)
         course = math.degrees(math.atan2(snap.velocity_east_m_s, snap.velocity_north_m_s)) % 360.0
         speed = math.hypot(snap.velocity_north_m_s, snap.velocity_east_m_s)
-        out.append(codec.adsb_vehicle_encode(
+        out.append(SharedMessage(mavlink.MAVLink_adsb_vehicle_message(
             system_id, int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7)),
             mavlink.ADSB_ALTITUDE_TYPE_GEOMETRIC, int(round(snap.altitude_m * 1000)), int(round(course * 100)) % 36000,
             min(int(round(speed * 100)), 65535), max(-32768, min(32767, int(round(-snap.velocity_down_m_s * 100)))),
-            f"UAV{system_id}".encode("ascii"), mavlink.ADSB_EMITTER_TYPE_UAV, 0, flags, 0))
+            f"UAV{system_id}".encode("ascii"), mavlink.ADSB_EMITTER_TYPE_UAV, 0, flags, 0)))
     return out
 
 

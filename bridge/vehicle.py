@@ -41,7 +41,7 @@ from bridge.mission import MissionStore
 from bridge.parameters import ParameterTable, Tunable, param_id
 from bridge.steering import circle_roll, course_roll
 from bridge.streams import CHANNELS, UDP_CHANNEL, StreamSchedule, due_on_channels, streamed_on
-from bridge.telemetry import encode_telemetry, encode_traffic
+from bridge.telemetry import encode_telemetry
 from bridge.tunables import sensor_tunables
 from mavlink.attitude import quaternion_to_euler
 from mavlink.dialect import mavlink
@@ -131,8 +131,9 @@ class SimulatedPlane:
         """What the autopilot knows now: the telemetry's content."""
         self.sensed_at_s: float | None = None
         """When ``sensed`` was sampled (None: not yet, by ``telemetry``)."""
-        self.traffic: list[tuple[int, AircraftSnapshot]] = []
-        """The other aircraft as an ADS-B receiver would hear them: (system id, their state), set by the world."""
+        self.traffic: list = []
+        """The other aircraft as an ADS-B receiver would hear them: their ADSB_VEHICLE messages
+        (``bridge.telemetry.encode_traffic``), set by the world."""
         self.target_airspeed_m_s = self._clamp_airspeed(initial.airspeed_m_s)
         self.target_altitude_m = initial.altitude_m
         self.target_roll_rad = 0.0
@@ -472,8 +473,7 @@ class SimulatedPlane:
             self.wind_estimator.fuse_fix(self.sensed.fix)
         out = []
         for mid, to in due_on_channels(self.channel_streams, channels, now_s, force):
-            messages = encode_traffic(self.codec, self.traffic, self.origin) \
-                if mid == mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE else [self.message(mid, now_s)]
+            messages = self.traffic if mid == mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE else [self.message(mid, now_s)]
             out += [(msg, to) for msg in messages]
         return out + [(msg, None) for msg in self.take_outbox()]
 

@@ -45,6 +45,7 @@ import numpy as np
 
 from bridge.endpoint import UdpEndpoint
 from bridge.streams import streamed_on
+from bridge.telemetry import encode_traffic
 from mavlink.dialect import mavlink
 from sim.fleet import advance_positions_together, integrated_together
 from sim.native_kinematics import NativeKinematics
@@ -160,10 +161,14 @@ class World:
         busy = time.perf_counter()
         t = self.time_s
         snapshots = [a.snapshot() for a in self.aircraft]
+        reports: dict = {}  # origin -> every aircraft's ADSB_VEHICLE, made once (for the vehicles that stream it)
         for i, e in enumerate(self.endpoints):
             channels = e.channels
             if streamed_on(e.plane.channel_streams, mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, channels):  # only when asked for
-                e.plane.traffic = [(j + 1, snap) for j, snap in enumerate(snapshots) if j != i]
+                made = reports.get(e.plane.origin)
+                if made is None:
+                    made = reports[e.plane.origin] = encode_traffic(list(enumerate(snapshots, 1)), e.plane.origin)
+                e.plane.traffic = made[:i] + made[i + 1:]
             e.send_streamed(e.plane.telemetry_by_channel(t, snapshots[i], _BOUNDARY_STATE if boundary else (),
                                                          channels, sense_again), t)
         self.stats.bridge_s += time.perf_counter() - busy

@@ -6,6 +6,7 @@ import numpy as np
 
 from agent.reach import far_neighbours
 from agent.traffic import TRAFFIC_INTERVAL_S, TrafficTable, stand_in_delay_s
+from bridge.telemetry import encode_traffic
 from bridge.vehicle import SimulatedPlane, VehicleLimits
 from controller.encounters import EncounterRules
 from controller.neighbours import NeighbourPrediction
@@ -27,7 +28,8 @@ def _snap(north, east, v_n, v_e):
 def _traffic_from_a_plane():
     plane = SimulatedPlane(1, new_codec(1, 1), ORIGIN, VehicleLimits(95, 205, 35, 300, 6000), _snap(0, 0, 0, 150))
     plane.streams.set_interval(mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, 0.5, 0.0)
-    plane.traffic = [(2, _snap(1000.0, 2000.0, 100.0, -120.0)), (3, _snap(-500.0, 300.0, 0.0, 150.0))]
+    plane.traffic = encode_traffic([(2, _snap(1000.0, 2000.0, 100.0, -120.0)), (3, _snap(-500.0, 300.0, 0.0, 150.0))],
+                                   ORIGIN)
     out = plane.telemetry(0.0, _snap(0, 0, 0, 150))
     decoder = new_codec(255, 190)
     return [decoder.parse_buffer(m.pack(new_codec(1, 1)))[0] for m in out if m.get_type() == "ADSB_VEHICLE"]

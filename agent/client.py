@@ -41,6 +41,7 @@ from agent.traffic import TRAFFIC_INTERVAL_S, TrafficTable, stand_in_delay_s
 from controller import FormationNmpc
 from mavlink.connection import close_connection, mavutil, sent_together
 from mavlink.dialect import AUTOPILOT_COMPONENT, ONBOARD_COMPONENT, mavlink
+from mavlink.light_reader import LightReader
 from mavlink.modes import GUIDED
 from mavlink.signing import enable_signing
 from mission.geodetic import GeodeticOrigin
@@ -144,9 +145,15 @@ UNREAD_STREAMS = (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG
 messages a second that each vehicle sent the agent; the tlog readers' HEARTBEAT, SYSTEM_TIME, HOME_POSITION and
 EXTENDED_SYS_STATE stay)."""
 
-def _vehicle_message(conn, config: AgentConfig, timeout_s: float, types=None):
+LIGHT_MESSAGES = (mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                  mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_WIND)
+"""What the agent reads most (the N - 1 ADS-B reports, the state every period), decoded lightly
+(``mavlink.light_reader``)."""
+
+
+def _vehicle_message(messages, config: AgentConfig, timeout_s: float, types=None):
     """The next message from the vehicle within ``timeout_s`` (None: nothing, another system's, or bad data)."""
-    msg = conn.recv_match(type=types, blocking=True, timeout=timeout_s)
+    msg = messages.recv_match(type=types, blocking=True, timeout=timeout_s)
     if msg is None or msg.get_srcSystem() != config.system_id or msg.get_type() == "BAD_DATA":
         return None
     return msg
@@ -165,6 +172,8 @@ class _Pilot:
         self.stream = stream
         self.ts = nmpc.settings.sample_time_s
         self.target = (config.system_id, AUTOPILOT_COMPONENT)
+        self.messages = LightReader(conn, LIGHT_MESSAGES)
+        """The vehicle's messages, those the agent reads most decoded without pymavlink's parser (over UDP)."""
         self.telemetry = TelemetryPairs()
         self.next_step_ms: int | None = None
         self.last_state_wall = 0.0
@@ -199,7 +208,7 @@ class _Pilot:
         end = time.monotonic() + config.heartbeat_timeout_s
         heartbeat = None
         while heartbeat is None and time.monotonic() < end:
-            heartbeat = _vehicle_message(self.conn, config, 0.5, "HEARTBEAT")
+            heartbeat = _vehicle_message(self.messages, config, 0.5, "HEARTBEAT")
         if heartbeat is None:
             self.say(f"no heartbeat from system {config.system_id} on {config.mavlink_url} in "
                      f"{config.heartbeat_timeout_s:g} s")
@@ -242,7 +251,7 @@ class _Pilot:
             conn.mav.set_mode_send(config.system_id, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
             wait = time.monotonic() + 1.0
             while not in_guided and time.monotonic() < wait:
-                msg = _vehicle_message(conn, config, 0.1)
+                msg = _vehicle_message(self.messages, config, 0.1)
                 self.telemetry.keep(msg)  # the first state may come before the confirmation: keep it
                 if msg is None:
                     continue
@@ -265,7 +274,7 @@ class _Pilot:
             lost = self._keep_link()
             if lost is not None:
                 return lost
-            msg = self._ahead.pop(0) if self._ahead else _vehicle_message(self.conn, self.config, 0.1)
+            msg = self._ahead.pop(0) if self._ahead else _vehicle_message(self.messages, self.config, 0.1)
             if msg is None:
                 continue
             kind = msg.get_type()
@@ -313,7 +322,7 @@ class _Pilot:
         world waits for the answer), so this is asked in free run only.
         """
         for _ in range(most):
-            msg = self.conn.recv_match(blocking=False)
+            msg = self.messages.recv_match(blocking=False)
             if msg is None:
                 break
             if msg.get_srcSystem() == self.config.system_id and msg.get_type() != "BAD_DATA":
@@ -355,7 +364,7 @@ class _Pilot:
             return True
         found = False
         for _ in range(most):
-            msg = self.conn.recv_match(blocking=False)
+            msg = self.messages.recv_match(blocking=False)
             if msg is None:
                 break
             if msg.get_srcSystem() == self.config.system_id and msg.get_type() in ("GLOBAL_POSITION_INT", "ATTITUDE"):

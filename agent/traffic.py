@@ -29,7 +29,7 @@ import numpy as np
 
 from controller.neighbours import NeighbourPrediction
 from mavlink.dialect import mavlink
-from mission.geodetic import GeodeticOrigin, ned_from_geodetic
+from mission.geodetic import GeodeticOrigin, north_east_of
 
 __all__ = ["TrafficReport", "TrafficTable", "TRAFFIC_INTERVAL_S", "stand_in_delay_s"]
 
@@ -77,13 +77,12 @@ class TrafficTable:
         needed = mavlink.ADSB_FLAGS_VALID_COORDS | mavlink.ADSB_FLAGS_VALID_VELOCITY
         if not (0 <= vid < self.vehicles) or vid == self.own_id or (msg.flags & needed) != needed:
             return False
-        north, east, _ = ned_from_geodetic(self.origin, msg.lat * 1e-7, msg.lon * 1e-7, 0.0)
+        north, east = north_east_of(self.origin, msg.lat * 1e-7, msg.lon * 1e-7)
         course = math.radians(msg.heading * 0.01)
         speed = msg.hor_velocity * 0.01
-        if not all(math.isfinite(x) for x in (float(north), float(east), course, speed)):
+        if not math.isfinite(north + east + course + speed):  # a NaN or an infinity in any of them
             return False
-        self._reports[vid] = TrafficReport(vid, time_s, float(north), float(east), speed * math.cos(course),
-                                           speed * math.sin(course))
+        self._reports[vid] = TrafficReport(vid, time_s, north, east, speed * math.cos(course), speed * math.sin(course))
         return True
 
     def silent(self, heard: list[NeighbourPrediction]) -> set[int]:

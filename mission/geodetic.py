@@ -19,6 +19,7 @@ formation's 500 m spacing and the same approximation ArduPilot makes for its loc
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -26,7 +27,8 @@ import numpy as np
 
 from mission.setting_error import SettingError
 
-__all__ = ["WGS84_A_M", "WGS84_F", "ALTITUDE_RANGE_M", "wrap_180", "GeodeticOrigin", "ned_from_geodetic", "geodetic_from_ned"]
+__all__ = ["WGS84_A_M", "WGS84_F", "ALTITUDE_RANGE_M", "wrap_180", "GeodeticOrigin", "ned_from_geodetic",
+           "north_east_of", "geodetic_from_ned"]
 
 WGS84_A_M = 6378137.0
 """WGS-84 semi-major axis (equatorial radius), metres."""
@@ -65,9 +67,10 @@ class GeodeticOrigin:
         if not low <= self.altitude_m <= high:
             raise SettingError("GeodeticOrigin", "altitude_m", self.altitude_m, f"must be within [{low:g}, {high:g}]")
 
-    @property
+    @functools.cached_property
     def metres_per_rad(self) -> tuple[float, float]:
-        """(north, east) metres per radian of latitude and of longitude at the origin."""
+        """(north, east) metres per radian of latitude and of longitude at the origin (worked out once: every
+        position in and out of the wire is scaled by it)."""
         lat = math.radians(self.latitude_deg)
         s2 = math.sin(lat) ** 2
         meridian = WGS84_A_M * (1.0 - _E2) / (1.0 - _E2 * s2) ** 1.5
@@ -84,6 +87,15 @@ def ned_from_geodetic(origin: GeodeticOrigin, latitude_deg, longitude_deg, altit
     east = np.radians(dlon_deg) * k_east
     down = origin.altitude_m - np.asarray(altitude_m, dtype=float)
     return north, east, down
+
+
+def north_east_of(origin: GeodeticOrigin, latitude_deg: float, longitude_deg: float) -> tuple[float, float]:
+    """(north_m, east_m) of one point, as floats: ``ned_from_geodetic``'s numbers, bit for bit (the same operations
+    in the same order, without numpy's cost on scalars: 1.5 against 9 us)."""
+    k_north, k_east = origin.metres_per_rad
+    north = math.radians(latitude_deg - origin.latitude_deg) * k_north
+    east = math.radians(wrap_180(longitude_deg - origin.longitude_deg)) * k_east
+    return north, east
 
 
 def geodetic_from_ned(origin: GeodeticOrigin, north_m, east_m, down_m=0.0):

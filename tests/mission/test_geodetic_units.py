@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mission.geodetic import GeodeticOrigin, geodetic_from_ned, ned_from_geodetic
+from mission.geodetic import GeodeticOrigin, geodetic_from_ned, ned_from_geodetic, north_east_of, wrap_180
 from sim.units import fps_to_m_s, ft_to_m, kt_to_m_s, m_s_to_fps, m_s_to_kt, m_to_ft
 
 CMAC = GeodeticOrigin(-35.363261, 149.165230, 584.0)
@@ -44,3 +44,16 @@ def test_geodetic_scale_matches_the_wgs84_degree():
 def test_bad_origin_is_refused(kwargs):
     with pytest.raises(ValueError, match="GeodeticOrigin"):
         GeodeticOrigin(**kwargs)
+
+
+def test_north_east_of_one_point_is_ned_from_geodetic_bit_for_bit():
+    """The agents' ADS-B reports take the scalar way; a stand-in's position must not depend on which way it came."""
+    rng = np.random.default_rng(11)
+    for origin in (GeodeticOrigin(-35.363261, 149.165230, 584.0), GeodeticOrigin(47.4, 179.9, 0.0),
+                   GeodeticOrigin(0.0, -179.95, 3000.0)):
+        for _ in range(2000):
+            lat = origin.latitude_deg + rng.uniform(-0.5, 0.5)
+            lon = wrap_180(origin.longitude_deg + rng.uniform(-0.5, 0.5))
+            lat_e7, lon_e7 = int(round(lat * 1e7)), int(round(lon * 1e7))  # as ADSB_VEHICLE carries them
+            north, east, _ = ned_from_geodetic(origin, lat_e7 * 1e-7, lon_e7 * 1e-7, 0.0)
+            assert north_east_of(origin, lat_e7 * 1e-7, lon_e7 * 1e-7) == (float(north), float(east))

@@ -131,7 +131,7 @@ class LightReader:
             left = 0.05 if end is None else end - time.monotonic()
             if left <= 0:
                 return None
-            self.conn.select(left / 2 if end is not None else left)
+            self.conn.select(left)  # one wake-up: when a datagram comes, or at the timeout
 
     def _take(self, data: bytes) -> None:
         """The messages of one datagram, in order, into the waiting queue."""

@@ -118,9 +118,13 @@ def test_a_type_filter_and_blocking_read_as_mavutil():
     codec = new_codec(3, 1)
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
+        selects = []
+        real_select = conn.select
+        conn.select = lambda timeout: selects.append(timeout) or real_select(timeout)
         start = time.monotonic()
         assert reader.recv_match(type="ATTITUDE", blocking=True, timeout=0.2) is None
         assert time.monotonic() - start >= 0.2
+        assert len(selects) <= 2  # one wait to the timeout (halving the wait each time took 20: a wake-up each)
         frames = [m.pack(codec) for m in _messages(codec, random.Random(2))]
         sender.sendto(b"".join(frames), ("127.0.0.1", port))
         attitude = reader.recv_match(type="ATTITUDE", blocking=True, timeout=2.0)

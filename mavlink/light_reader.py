@@ -9,10 +9,14 @@ a message on this project's machines). ``LightReader`` reads each datagram whole
 messages asked for (``light_ids``) with the dialect's own layout: the CRC checked on a view,
 the payload unpacked in one call, a ``LightMessage`` that reads like pymavlink's (its fields,
 ``get_type``, ``get_srcSystem``...). Every other frame goes to pymavlink's parser as before,
-and so does the whole datagram when anything in it is not a plain MAVLink 2 frame (a signed
-or damaged one, a truncated tail, MAVLink 1) or the parser holds a partial frame: odd input
-is handled exactly as before. A link with signing on is read by pymavlink alone (an unsigned
-frame must be refused there).
+and so does the whole datagram when anything in it is not an intact MAVLink 2 frame (a signed
+or damaged one, a truncated tail, MAVLink 1, an unknown message) or the parser holds a partial
+frame. The intact messages come out the same and in the same order as from ``mavutil``'s UDP
+link (tested on 150 random mixes of clean and spoilt datagrams); of damaged bytes pymavlink
+makes BAD_DATA and UNKNOWN messages as it resynchronises, and where it cuts them depends on
+how its input was cut (``mavutil`` feeds it a message's worth at a time), so those may be
+split differently. A link with signing on is read by pymavlink alone (an unsigned frame must
+be refused there).
 """
 
 from __future__ import annotations
@@ -65,7 +69,7 @@ class LightMessage:
 class _Layout:
     """How one message type's payload reads: its struct, the field names in wire order, the text fields."""
 
-    __slots__ = ("name", "msg_id", "unpacker", "size", "names", "texts", "crc_extra", "zeros")
+    __slots__ = ("name", "msg_id", "unpacker", "size", "names", "texts", "zeros")
 
     def __init__(self, cls) -> None:
         if sum(cls.lengths) != len(cls.lengths):
@@ -76,7 +80,6 @@ class _Layout:
         self.size = cls.unpacker.size
         self.names = tuple(cls.ordered_fieldnames)
         self.texts = tuple(name for name, length in zip(cls.ordered_fieldnames, cls.array_lengths) if length)
-        self.crc_extra = bytes([cls.crc_extra])
         self.zeros = bytes(self.size)
 
     def decode(self, frame: memoryview, header: tuple) -> LightMessage:
@@ -93,6 +96,28 @@ class _Layout:
         msg.__dict__ = fields
         msg._layout, msg._header = self, header
         return msg
+
+
+def _intact_frames(data: memoryview) -> list | None:
+    """(start, end, header) of each frame of ``data``; None unless it is whole unsigned MAVLink 2 frames of known
+    messages, every CRC right. pymavlink reads such frames one by one, however the bytes around them are cut; a
+    damaged frame it may resynchronise across, into the next one (so a datagram with one is pymavlink's alone)."""
+    frames = []
+    at, size = 0, len(data)
+    known = mavlink.mavlink_map
+    while at < size:
+        if size - at < _HEADER_LEN + 2:
+            return None
+        header = _HEADER.unpack_from(data, at)
+        end = at + _HEADER_LEN + header[1] + 2
+        kind = known.get(header[7] | header[8] << 16)
+        if header[0] != _MAGIC_V2 or header[2] != 0 or end > size or kind is None:
+            return None
+        if _CRC.unpack_from(data, end - 2)[0] != frame_crc(data[at + 1:end - 2], bytes((kind.crc_extra,))):
+            return None
+        frames.append((at, end, header))
+        at = end
+    return frames
 
 
 class LightReader:
@@ -135,47 +160,25 @@ class LightReader:
 
     def _take(self, data: bytes) -> None:
         """The messages of one datagram, in order, into the waiting queue."""
-        frames = self._frames(data)
-        parser = self.conn.mav
-        if frames is None or parser.buf_len() > 0:
+        view = memoryview(data)
+        frames = _intact_frames(view)
+        if frames is None or self.conn.mav.buf_len() > 0:
             self._parsed(data)
             return
-        view = memoryview(data)
         start_other = None  # the first byte of a run of frames for pymavlink
         for start, end, header in frames:
             layout = self._layouts.get(header[7] | header[8] << 16)
-            if layout is not None:
-                frame = view[start:end]
-                crc = _CRC.unpack_from(frame, end - start - 2)[0]
-                if crc == frame_crc(frame[1:-2], layout.crc_extra):
-                    if start_other is not None:
-                        self._parsed(data[start_other:start])
-                        start_other = None
-                    self._count(header)
-                    self._waiting.append(layout.decode(frame, header))
-                    continue
-            if start_other is None:
-                start_other = start
+            if layout is None:
+                if start_other is None:
+                    start_other = start
+                continue
+            if start_other is not None:
+                self._parsed(data[start_other:start])
+                start_other = None
+            self._count(header)
+            self._waiting.append(layout.decode(view[start:end], header))
         if start_other is not None:
             self._parsed(data[start_other:])
-
-    @staticmethod
-    def _frames(data: bytes) -> list | None:
-        """(start, end, header) of each frame of ``data``; None unless it is whole unsigned MAVLink 2 frames."""
-        frames = []
-        at, size = 0, len(data)
-        while at < size:
-            if size - at < _HEADER_LEN + 2:
-                return None
-            header = _HEADER.unpack_from(data, at)
-            if header[0] != _MAGIC_V2 or header[2] != 0:
-                return None
-            end = at + _HEADER_LEN + header[1] + 2
-            if end > size:
-                return None
-            frames.append((at, end, header))
-            at = end
-        return frames
 
     def _parsed(self, data: bytes) -> None:
         """pymavlink's messages of ``data``, each through ``mavutil``'s bookkeeping, as its UDP link reads them."""

@@ -10,9 +10,10 @@ from bridge.parameters import Tunable
 from sim.jsbsim_plant import JsbsimAircraft
 from sim.kinematic_plant import KinematicAircraft
 from sim.plant import Plant
+from sim.plant_process import PlantProcess
 from sim.sensors import SensorModel
 
-__all__ = ["JSBSIM_GAIN_PARAMS", "WIND_PARAMS", "SENSOR_PARAMS", "tunables_for", "sensor_tunables"]
+__all__ = ["JSBSIM_GAIN_PARAMS", "WIND_PARAMS", "SENSOR_PARAMS", "tunables_for", "tunables_in_child", "sensor_tunables"]
 
 JSBSIM_GAIN_PARAMS = MappingProxyType({
     "FML_ROLL_TC": "roll_shaping_s", "FML_ROLL_P": "roll_kp", "FML_ROLL_I": "roll_ki", "FML_ROLL_D": "roll_rate_kd",
@@ -37,6 +38,17 @@ SENSOR_PARAMS = MappingProxyType({
 """Parameter -> (``SensorParams`` field, field units per parameter unit, largest value). SIM_GPS_HZ, SIM_GPS_LAG_MS,
 SIM_GPS_NOISE and SIM_ARSPD_RND are ArduPilot SITL's names; SIM_GPS_VNOISE and SIM_ATT_RND_DEG are the project's.
 SIM_GPS_HZ 0 is the ideal receiver (a fix at every message)."""
+
+
+def tunables_in_child(plants: PlantProcess, index: int) -> tuple[Tunable, ...]:
+    """``tunables_for`` of aircraft ``index`` of a plant process (built there by ``settings_of=tunables_for``): each
+    reads its value when built, each write goes to the aircraft in the child, before its next step."""
+    def writer(name):
+        def write(value: float) -> None:
+            plants.write_setting(index, name, value)
+        return write
+    return tuple(Tunable(name, (lambda v=value: v), writer(name), low, high)
+                 for name, value, low, high in plants.aircraft[index].settings)
 
 
 def sensor_tunables(sensors: SensorModel) -> tuple[Tunable, ...]:

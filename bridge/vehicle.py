@@ -284,6 +284,14 @@ class SimulatedPlane:
             else self.target_airspeed_m_s
         return self._clamp_airspeed(airspeed), self._clamp_roll(roll), self.target_altitude_m
 
+    def steady_until_s(self) -> float:
+        """Up to when (simulated) ``flight_command`` gives the command it gives now whatever the aircraft does, while
+        nothing is received: in GUIDED, not holding, no waypoints, no ground-speed floor, up to the GUIDED timeout;
+        otherwise -inf (the command follows the aircraft: loiter, heading hold, a mission, MIN_GNDSPD)."""
+        if self.guided and not self.holding and self.mode != AUTO and self.min_ground_speed_m_s <= 0:
+            return self.override_until_s
+        return -math.inf
+
     def _fly_mission(self, snapshot: AircraftSnapshot) -> None:
         """AUTO's bookkeeping each frame: waypoints reached, the altitude of the current one, the end in RTL."""
         items = self.mission.items

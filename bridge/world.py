@@ -50,6 +50,7 @@ from mavlink.dialect import mavlink
 from sim.fleet import advance_positions_together, integrated_together
 from sim.native_kinematics import NativeKinematics
 from sim.plant import Plant
+from sim.plant_process import PlantProcess
 from sim.truth import TruthMonitor
 
 __all__ = ["WorldSettings", "WorldStats", "World"]
@@ -118,8 +119,9 @@ class World:
 
     def __init__(self, aircraft: Sequence[Plant], endpoints: Sequence[UdpEndpoint], settings: WorldSettings,
                  clock: Callable[[], float] = time.monotonic, truth: TruthMonitor | None = None,
-                 native: NativeKinematics | None = None) -> None:
-        """``native``: the kinematic plant's compiled integrator (``sim.native_kinematics``; the same numbers)."""
+                 native: NativeKinematics | None = None, plants: PlantProcess | None = None) -> None:
+        """``native``: the kinematic plant's compiled integrator (``sim.native_kinematics``; the same numbers);
+        ``plants``: the child process that flies ``aircraft`` (its ``RemoteAircraft``), closed by ``close``."""
         if len(aircraft) != len(endpoints) or not aircraft:
             raise ValueError("need one endpoint per aircraft, and at least one aircraft")
         self.aircraft = aircraft
@@ -128,6 +130,7 @@ class World:
         self.clock = clock
         self.truth = truth
         self.native = native
+        self.plants = plants
         self._step_paths: list[np.ndarray] = []
         self.frame_index = 0
         self.stats = WorldStats(missed_deadlines=[0] * len(aircraft))
@@ -240,6 +243,8 @@ class World:
             snapshots = None
             for _ in range(self.settings.frames_per_period):
                 snapshots = self.step_frame(snapshots)
+        elif self.plants is not None:
+            self._fly_period_in_child()
         else:
             self._fly_period_one_by_one()
         for e in self.endpoints:
@@ -275,6 +280,64 @@ class World:
         self.stats.control_steps += 1
         if self.truth is not None:
             self.truth.observe_step(np.stack(paths, axis=1))
+
+    def _fly_period_in_child(self) -> None:
+        """``_fly_period_one_by_one`` for aircraft that a plant process flies: every aircraft whose vehicle's command
+        holds over the period (``SimulatedPlane.steady_until_s``) is begun at once, and each one's frames are sent
+        as its answer comes, while the child flies the next; the others fly frame by frame. The same calls on the
+        same aircraft, the same commands and telemetry: ``flight_command`` is asked at every frame as before, and a
+        command that changed within a steady period would be an error."""
+        s = self.settings
+        first, frames = self.frame_index, s.frames_per_period
+        last_frame_s = (first + frames - 1) * s.frame_s  # the last frame's command time, as the loop below computes it
+        starts = []
+        for a, e in zip(self.aircraft, self.endpoints):
+            snapshot = a.snapshot()
+            command = e.plane.flight_command(first * s.frame_s, snapshot)
+            steady = not last_frame_s > e.plane.steady_until_s()  # no GUIDED timeout within the period
+            if steady:
+                a.set_altitude(command[2])
+                a.begin(np.array(command[:2]), frames * s.frame_s, frames)
+            starts.append((snapshot, command, steady))
+        paths = []
+        for a, e, (snapshot, command, steady) in zip(self.aircraft, self.endpoints, starts):
+            busy = time.perf_counter()
+            plane = e.plane
+            flown = a.flown() if steady else None
+            self.stats.plant_s += time.perf_counter() - busy
+            path = []
+            for k in range(frames):
+                now = (first + k) * s.frame_s
+                if k > 0:
+                    again = plane.flight_command(now, snapshot)
+                    if steady and again != command:
+                        raise RuntimeError(f"vehicle {plane.system_id}: its command changed within a steady period "
+                                           f"at t = {now:.2f} s ({command} -> {again})")
+                    command = again
+                if steady:
+                    snapshot = flown.snapshots[k]
+                else:
+                    a.set_altitude(command[2])
+                    frame = a.advance_positions(np.array(command[:2]), s.frame_s)
+                    path.append(frame if not path else frame[1:])
+                    snapshot = a.snapshot()
+                t = (first + k + 1) * s.frame_s
+                e.send_streamed(plane.telemetry_by_channel(t, snapshot, _BOUNDARY_STATE if k == frames - 1 else (),
+                                                           e.channels), t)
+            e.flush()
+            paths.append(flown.positions_ne if steady else np.concatenate(path, axis=0))
+            self.stats.bridge_s += time.perf_counter() - busy
+        self.frame_index = first + frames
+        self.stats.control_steps += 1
+        if self.truth is not None:
+            self.truth.observe_step(np.stack(paths, axis=1))
+
+    def close(self) -> None:
+        """Close every endpoint, and stop the plant process if there is one."""
+        for e in self.endpoints:
+            e.close()
+        if self.plants is not None:
+            self.plants.close()
 
     def guided(self) -> list[int]:
         """The vehicles in GUIDED."""

@@ -17,6 +17,7 @@ caller's time, a twentieth of paper_arrow's flight).
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import os
 import pickle
@@ -37,8 +38,10 @@ class PlantProcessError(RuntimeError):
     """The child failed (its traceback in the message) or died."""
 
 
-_REQUEST = struct.Struct("<iiddd")
-"""aircraft, frames, duration_s, airspeed command, roll command."""
+_REQUEST = struct.Struct("<iidddd")
+"""aircraft, frames, duration_s, airspeed command, roll command, altitude command (NaN: as it was)."""
+_FLY, _SET = b"F", b"S"
+"""The first byte of a request: fly (``_REQUEST``), or write a setting (pickled aircraft, name, value; no answer)."""
 _MOST_PENDING = 32
 """Requests sent and not answered, at most: the pipe holds about 49 answers of a 0.5 s step at 120 Hz."""
 _FLOWN, _FAILED, _DESCRIBED = b"F", b"E", b"D"
@@ -75,21 +78,30 @@ def _unpacked(answer: bytes, frames: int) -> _Flown:
     return _Flown(values[6 + n * frames:].reshape(-1, 2).copy(), snapshots, np.array(head[:5]), head[5])
 
 
-def _serve(connection, parent_end, build: Callable[[], Sequence[Plant]]) -> None:
-    """The child: build the aircraft, say what they are, then fly requests until told to stop (an empty request) or
-    orphaned (``parent_end``, the parent's end of the pipe that the fork copied, closed here: its end closing ends
-    ``recv``)."""
+def _serve(connection, parent_end, build: Callable[[], Sequence[Plant]], settings_of: Callable | None) -> None:
+    """The child: build the aircraft, say what they are (and their settings, ``settings_of``), then fly requests and
+    write settings until told to stop (an empty request) or orphaned (``parent_end``, the parent's end of the pipe
+    that the fork copied, closed here: its end closing ends ``recv``)."""
     parent_end.close()
     try:
         aircraft = list(build())
-        connection.send_bytes(_DESCRIBED + pickle.dumps([(a.kind, a.state, a.snapshot(), a.altitude_m) for a in aircraft]))
+        settings = [{t.name: t for t in settings_of(a)} if settings_of is not None else {} for a in aircraft]
+        connection.send_bytes(_DESCRIBED + pickle.dumps([
+            (a.kind, a.state, a.snapshot(), a.altitude_m, [(t.name, t.read(), t.minimum, t.maximum) for t in s.values()])
+            for a, s in zip(aircraft, settings)]))
         while True:
             request = connection.recv_bytes()
             if not request:
                 return
-            index, frames, duration_s, airspeed, roll = _REQUEST.unpack(request)
+            if request[:1] == _SET:
+                index, name, value = pickle.loads(request[1:])
+                settings[index][name].write(value)
+                continue
+            index, frames, duration_s, airspeed, roll, altitude = _REQUEST.unpack(request[1:])
             command = np.array([airspeed, roll])
             plane = aircraft[index]
+            if not math.isnan(altitude):
+                plane.set_altitude(altitude)
             pieces, snapshots = [], []
             for f in range(frames):
                 path = plane.advance_positions(command, duration_s / frames if frames > 1 else duration_s)
@@ -119,11 +131,13 @@ class PlantProcess:
         usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
         return usable > 1 and "fork" in multiprocessing.get_all_start_methods()
 
-    def __init__(self, build: Callable[[], Sequence[Plant]]) -> None:
+    def __init__(self, build: Callable[[], Sequence[Plant]], settings_of: Callable | None = None) -> None:
+        """``settings_of``: called in the child on each aircraft built, the settings a caller may read and write
+        (objects with ``name``, ``read()``, ``write(value)``, ``minimum`` and ``maximum``: ``bridge.tunables``'s)."""
         context = multiprocessing.get_context("fork")  # the child inherits ``build`` and what it refers to
         self._connection, child_end = context.Pipe()
-        self._process = context.Process(target=_serve, args=(child_end, self._connection, build), name="plant-process",
-                                        daemon=True)
+        self._process = context.Process(target=_serve, args=(child_end, self._connection, build, settings_of),
+                                        name="plant-process", daemon=True)
         self._process.start()
         child_end.close()
         self._pending: list[tuple[int, int]] = []
@@ -140,8 +154,8 @@ class PlantProcess:
             except BaseException:
                 self._stop()
                 raise
-            self._aircraft = [RemoteAircraft(self, i, kind, state, snapshot, altitude)
-                              for i, (kind, state, snapshot, altitude) in enumerate(described)]
+            self._aircraft = [RemoteAircraft(self, i, kind, state, snapshot, altitude, settings)
+                              for i, (kind, state, snapshot, altitude, settings) in enumerate(described)]
         return self._aircraft
 
     def _receive(self, frames: int | None = None):
@@ -154,9 +168,11 @@ class PlantProcess:
             raise pickle.loads(answer[1:])
         return pickle.loads(answer[1:]) if frames is None else _unpacked(answer, frames)
 
-    def begin(self, index: int, command: np.ndarray, duration_s: float, frames: int = 1) -> None:
+    def begin(self, index: int, command: np.ndarray, duration_s: float, frames: int = 1,
+              altitude_m: float = math.nan) -> None:
         """Fly aircraft ``index`` ``duration_s`` under ``command`` (in ``frames`` equal calls of ``advance_positions``;
-        a snapshot after each), from now on in the child; read it (``RemoteAircraft``) to wait for the answer."""
+        a snapshot after each; its altitude command set first unless NaN), from now on in the child; read it
+        (``RemoteAircraft``) to wait for the answer."""
         if frames < 1:
             raise ValueError(f"frames must be >= 1, got {frames}")
         self.aircraft[index]._settle()  # its earlier step first: its requests stay in order
@@ -164,12 +180,21 @@ class PlantProcess:
             self._answer_for(self._pending[0][0])
         airspeed, roll = np.asarray(command, dtype=float).tolist()
         try:
-            self._connection.send_bytes(_REQUEST.pack(index, frames, duration_s, airspeed, roll))
+            self._connection.send_bytes(_FLY + _REQUEST.pack(index, frames, duration_s, airspeed, roll, altitude_m))
         except OSError:  # the child is gone: its own error, if it sent one, is in the answers still due
             self._answer_all()
             raise PlantProcessError(f"the plant process died (exit code {self._process.exitcode})") from None
         self._pending.append((index, frames))
         self.aircraft[index]._awaiting = True
+
+    def write_setting(self, index: int, name: str, value: float) -> None:
+        """Write setting ``name`` of aircraft ``index`` (one of ``RemoteAircraft.settings``) in the child, before
+        whatever is asked of it next."""
+        try:
+            self._connection.send_bytes(_SET + pickle.dumps((index, name, float(value))))
+        except OSError:
+            self._answer_all()
+            raise PlantProcessError(f"the plant process died (exit code {self._process.exitcode})") from None
 
     def _answer_all(self) -> None:
         """Take in every answer still due."""
@@ -217,8 +242,11 @@ class RemoteAircraft:
     """One aircraft of a ``PlantProcess``, as a caller reads it: what it was after its last answered step."""
 
     def __init__(self, process: PlantProcess, index: int, kind: str, state: np.ndarray, snapshot: AircraftSnapshot,
-                 altitude_m: float) -> None:
+                 altitude_m: float, settings: Sequence[tuple] = ()) -> None:
         self.kind = kind
+        self.settings = tuple(settings)
+        """(name, value when built, minimum, maximum) of each setting the child's ``settings_of`` gave."""
+        self._altitude_next = math.nan
         self._process = process
         self._index = index
         self._flown = _Flown(np.asarray(state, dtype=float)[None, :2], (snapshot,), state, altitude_m)
@@ -250,6 +278,20 @@ class RemoteAircraft:
         """The aircraft after the last step begun (waited for)."""
         self._settle()
         return self._flown.snapshots[-1]
+
+    def set_altitude(self, altitude_m: float) -> None:
+        """The altitude (AMSL) the next step flown (``advance_positions``) holds."""
+        self._altitude_next = float(altitude_m)
+
+    def advance_positions(self, command: np.ndarray, duration_s: float) -> np.ndarray:
+        """A plant's ``advance_positions``, flown in the child and waited for: (north, east) at every fine step."""
+        self._process.begin(self._index, command, duration_s, 1, self._altitude_next)
+        return self.flown().positions_ne
+
+    def begin(self, command: np.ndarray, duration_s: float, frames: int) -> None:
+        """Fly ``duration_s`` under ``command`` in ``frames`` frames (the altitude of ``set_altitude``), from now on in
+        the child; ``flown`` waits for it."""
+        self._process.begin(self._index, command, duration_s, frames, self._altitude_next)
 
     def flown(self) -> _Flown:
         """The answer to the last step begun (waited for)."""

@@ -13,11 +13,12 @@ import math
 import signal
 import socket
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import TextIO
 
 from bridge.endpoint import UdpEndpoint
-from bridge.tunables import tunables_for
+from bridge.tunables import tunables_for, tunables_in_child
 from bridge.vehicle import SimulatedPlane, VehicleLimits
 from bridge.world import World, WorldSettings
 from formation.results.truth import TruthSummary
@@ -28,6 +29,7 @@ from mavlink.signing import enable_signing
 from mission.geodetic import ALTITUDE_RANGE_M
 from sim.kinematic_plant import KinematicAircraft
 from sim.native_kinematics import NativeKinematics
+from sim.plant_process import PlantProcess
 from sim.sensors import SensorModel
 from sim.truth import TruthMonitor
 
@@ -58,6 +60,9 @@ class SitlOptions:
     """Where the vehicles send their UDP output (ArduPilot SITL's ``--out udp:HOST:PORT``): the agents' host."""
     bind_host: str = "127.0.0.1"
     """The address the vehicles' UDP sockets and TCP servers are bound to (``0.0.0.0``: every interface)."""
+    plant_process: bool = True
+    """In lockstep, JSBSim aircraft fly in a child process (``sim.plant_process``) where a core is free for it: the
+    next aircraft flies there while the world sends the last one's telemetry. The same flight either way."""
 
     def __post_init__(self) -> None:
         if not 1024 <= self.base_port <= 65535 - 100:
@@ -86,7 +91,13 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
     settings = WorldSettings(control_period_s=scenario.nmpc.sample_time_s, frame_s=options.frame_s,
                              lockstep=options.lockstep, speedup=options.speedup, deadline_s=options.deadline_s,
                              start_when_guided=options.start_when_guided)  # refused before any socket or file
-    aircraft = build_aircraft(scenario, initial_states(scenario, scenario.seed))
+    x0 = initial_states(scenario, scenario.seed)
+    plants = None
+    if options.lockstep and options.plant_process and scenario.plant_spec != KINEMATIC and PlantProcess.worthwhile():
+        plants = PlantProcess(partial(build_aircraft, scenario, x0), settings_of=tunables_for)
+        aircraft = plants.aircraft
+    else:
+        aircraft = build_aircraft(scenario, x0)
     native = NativeKinematics.load() if any(isinstance(a, KinematicAircraft) for a in aircraft) else None  # no socket yet
     hard = vehicle_limits(scenario)
     limits = scenario.nmpc.limits
@@ -97,7 +108,8 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
             if options.signing_key is not None:
                 enable_signing(codec, options.signing_key)
             plane = SimulatedPlane(i + 1, codec, scenario.origin, hard, a.snapshot(),
-                                   guided_timeout_s=options.guided_timeout_s, tunables=tunables_for(a),
+                                   guided_timeout_s=options.guided_timeout_s,
+                                   tunables=tunables_for(a) if plants is None else tunables_in_child(plants, i),
                                    sensors=SensorModel(scenario.sensors, sensor_seed(scenario, i)),
                                    airspeed_range_m_s=(max(hard.airspeed_min_m_s, limits.speed_min_m_s),
                                                        min(hard.airspeed_max_m_s, limits.speed_max_m_s)))
@@ -109,9 +121,11 @@ def build_world(scenario: Scenario, options: SitlOptions) -> World:
     except BaseException:
         for e in endpoints:
             e.close()
+        if plants is not None:
+            plants.close()
         raise
     truth = TruthMonitor(len(aircraft), scenario.obstacles, 2 * scenario.nmpc.safety.collision_radius_m)
-    return World(aircraft, endpoints, settings, truth=truth, native=native)
+    return World(aircraft, endpoints, settings, truth=truth, native=native, plants=plants)
 
 
 def truth_summary(world: World) -> dict:
@@ -163,8 +177,7 @@ def run_sitl(scenario: Scenario, options: SitlOptions, stream: TextIO, until_s: 
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
-        for e in world.endpoints:
-            e.close()
+        world.close()
         if options.truth_path is not None:
             options.truth_path.parent.mkdir(parents=True, exist_ok=True)
             options.truth_path.write_text(json.dumps(truth_summary(world), indent=2) + "\n", encoding="utf-8")

@@ -43,8 +43,7 @@ def served(tmp_path: Path, plant: str = "jsbsim", scenario: str = "paper_arrow",
     finally:
         stop.set()
         thread.join(timeout=10)
-        for e in world.endpoints:
-            e.close()
+        world.close()
     if failure:
         raise failure[0]
 

@@ -8,6 +8,12 @@ snapshots are waited for only when next read (``RemoteAircraft``). A runner that
 aircraft's step as soon as its controller has its command flies it meanwhile the other
 controllers solve.
 
+The bridge's lockstep world uses it too (``bridge.world``): it begins every aircraft's period at
+once and sends each vehicle's frames as its answer comes, while the child flies the next. The
+settings a caller may change in flight (the bridge's tunable parameters: inner-loop gains, the
+simulated wind) live with the aircraft in the child and are written there (``write_setting``),
+in order with the steps.
+
 The child makes the same calls on the same aircraft as a caller flying them itself
 (``advance_positions`` once for the step, or once a frame), and sends back the floats
 they give: the same numbers, bit for bit. Each aircraft's requests are answered in order.

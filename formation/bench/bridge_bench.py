@@ -85,8 +85,7 @@ def bench_lockstep(scenario: Scenario, out_dir: Path, base_port: int, simulated_
         _run_world(world, simulated_s, clients)
     finally:
         wall = time.perf_counter() - wall
-        for e in world.endpoints:
-            e.close()
+        world.close()
         clients.join(timeout=10)
         if clients.is_alive():
             clients.terminate()
@@ -140,8 +139,7 @@ def bench_incoming(scenario: Scenario, out_dir: Path, base_port: int, rate_hz: f
         backlog = len(endpoint.sock.recv(65535, socket.MSG_DONTWAIT))
     except BlockingIOError:
         backlog = 0
-    for e in world.endpoints:
-        e.close()
+    world.close()
     sent = int(rate_hz * seconds)
     return {"rate_hz": rate_hz, "sent": sent, "handled": endpoint.counters.frames_in, "backlog_bytes": backlog,
             "bad_data": endpoint.counters.bad_data, "simulated_s": world.time_s, "wall_s": wall,

@@ -144,8 +144,7 @@ def fuzz_bridge(scenario: Scenario, count: int, seed: int, out_dir: Path, base_p
         raw.close()
         for s in listeners:
             s.close()
-        for e in world.endpoints:
-            e.close()
+        world.close()
     c = world.endpoints[0].counters
     return {"inputs": hostile, "by_kind": kinds, "crashes": len(failures) + (1 if thread.is_alive() else 0),
             "crash_reasons": failures, "stalls": sum(gap > STALL_S for gap in longest),

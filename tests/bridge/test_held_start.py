@@ -47,8 +47,7 @@ def test_the_start_repeats_the_held_state_with_noisy_sensors(tmp_path):
         for _ in range(5):  # to t = 0.25, ATTITUDE's next time at its default 4 Hz: sensed anew (the noise is on)
             world.step_frame()
     finally:
-        for e in world.endpoints:
-            e.close()
+        world.close()
     records, _ = read_tlog(tmp_path / "vehicle1.tlog", {"ATTITUDE"})
     rolls = [(r.message.time_boot_ms, r.message.roll) for r in records]
     at_zero = [roll for ms, roll in rolls if ms == 0]
@@ -72,8 +71,7 @@ def test_a_vehicle_in_guided_gets_no_held_state_until_the_world_starts(tmp_path)
         world.endpoints[0].plane.mode = GUIDED
         assert not world._wait_for_start(stop_after_a_while)
     finally:
-        for e in world.endpoints:
-            e.close()
+        world.close()
     in_guided, _ = read_tlog(tmp_path / "vehicle1.tlog", {"GLOBAL_POSITION_INT", "HEARTBEAT"})
     waiting, _ = read_tlog(tmp_path / "vehicle2.tlog", {"GLOBAL_POSITION_INT"})
     kinds = [r.message.get_type() for r in in_guided]

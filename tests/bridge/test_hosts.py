@@ -45,8 +45,7 @@ def test_vehicle_sends_to_the_out_host_from_its_bind_host_and_answers_there(tmp_
         assert world.endpoints[0].plane.guided
     finally:
         conn.close()
-        for e in world.endpoints:
-            e.close()
+        world.close()
 
 
 def test_a_host_that_is_not_an_address_is_refused(tmp_path):

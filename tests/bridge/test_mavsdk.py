@@ -101,8 +101,7 @@ def test_mavsdk_reads_arms_flies_offboard_and_holds(tmp_path, link):
     finally:
         pump.stop.set()
         pump.thread.join(timeout=10)
-        for e in world.endpoints:
-            e.close()
+        world.close()
     lat, lon, _ = geodetic_from_ned(scenario.origin, truth.north_m, truth.east_m)
     p = seen["position"]
     north_err = (p.latitude_deg - float(lat)) * 111_320.0

@@ -60,5 +60,4 @@ def test_a_world_behind_the_clock_flies_the_command_that_waited(tmp_path):
     finally:
         if conn is not None:
             conn.close()
-        for e in world.endpoints:
-            e.close()
+        world.close()

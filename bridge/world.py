@@ -301,10 +301,11 @@ class World:
             starts.append((snapshot, command, steady))
         paths = []
         for a, e, (snapshot, command, steady) in zip(self.aircraft, self.endpoints, starts):
-            busy = time.perf_counter()
+            wait = time.perf_counter()
             plane = e.plane
             flown = a.flown() if steady else None
-            self.stats.plant_s += time.perf_counter() - busy
+            busy = time.perf_counter()
+            frames_plant_s = 0.0  # waiting for frames flown one by one in the child
             path = []
             for k in range(frames):
                 now = (first + k) * s.frame_s
@@ -317,16 +318,19 @@ class World:
                 if steady:
                     snapshot = flown.snapshots[k]
                 else:
+                    plant_start = time.perf_counter()
                     a.set_altitude(command[2])
                     frame = a.advance_positions(np.array(command[:2]), s.frame_s)
                     path.append(frame if not path else frame[1:])
                     snapshot = a.snapshot()
+                    frames_plant_s += time.perf_counter() - plant_start
                 t = (first + k + 1) * s.frame_s
                 e.send_streamed(plane.telemetry_by_channel(t, snapshot, _BOUNDARY_STATE if k == frames - 1 else (),
                                                            e.channels), t)
             e.flush()
             paths.append(flown.positions_ne if steady else np.concatenate(path, axis=0))
-            self.stats.bridge_s += time.perf_counter() - busy
+            self.stats.plant_s += (busy - wait) + frames_plant_s
+            self.stats.bridge_s += time.perf_counter() - busy - frames_plant_s
         self.frame_index = first + frames
         self.stats.control_steps += 1
         if self.truth is not None:

@@ -26,7 +26,7 @@ import numpy as np
 
 from controller.neighbours import NeighbourPrediction
 from controller.priority import ERROR_RESOLUTION_M
-from mavlink.dialect import frame_crc, mavlink, message_name
+from mavlink.dialect import FRAME_HEADER, frame_crc, intact_frames, mavlink, message_name
 
 __all__ = ["PREDICTION_NAME", "FORMAT_VERSION", "MAX_POINTS", "encode_prediction", "decode_prediction",
            "prediction_from_fields", "plain_prediction_fields",
@@ -77,9 +77,7 @@ def prediction_from_fields(system_id: int, time_usec: int, array_id: int, name, 
 
 _MSG = mavlink.MAVLink_debug_float_array_message
 _PAYLOAD = struct.Struct(_MSG.unpacker.format)  # the wire order: time_usec, array_id, name, data
-_FRAME_HEADER = struct.Struct("<BBBBBBBHB")  # STX, length, incompat and compat flags, seq, system, component, id
 _CRC_EXTRA = bytes([_MSG.crc_extra])
-_CRC_FIELD = struct.Struct("<H")
 _NAME_FIELD = PREDICTION_NAME.encode("ascii").ljust(10, b"\0")
 _NAME_AT = 10  # after time_usec (8 bytes) and array_id (2)
 _BATCH_FROM = 12  # rows; fewer are read one by one (``predictions_from_rows``)
@@ -87,10 +85,10 @@ _ROW = np.dtype([("time_usec", "<u8"), ("array_id", "<u2"), ("name", "S10"), ("d
 """A payload as numpy reads it: the wire's fields in the wire's order (``_PAYLOAD``; a test holds them equal)."""
 _FRAME = np.dtype([("head", "V5"), ("system", "u1"), ("component", "u1"), ("msg_id", "V3"), ("payload", _ROW),
                    ("crc", "<u2")])
-"""A whole unsigned MAVLink 2 frame of a full-length payload (``_FRAME_HEADER``, the payload, the CRC)."""
+"""A whole unsigned MAVLink 2 frame of a full-length payload (``FRAME_HEADER``, the payload, the CRC)."""
 _FULL_HEAD = np.array([mavlink.PROTOCOL_MARKER_V2, _PAYLOAD.size, 0], dtype=np.uint8)  # STX, length, no incompat flags
 _MSG_ID_BYTES = np.frombuffer(_MSG.id.to_bytes(3, "little"), dtype=np.uint8)
-_NAME_IN_FRAME = slice(_FRAME_HEADER.size + _NAME_AT, _FRAME_HEADER.size + _NAME_AT + len(_NAME_FIELD))
+_NAME_IN_FRAME = slice(FRAME_HEADER.size + _NAME_AT, FRAME_HEADER.size + _NAME_AT + len(_NAME_FIELD))
 _NAME_BYTES = np.frombuffer(_NAME_FIELD, dtype=np.uint8)
 
 
@@ -103,25 +101,20 @@ def plain_prediction_rows(data: bytes) -> list[tuple[int, bytes]] | None:
     CRC, its zero-filled truncated tail) at a fifth of the cost: each agent reads every neighbour's
     prediction every step.
     """
-    out, at, size = [], 0, len(data)
-    view = memoryview(data)
-    while at < size:
-        if size - at < _FRAME_HEADER.size + 2:
+    frames = intact_frames(memoryview(data))
+    if frames is None:
+        return None
+    out = []
+    for at, end, header in frames:
+        length = header[1]
+        if header[7] | header[8] << 16 != _MSG.id or length > _PAYLOAD.size:
             return None
-        stx, length, incompat, _, _, system, _, msg_low, msg_high = _FRAME_HEADER.unpack_from(data, at)
-        end = at + _FRAME_HEADER.size + length + 2
-        if stx != mavlink.PROTOCOL_MARKER_V2 or incompat or msg_low | (msg_high << 16) != _MSG.id or end > size \
-                or length > _PAYLOAD.size:
-            return None
-        if frame_crc(view[at + 1:end - 2], _CRC_EXTRA) != _CRC_FIELD.unpack_from(data, end - 2)[0]:
-            return None
-        payload = data[at + _FRAME_HEADER.size:end - 2]
+        payload = data[at + FRAME_HEADER.size:end - 2]
         if length < _PAYLOAD.size:
             payload += bytes(_PAYLOAD.size - length)
         if not payload.startswith(_NAME_FIELD, _NAME_AT):  # another array, or a name pymavlink might read otherwise:
             return None                                      # its parser decides
-        out.append((system, payload))
-        at = end
+        out.append((header[5], payload))
     return out
 
 

@@ -243,69 +243,40 @@ class World:
             snapshots = None
             for _ in range(self.settings.frames_per_period):
                 snapshots = self.step_frame(snapshots)
-        elif self.plants is not None:
-            self._fly_period_in_child()
         else:
             self._fly_period_one_by_one()
         for e in self.endpoints:
             e.flush()
 
     def _fly_period_one_by_one(self) -> None:
-        """``step_period`` for aircraft that advance alone: each flies the whole period, then its boundary is sent."""
-        s = self.settings
-        first = self.frame_index
-        frames = s.frames_per_period
-        paths = []
-        for a, e in zip(self.aircraft, self.endpoints):
-            plane = e.plane
-            snapshot = a.snapshot()
-            path = []
-            for k in range(frames):
-                busy = time.perf_counter()
-                airspeed, roll, altitude = plane.flight_command((first + k) * s.frame_s, snapshot)
-                plant_start = time.perf_counter()
-                a.set_altitude(altitude)
-                frame = a.advance_positions(np.array([airspeed, roll]), s.frame_s)
-                path.append(frame if not path else frame[1:])
-                sent = time.perf_counter()
-                self.stats.plant_s += sent - plant_start
-                t = (first + k + 1) * s.frame_s
-                snapshot = a.snapshot()
-                e.send_streamed(plane.telemetry_by_channel(t, snapshot, _BOUNDARY_STATE if k == frames - 1 else (),
-                                                           e.channels), t)
-                self.stats.bridge_s += (plant_start - busy) + (time.perf_counter() - sent)
-            e.flush()
-            paths.append(np.concatenate(path, axis=0))
-        self.frame_index = first + frames
-        self.stats.control_steps += 1
-        if self.truth is not None:
-            self.truth.observe_step(np.stack(paths, axis=1))
+        """``step_period`` for aircraft that advance alone: each flies the whole period, then its boundary is sent.
 
-    def _fly_period_in_child(self) -> None:
-        """``_fly_period_one_by_one`` for aircraft that a plant process flies: every aircraft whose vehicle's command
-        holds over the period (``SimulatedPlane.steady_until_s``) is begun at once, and each one's frames are sent
-        as its answer comes, while the child flies the next; the others fly frame by frame. The same calls on the
-        same aircraft, the same commands and telemetry: ``flight_command`` is asked at every frame as before, and a
-        command that changed within a steady period would be an error."""
+        With a plant process (``plants``), every aircraft whose vehicle's command holds over the period
+        (``SimulatedPlane.steady_until_s``) is begun there at once, and each one's frames are sent as its answer
+        comes, while the child flies the next; the others fly frame by frame. The same calls on the same aircraft,
+        the same commands and telemetry: ``flight_command`` is asked at every frame, and a command that changed
+        within a steady period would be an error."""
         s = self.settings
         first, frames = self.frame_index, s.frames_per_period
         last_frame_s = (first + frames - 1) * s.frame_s  # the last frame's command time, as the loop below computes it
+        busy = time.perf_counter()
         starts = []
         for a, e in zip(self.aircraft, self.endpoints):
             snapshot = a.snapshot()
             command = e.plane.flight_command(first * s.frame_s, snapshot)
-            steady = not last_frame_s > e.plane.steady_until_s()  # no GUIDED timeout within the period
+            steady = self.plants is not None and not last_frame_s > e.plane.steady_until_s()  # no GUIDED timeout in it
             if steady:
                 a.set_altitude(command[2])
                 a.begin(np.array(command[:2]), frames * s.frame_s, frames)
             starts.append((snapshot, command, steady))
+        self.stats.bridge_s += time.perf_counter() - busy
         paths = []
         for a, e, (snapshot, command, steady) in zip(self.aircraft, self.endpoints, starts):
             wait = time.perf_counter()
             plane = e.plane
             flown = a.flown() if steady else None
             busy = time.perf_counter()
-            frames_plant_s = 0.0  # waiting for frames flown one by one in the child
+            frames_plant_s = 0.0  # flying frame by frame
             path = []
             for k in range(frames):
                 now = (first + k) * s.frame_s
@@ -322,8 +293,8 @@ class World:
                     a.set_altitude(command[2])
                     frame = a.advance_positions(np.array(command[:2]), s.frame_s)
                     path.append(frame if not path else frame[1:])
-                    snapshot = a.snapshot()
                     frames_plant_s += time.perf_counter() - plant_start
+                    snapshot = a.snapshot()
                 t = (first + k + 1) * s.frame_s
                 e.send_streamed(plane.telemetry_by_channel(t, snapshot, _BOUNDARY_STATE if k == frames - 1 else (),
                                                            e.channels), t)

@@ -8,11 +8,13 @@ with its own signing state, whatever ``mavutil`` does elsewhere in the process.
 
 from __future__ import annotations
 
+import struct
+
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from pymavlink.generator import mavcrc
 
 __all__ = ["mavlink", "AUTOPILOT_COMPONENT", "ONBOARD_COMPONENT", "GCS_SYSTEM", "GCS_COMPONENT", "new_codec",
-           "reset_parser", "message_name", "frame_crc"]
+           "reset_parser", "message_name", "frame_crc", "FRAME_HEADER", "FRAME_CRC", "intact_frames"]
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
 """The simulated vehicle speaks as its autopilot: component 1."""
@@ -43,6 +45,35 @@ def frame_crc(frame, crc_extra: bytes) -> int:
     if mavcrc.mcrf4xx is not None:
         return mavcrc.mcrf4xx(crc_extra, mavcrc.mcrf4xx(frame))
     return mavlink.x25crc(bytes(frame) + crc_extra).crc
+
+
+FRAME_HEADER = struct.Struct("<BBBBBBBHB")
+"""A MAVLink 2 frame's header: magic, payload length, incompat and compat flags, seq, system, component, message id
+(its low 16 bits, then its high 8)."""
+FRAME_CRC = struct.Struct("<H")
+"""The CRC after a frame's payload."""
+
+
+def intact_frames(data: memoryview) -> list | None:
+    """(start, end, header) of each frame of ``data`` (``FRAME_HEADER`` unpacked); None unless ``data`` is nothing but
+    whole unsigned MAVLink 2 frames of known messages, every CRC right. pymavlink reads such frames one by one,
+    however the bytes around them are cut; a damaged frame it may resynchronise across, into the next one."""
+    frames = []
+    at, size = 0, len(data)
+    known = mavlink.mavlink_map
+    while at < size:
+        if size - at < FRAME_HEADER.size + 2:
+            return None
+        header = FRAME_HEADER.unpack_from(data, at)
+        end = at + FRAME_HEADER.size + header[1] + 2
+        kind = known.get(header[7] | header[8] << 16)
+        if header[0] != mavlink.PROTOCOL_MARKER_V2 or header[2] != 0 or end > size or kind is None:
+            return None
+        if FRAME_CRC.unpack_from(data, end - 2)[0] != frame_crc(data[at + 1:end - 2], bytes((kind.crc_extra,))):
+            return None
+        frames.append((at, end, header))
+        at = end
+    return frames
 
 
 def reset_parser(codec: "mavlink.MAVLink") -> None:

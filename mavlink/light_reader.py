@@ -22,18 +22,14 @@ be refused there).
 from __future__ import annotations
 
 import collections
-import struct
 import time
 
 from mavlink.connection import mavutil
-from mavlink.dialect import frame_crc, mavlink
+from mavlink.dialect import FRAME_HEADER, intact_frames, mavlink
 
 __all__ = ["LightMessage", "LightReader"]
 
-_HEADER = struct.Struct("<BBBBBBBHB")
-_HEADER_LEN = _HEADER.size
-_CRC = struct.Struct("<H")
-_MAGIC_V2 = 0xFD
+_HEADER_LEN = FRAME_HEADER.size
 
 
 class LightMessage:
@@ -45,11 +41,7 @@ class LightMessage:
         """The message's name (``ADSB_VEHICLE``)."""
         return self._layout.name
 
-    def get_msgId(self) -> int:  # noqa: N802 (pymavlink's names)
-        """The message's id."""
-        return self._layout.msg_id
-
-    def get_srcSystem(self) -> int:  # noqa: N802
+    def get_srcSystem(self) -> int:  # noqa: N802 (pymavlink's names)
         """The sender's system id."""
         return self._header[5]
 
@@ -69,13 +61,12 @@ class LightMessage:
 class _Layout:
     """How one message type's payload reads: its struct, the field names in wire order, the text fields."""
 
-    __slots__ = ("name", "msg_id", "unpacker", "size", "names", "texts", "zeros")
+    __slots__ = ("name", "unpacker", "size", "names", "texts", "zeros")
 
     def __init__(self, cls) -> None:
         if sum(cls.lengths) != len(cls.lengths):
             raise ValueError(f"{cls.msgname}: messages with numeric arrays are not decoded lightly")
         self.name = cls.msgname
-        self.msg_id = cls.id
         self.unpacker = cls.unpacker
         self.size = cls.unpacker.size
         self.names = tuple(cls.ordered_fieldnames)
@@ -96,28 +87,6 @@ class _Layout:
         msg.__dict__ = fields
         msg._layout, msg._header = self, header
         return msg
-
-
-def _intact_frames(data: memoryview) -> list | None:
-    """(start, end, header) of each frame of ``data``; None unless it is whole unsigned MAVLink 2 frames of known
-    messages, every CRC right. pymavlink reads such frames one by one, however the bytes around them are cut; a
-    damaged frame it may resynchronise across, into the next one (so a datagram with one is pymavlink's alone)."""
-    frames = []
-    at, size = 0, len(data)
-    known = mavlink.mavlink_map
-    while at < size:
-        if size - at < _HEADER_LEN + 2:
-            return None
-        header = _HEADER.unpack_from(data, at)
-        end = at + _HEADER_LEN + header[1] + 2
-        kind = known.get(header[7] | header[8] << 16)
-        if header[0] != _MAGIC_V2 or header[2] != 0 or end > size or kind is None:
-            return None
-        if _CRC.unpack_from(data, end - 2)[0] != frame_crc(data[at + 1:end - 2], bytes((kind.crc_extra,))):
-            return None
-        frames.append((at, end, header))
-        at = end
-    return frames
 
 
 class LightReader:
@@ -161,7 +130,7 @@ class LightReader:
     def _take(self, data: bytes) -> None:
         """The messages of one datagram, in order, into the waiting queue."""
         view = memoryview(data)
-        frames = _intact_frames(view)
+        frames = intact_frames(view)
         if frames is None or self.conn.mav.buf_len() > 0:
             self._parsed(data)
             return

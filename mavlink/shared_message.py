@@ -11,16 +11,10 @@ gets pymavlink's own ``pack`` (a signature covers the sender's link id and time 
 
 from __future__ import annotations
 
-import struct
-
-from mavlink.dialect import frame_crc, mavlink
+from mavlink.dialect import FRAME_CRC, FRAME_HEADER, frame_crc, mavlink
 
 __all__ = ["SharedMessage"]
 
-_HEADER = struct.Struct("<BBBBBBBHB")  # magic, length, incompat and compat flags, seq, system, component, id (24 bit)
-_CRC = struct.Struct("<H")
-_HEADER_LEN = _HEADER.size
-_MAGIC_V2 = 0xFD
 
 
 class SharedMessage:
@@ -40,13 +34,13 @@ class SharedMessage:
         payload = self._payload
         if payload is None:
             frame = self.message.pack(codec)
-            self._payload = frame[_HEADER_LEN:-_CRC.size]
+            self._payload = frame[FRAME_HEADER.size:-FRAME_CRC.size]
             return frame
         msg_id = self.message.id
-        head = bytearray(_HEADER.pack(_MAGIC_V2, len(payload), 0, 0, codec.seq, codec.srcSystem, codec.srcComponent,
-                                      msg_id & 0xFFFF, msg_id >> 16))
+        head = bytearray(FRAME_HEADER.pack(mavlink.PROTOCOL_MARKER_V2, len(payload), 0, 0, codec.seq, codec.srcSystem,
+                                           codec.srcComponent, msg_id & 0xFFFF, msg_id >> 16))
         head += payload
-        head += _CRC.pack(frame_crc(memoryview(head)[1:], self._crc_extra))
+        head += FRAME_CRC.pack(frame_crc(memoryview(head)[1:], self._crc_extra))
         return bytes(head)
 
     def __getattr__(self, name: str):

@@ -466,10 +466,13 @@ class SimulatedPlane:
 
     def telemetry_by_channel(self, now_s: float, snapshot: AircraftSnapshot, force: tuple[int, ...] = (),
                              channels: tuple[str, ...] = (UDP_CHANNEL,),
-                             sense_again: bool = True) -> list[tuple[object, frozenset | None]]:
+                             sense_again: bool = True,
+                             traffic_apart: list | None = None) -> list[tuple[object, frozenset | None]]:
         """(message, the channels it goes to) for what ``channels`` stream at ``now_s`` (plus ``force``d ones that
         they stream at all) of the aircraft whose true state is ``snapshot``, as its sensors show it; then what is
-        queued, for every channel (None). A message due on several channels is made once.
+        queued, for every channel (None). A message due on several channels is made once. ``traffic_apart``: the
+        ADS-B reports due (``traffic``) go there instead, (message, channels) too (the world sends them once every
+        vehicle has its state).
 
         ``sense_again`` False: if the last telemetry was of ``now_s`` too, what was sensed then is shown again
         rather than the sensors sampled anew (the world's start, which repeats the held t = 0: see
@@ -481,8 +484,10 @@ class SimulatedPlane:
             self.wind_estimator.fuse_fix(self.sensed.fix)
         out = []
         for mid, to in due_on_channels(self.channel_streams, channels, now_s, force):
-            messages = self.traffic if mid == mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE else [self.message(mid, now_s)]
-            out += [(msg, to) for msg in messages]
+            if mid != mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE:
+                out.append((self.message(mid, now_s), to))
+            else:
+                (out if traffic_apart is None else traffic_apart).extend((msg, to) for msg in self.traffic)
         return out + [(msg, None) for msg in self.take_outbox()]
 
     def sensed_again(self, msg_ids: tuple[int, ...], channels: tuple[str, ...] = (UDP_CHANNEL,)) \

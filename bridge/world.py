@@ -165,6 +165,7 @@ class World:
         t = self.time_s
         snapshots = [a.snapshot() for a in self.aircraft]
         reports: dict = {}  # origin -> every aircraft's ADSB_VEHICLE, made once (for the vehicles that stream it)
+        traffic: list = []  # (endpoint, its reports due): sent once every vehicle has its state
         for i, e in enumerate(self.endpoints):
             channels = e.channels
             if streamed_on(e.plane.channel_streams, mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, channels):  # only when asked for
@@ -172,8 +173,13 @@ class World:
                 if made is None:
                     made = reports[e.plane.origin] = encode_traffic(list(enumerate(snapshots, 1)), e.plane.origin)
                 e.plane.traffic = made[:i] + made[i + 1:]
+            due: list = []
             e.send_streamed(e.plane.telemetry_by_channel(t, snapshots[i], _BOUNDARY_STATE if boundary else (),
-                                                         channels, sense_again), t)
+                                                         channels, sense_again, due), t)
+            if due:
+                traffic.append((e, due))
+        for e, due in traffic:
+            e.send_streamed(due, t)
         self.stats.bridge_s += time.perf_counter() - busy
         return snapshots
 

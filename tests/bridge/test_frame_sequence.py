@@ -8,12 +8,15 @@ import pytest
 
 from bridge.endpoint import UdpEndpoint
 from bridge.streams import TCP_CHANNEL, UDP_CHANNEL
+from formation.run.sitl import SitlOptions, build_world
+from formation.scenario import load_scenario
 from mavlink.connection import mavutil
 from mavlink.dialect import mavlink, new_codec
 from mission.geodetic import ned_from_geodetic
-from tests.bridge.bridge_harness import client, served
+from tests.bridge.bridge_harness import client, free_base_port, served
 from tests.bridge.test_bridge_loopback import _guided
 from tests.bridge.test_bridge_vehicle import _plane
+from tests.paths import SCENARIOS
 
 
 def _udp_listener():
@@ -124,3 +127,28 @@ def test_a_vehicle_reports_the_other_aircraft_where_they_are_with_no_frame_missi
             assert math.hypot(north - snap.north_m, east - snap.east_m) < 100.0
             assert msg.callsign == f"UAV{icao}" and msg.get_srcSystem() == 1
     assert loss == 0
+
+
+def test_every_vehicle_has_its_state_before_any_vehicle_gets_its_traffic_reports(tmp_path):
+    """A boundary with ADS-B reports due on every vehicle: the world sends all five states first, then the reports
+    (4 each). Made vehicle by vehicle, the last vehicle's state waited for every report before it (at 100
+    aircraft, 9,900 frames of a report each: the agents' answers came later at the boundaries with reports)."""
+    sc = load_scenario(SCENARIOS / "paper_arrow.toml").with_overrides(plant="kinematic")
+    world = build_world(sc, SitlOptions(out_dir=tmp_path / "tlogs", base_port=free_base_port()))
+    sent: list[tuple[int, str]] = []
+    try:
+        for i, e in enumerate(world.endpoints):
+            e.plane.channel_streams[UDP_CHANNEL].set_interval(mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, 1.0, world.time_s)
+            send = e.send_streamed
+
+            def logged(pairs, now_s, i=i, send=send):
+                sent.extend((i, msg.get_type()) for msg, _ in pairs)
+                return send(pairs, now_s)
+            e.send_streamed = logged
+        world.publish(boundary=True)
+    finally:
+        world.close()
+    states = [k for k, (_, kind) in enumerate(sent) if kind == "GLOBAL_POSITION_INT"]
+    reports = [k for k, (_, kind) in enumerate(sent) if kind == "ADSB_VEHICLE"]
+    assert sorted({sent[k][0] for k in states}) == [0, 1, 2, 3, 4] and len(reports) == 5 * 4
+    assert max(states) < min(reports)

@@ -408,14 +408,13 @@ class _Pilot:
         wind = self.wind_ne(t, gpi, attitude)
         state = state_from_telemetry(config.origin, gpi, attitude, self.psi, wind)
         self.psi = state[2]
-        exchanged = self.link.poll(t, self.ts)
-        heard = exchanged + self.traffic.stand_ins(exchanged, t, self.ts, self.nmpc.settings.horizon_steps)
+        heard = self.link.poll(t, self.ts)
+        self._want_traffic(self.traffic.needed(heard, t, self.ts, self.link.table.timeout_s,
+                                               lambda awaited: self._beyond_traffic_reach(awaited, t, state, wind)))
+        heard = heard + self.traffic.stand_ins(heard, t, self.ts, self.nmpc.settings.horizon_steps)
         result = self.nmpc.step(t, state, heard, wind)
-        if self.link.lockstep:  # the world goes on once every vehicle has its command: all else is sent before it
-            self._tell(t, state, wind, exchanged, result)
+        self.link.publish(self.nmpc.prediction_message(t, result), self._far_neighbours(t, state, wind))
         v_cmd, roll_cmd = self._command(t_ms, result.command)
-        if not self.link.lockstep:  # in free run the command is what may come late: it goes first
-            self._tell(t, state, wind, exchanged, result)
         self.steps += 1
         self.next_step_ms = t_ms + int(round(self.ts * 1000))
         key = result.priority
@@ -429,20 +428,6 @@ class _Pilot:
         if t + self.ts >= config.duration_s - 1e-9:
             return self._done()
         return None
-
-    def _tell(self, t: float, state: np.ndarray, wind, exchanged: list, result) -> None:
-        """What a step sends besides its command: the traffic reports asked for or not (``_want_traffic``, judged
-        on the predictions ``exchanged``), this step's prediction to the neighbours (``_far_neighbours`` on
-        heartbeats only).
-
-        Sent before the command in lockstep (the world goes on once it has every command: what came after
-        it would land in another period, or reach a neighbour after its next state), after it in free
-        run, where the command is what counts late. There all agents get their state at once and share the
-        cores: each one's answer came when most of every agent's step had run, this part too (1.1 ms of
-        an agent's 5.3 ms at 100 aircraft)."""
-        self._want_traffic(self.traffic.needed(exchanged, t, self.ts, self.link.table.timeout_s,
-                                               lambda awaited: self._beyond_traffic_reach(awaited, t, state, wind)))
-        self.link.publish(self.nmpc.prediction_message(t, result), self._far_neighbours(t, state, wind))
 
     def _far_neighbours(self, t: float, state: np.ndarray, wind) -> frozenset[int]:
         """The neighbours provably out of reach (``agent.reach``): they get this prediction on heartbeats only."""

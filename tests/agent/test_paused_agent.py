@@ -105,24 +105,3 @@ def test_before_its_first_step_an_agent_waits_for_a_state_as_long_as_for_a_heart
     finally:
         conn.close()
 
-
-@pytest.mark.parametrize("lockstep", [True, False])
-def test_the_command_goes_after_the_prediction_in_lockstep_and_before_it_in_free_run(lockstep):
-    """In lockstep the world goes on once it has every command, so the neighbours' prediction goes first; in free run
-    the command is what may come late, and it goes first (``_Pilot._tell``)."""
-    from agent.neighbour_link import NeighbourLink
-
-    with _flying_pilot() as (pilot, vehicle, send):
-        link = NeighbourLink(0, listen_port=free_base_port(), peers=[("127.0.0.1", free_base_port())], seed=1,
-                             max_delay_steps=0, timeout_s=3.0, lockstep=lockstep)
-        pilot.link = link
-        order: list[str] = []
-        publish, command = link.publish, pilot._command
-        link.publish = lambda *a: (order.append("prediction"), publish(*a))[1]
-        pilot._command = lambda *a: (order.append("command"), command(*a))[1]
-        gpi, attitude = (new_codec(9, 9).parse_buffer(frame)[0] for frame in _state_frames(vehicle, 500))
-        try:
-            assert pilot._control_step(500, gpi, attitude) is None
-        finally:
-            link.close()
-    assert order == (["prediction", "command"] if lockstep else ["command", "prediction"])

@@ -159,8 +159,10 @@ class World:
         return decoded
 
     def publish(self, boundary: bool, sense_again: bool = True) -> list:
-        """Send every vehicle's due telemetry (at a ``boundary``, its state whatever the rates); returns the aircraft's
-        snapshots it was made of. ``sense_again``: as ``SimulatedPlane.telemetry_by_channel``'s."""
+        """Send every vehicle's due telemetry (at a ``boundary``, its state whatever the rates), every vehicle's before
+        any vehicle's ADS-B reports (at 100 aircraft asking, made vehicle by vehicle, the last state waited for 9,900
+        report frames); returns the aircraft's snapshots it was made of. ``sense_again``: as
+        ``SimulatedPlane.telemetry_by_channel``'s."""
         busy = time.perf_counter()
         t = self.time_s
         snapshots = [a.snapshot() for a in self.aircraft]

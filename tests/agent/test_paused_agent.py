@@ -104,4 +104,3 @@ def test_before_its_first_step_an_agent_waits_for_a_state_as_long_as_for_a_heart
         assert outcome is not None and outcome.exit_code == 3
     finally:
         conn.close()
-

@@ -16,7 +16,6 @@ from mavlink.dialect import FRAME_CRC, FRAME_HEADER, frame_crc, mavlink
 __all__ = ["SharedMessage"]
 
 
-
 class SharedMessage:
     """A pymavlink message packed for any number of senders (``pack``); its fields read through it."""
 

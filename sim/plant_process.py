@@ -291,7 +291,7 @@ class RemoteAircraft:
 
     def advance_positions(self, command: np.ndarray, duration_s: float) -> np.ndarray:
         """A plant's ``advance_positions``, flown in the child and waited for: (north, east) at every fine step."""
-        self._process.begin(self._index, command, duration_s, 1, self._altitude_next)
+        self.begin(command, duration_s, 1)
         return self.flown().positions_ne
 
     def begin(self, command: np.ndarray, duration_s: float, frames: int) -> None:
